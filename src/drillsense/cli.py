@@ -1,0 +1,192 @@
+"""The ``drillsense`` command line (typer + rich)."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from .errors import DrillsenseError
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="Sensorless tissue sensing for orthopedic drills: simulate, observe, detect.",
+)
+# a log or a pipe gets a table wide enough to read; a terminal keeps its own width
+out_console = Console(width=None if sys.stdout.isatty() else 150)
+err_console = Console(stderr=True)
+
+SetOpt = Annotated[
+    list[str] | None,
+    typer.Option("--set", help="Override one value: section.key=value (repeatable)."),
+]
+
+
+def _fail(msg: str) -> None:
+    err_console.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
+    raise typer.Exit(2)
+
+
+def _guard(fn: Callable[[], Any]) -> Any:
+    try:
+        return fn()
+    except DrillsenseError as exc:
+        _fail(str(exc))
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        TextColumn("{task.fields[sim]:.2f} s / {task.total:.2f} s simulated"),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=True,
+    )
+
+
+def _run_with_progress(sc, bar: Progress):
+    from .simulation import simulate
+
+    task = bar.add_task(f"{sc.name}", total=sc.sim.t_end, sim=0.0)
+
+    def tick(t: float, t_end: float) -> None:
+        bar.update(task, completed=t, sim=t)
+
+    return simulate(sc, progress=tick)
+
+
+def _fmt(x: Any, digits: int = 1) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, float):
+        if abs(x) < 1 and x != 0:
+            return f"{x:.3g}"
+        return f"{x:.{digits}f}"
+    return str(x)
+
+
+@app.command()
+def reproduce(
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
+) -> None:
+    """Run the paper's scenarios; write Figs 4-5, metrics.json, time series; print the table."""
+    from .io.scenario import load_scenario
+    from .reproduce import reproduce as run_reproduce
+
+    def job():
+        with _progress() as bar:
+            return run_reproduce(
+                out, run=lambda name, sets: _run_with_progress(load_scenario(name, sets), bar)
+            )
+
+    table, files = _guard(job)
+    t = Table(title="The paper's figures beside drillsense")
+    for col in ("figure", "quantity", "paper", "drillsense", "linear loop", "reading"):
+        t.add_column(
+            col, justify="right" if col in ("paper", "drillsense", "linear loop") else "left"
+        )
+    for r in table:
+        t.add_row(
+            r["figure"],
+            r["quantity"],
+            _fmt(r["paper"]),
+            _fmt(r["drillsense"]),
+            _fmt(r["linear_loop"]),
+            r["reading"],
+        )
+    out_console.print(t)
+    out_console.print(f"wrote {len(files)} files to {out}/: " + ", ".join(f.name for f in files))
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a TOML file.")],
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results/run"),
+    set_: SetOpt = None,
+) -> None:
+    """Simulate one scenario; write timeseries.csv, metrics.json, events.json and a figure."""
+    from .io.results import write_run
+    from .io.scenario import load_scenario
+
+    def job():
+        sc = load_scenario(scenario, set_ or [])
+        with _progress() as bar:
+            res = _run_with_progress(sc, bar)
+        return res, write_run(out, res)
+
+    res, files = _guard(job)
+    s = res.metrics["summary"]
+    t = Table(title=f"{res.scenario.name}: events")
+    for col in ("true t (s)", "kind", "detected t (s)", "latency (ms)", "path (mm)"):
+        t.add_column(col)
+    for r in res.metrics["detection"]["transitions"]:
+        t_ev = "-" if r["t_event"] is None else f"{r['t_event']:.4f}"
+        path = "-" if r["path_mm"] is None else f"{r['path_mm']:.3f}"
+        t.add_row(f"{r['t_true']:.3f}", r["kind"], t_ev, _fmt(r["latency_ms"]), path)
+    out_console.print(t)
+    m = Table(title="metrics")
+    m.add_column("metric")
+    m.add_column("value", justify="right")
+    for key, value in s.items():
+        m.add_row(key, _fmt(value))
+    m.add_row("energy balance residual", f"{res.metrics['energy']['residual_rel']:.2e}")
+    out_console.print(m)
+    out_console.print(f"wrote {', '.join(str(f) for f in files)}")
+
+
+@app.command()
+def scenarios() -> None:
+    """List the built-in scenarios."""
+    from .io.scenario import builtin_names, load_scenario
+
+    t = Table(title="built-in scenarios")
+    t.add_column("name")
+    t.add_column("description")
+    for name in builtin_names():
+        t.add_row(name, load_scenario(name).description)
+    out_console.print(t)
+
+
+@app.command()
+def show(name: Annotated[str, typer.Argument(help="A built-in scenario name.")]) -> None:
+    """Print a built-in scenario as TOML, to copy and edit."""
+    from .io.scenario import builtin_text
+
+    text = _guard(lambda: builtin_text(name))
+    sys.stdout.write(text)
+
+
+@app.command()
+def schema() -> None:
+    """Print every scenario key with its unit, default and meaning (Markdown)."""
+    from .io.scenario import SECTION_UNITS, SECTIONS
+
+    lines = ["| key | default | unit | meaning |", "|---|---|---|---|"]
+    for sec, cls in SECTIONS.items():
+        for f in dataclasses.fields(cls):
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            unit = (
+                SECTION_UNITS.get(sec, f.metadata["unit"])
+                if f.name == "value"
+                else f.metadata["unit"]
+            )
+            lines.append(f"| `{sec}.{f.name}` | `{default!r}` | {unit} | {f.metadata['doc']} |")
+    sys.stdout.write("\n".join(lines) + "\n")
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

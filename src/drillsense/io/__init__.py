@@ -1,0 +1,1 @@
+"""Input and output: scenario files, result files, figures."""

@@ -1,0 +1,69 @@
+"""Figures: true against observed disturbance, as the paper's Figs 4-5, with speed and current."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..result import SimulationResult  # noqa: E402
+
+RPM = 30.0 / np.pi
+EVENT_COLOURS = {
+    "enter_cortical": "tab:red",
+    "enter_cancellous": "tab:green",
+    "breakthrough": "black",
+}
+
+
+def _events(ax, res: SimulationResult) -> None:
+    for tt in res.scenario.tissue.t:
+        ax.axvline(tt, color="0.75", lw=0.8, ls=":")
+    for ev in res.events:
+        ax.axvline(ev["t"], color=EVENT_COLOURS.get(ev["kind"], "tab:purple"), lw=1.0, ls="--")
+
+
+def disturbance_figure(res: SimulationResult, path: Path, quantity: str, title: str) -> Path:
+    """Three panels: the disturbance (true vs observed), the speed, the phase currents."""
+    t = res["t"]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, height_ratios=[2, 1, 1])
+    ax = axes[0]
+    if quantity == "torque":
+        ax.plot(t, res["T_L"], color="tab:blue", lw=2, label="applied load torque $T_L$")
+        ax.plot(t, res["T_hat"], color="tab:orange", lw=1.5, label=r"observed $\hat T$")
+        ax.set_ylabel("torque (N·m)")
+    else:
+        ax.plot(t, res["B"], color="tab:blue", lw=2, label="applied friction $B$")
+        ax.plot(t, res["B_hat"], color="tab:orange", lw=1.5, label=r"observed $\hat B$")
+        ax.set_ylabel("viscous friction (N·m·s/rad)")
+    _events(ax, res)
+    ax.plot([], [], color="0.5", ls="--", label="detected events (dashed), truth (dotted)")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    axes[1].plot(t, res["omega"] * RPM, color="tab:green", lw=1, label="speed")
+    axes[1].plot(t, res["omega_ref"] * RPM, color="0.3", lw=0.8, ls="--", label="reference")
+    axes[1].set_ylabel("speed (rpm)")
+    axes[1].legend(loc="upper right", fontsize=8)
+    axes[1].grid(alpha=0.3)
+    for name, colour in (("i_a", "tab:blue"), ("i_b", "tab:orange"), ("i_c", "tab:green")):
+        axes[2].plot(t, res[name], color=colour, lw=0.5, label=name)
+    axes[2].set_ylabel("phase current (A)")
+    axes[2].set_xlabel("time (s)")
+    axes[2].legend(loc="upper right", fontsize=8, ncol=3)
+    axes[2].grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_figure(res: SimulationResult, path: Path) -> Path:
+    """The figure of ``drillsense run``: torque or friction, whichever the scenario varies."""
+    sc = res.scenario
+    quantity = "friction" if len(set(sc.friction.value)) > 1 and not sc.load.jumps() else "torque"
+    return disturbance_figure(res, path, quantity, f"{sc.name}: true vs observed {quantity}")

@@ -1,0 +1,74 @@
+"""Result files: every output is a file a person can open (CSV, JSON, PNG)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import DrillsenseError
+from ..result import SimulationResult
+from .scenario import to_toml
+
+
+def prepare_out_dir(out: Path) -> Path:
+    """Create the output folder; refuse a path that is an existing file."""
+    if out.exists() and not out.is_dir():
+        raise DrillsenseError(f"--out {out}: exists and is not a directory")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _clean(x: Any) -> Any:
+    """JSON-ready: numpy scalars to Python, NaN/Inf to None."""
+    if isinstance(x, dict):
+        return {str(k): _clean(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_clean(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def write_json(path: Path, obj: Any) -> None:
+    path.write_text(json.dumps(_clean(obj), indent=2) + "\n")
+
+
+def write_timeseries(path: Path, res: SimulationResult) -> None:
+    """``timeseries.csv``: a header row of signal names, SI units, one row per log step."""
+    names = res.columns
+    table = np.column_stack([res[n] for n in names])
+    np.savetxt(path, table, delimiter=",", header=",".join(names), comments="", fmt="%.9g")
+
+
+def read_timeseries(path: Path) -> dict[str, np.ndarray]:
+    """Read a ``timeseries.csv`` (ours or a bench log with the same header) by column name."""
+    with open(path) as fh:
+        header = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {name: data[:, j] for j, name in enumerate(header)}
+
+
+def write_run(out: Path, res: SimulationResult, figure: bool = True) -> list[Path]:
+    """Write a run's files: timeseries.csv, metrics.json, events.json, scenario.toml, figure."""
+    out = prepare_out_dir(out)
+    files = [
+        out / "timeseries.csv",
+        out / "metrics.json",
+        out / "events.json",
+        out / "scenario.toml",
+    ]
+    write_timeseries(files[0], res)
+    write_json(files[1], res.metrics)
+    write_json(files[2], res.events)
+    files[3].write_text(to_toml(res.scenario))
+    if figure:
+        from .figures import run_figure
+
+        files.append(run_figure(res, out / "run.png"))
+    return files

@@ -1,0 +1,313 @@
+"""Scenario files (TOML): loading, validation, ``--set`` overrides and writing back.
+
+A scenario is a set of typed sections (:class:`Scenario`). Every key is validated against its
+field's check; anything wrong raises :class:`~drillsense.errors.ScenarioError` with one line
+naming the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from ..detection import DetectorParams
+from ..drive import DriveParams
+from ..errors import ScenarioError
+from ..motor import MotorParams
+from ..observers.config import ObserverParams
+from ..params import nonnegative_int, one_of, param, positive
+from ..tissue import Profile, TissuePath
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Run length, steps and path."""
+
+    t_end: float = param(5.0, "s", "simulated time", positive)
+    dt: float = param(1e-5, "s", "integration step (at most L/R/20)", positive)
+    log_dt: float = param(1e-3, "s", "log step (a multiple of dt)", positive)
+    feed_mm_s: float = param(1.0, "mm/s", "feed rate of the bit along the path", positive)
+    seed: int = param(0, "-", "seed of every random draw", nonnegative_int)
+    start: str = param(
+        "steady",
+        "-",
+        "steady: spinning at the reference (speed mode) or no-load speed; rest: standstill",
+        one_of("steady", "rest"),
+    )
+
+
+SECTIONS: dict[str, type] = {
+    "motor": MotorParams,
+    "drive": DriveParams,
+    "observer": ObserverParams,
+    "load": Profile,
+    "friction": Profile,
+    "tissue": TissuePath,
+    "detector": DetectorParams,
+    "sim": SimParams,
+}
+SECTION_UNITS = {"load": "N*m", "friction": "N*m*s/rad (added to motor.B)"}
+TOP_KEYS = ("name", "description")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete drilling scenario: the drill, its observer, the bone and the run."""
+
+    name: str = "custom"
+    description: str = ""
+    motor: MotorParams = field(default_factory=MotorParams)
+    drive: DriveParams = field(default_factory=DriveParams)
+    observer: ObserverParams = field(default_factory=ObserverParams)
+    load: Profile = field(default_factory=Profile)
+    friction: Profile = field(default_factory=Profile)
+    tissue: TissuePath = field(default_factory=TissuePath)
+    detector: DetectorParams = field(default_factory=DetectorParams)
+    sim: SimParams = field(default_factory=SimParams)
+
+    def replace(self, **changes: Any) -> Scenario:
+        """A copy with ``section.key`` (as ``section__key``) or whole sections replaced."""
+        raw = to_dict(self)
+        for key, value in changes.items():
+            sec, _, name = key.partition("__")
+            if name:
+                raw.setdefault(sec, {})[name] = value
+            else:
+                raw[sec] = value
+        return from_dict(raw, source=self.name)
+
+
+# --- built-ins ----------------------------------------------------------------------------
+
+
+def builtin_names() -> list[str]:
+    files = resources.files("drillsense") / "scenarios"
+    return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+
+
+def builtin_text(name: str) -> str:
+    if name not in builtin_names():
+        raise ScenarioError(
+            f"scenario: unknown built-in '{name}'; allowed: {', '.join(builtin_names())}"
+        )
+    return (resources.files("drillsense") / "scenarios" / f"{name}.toml").read_text()
+
+
+# --- loading ------------------------------------------------------------------------------
+
+
+def load_scenario(source: str | Path, overrides: list[str] | None = None) -> Scenario:
+    """Load a built-in scenario by name or a TOML file, then apply ``section.key=value`` sets."""
+    src = str(source)
+    if src in builtin_names():
+        text, origin = builtin_text(src), src
+    else:
+        path = Path(src)
+        if not path.exists():
+            raise ScenarioError(
+                f"scenario: '{src}' is neither a file nor a built-in; built-ins: "
+                f"{', '.join(builtin_names())}"
+            )
+        if path.is_dir():
+            raise ScenarioError(f"scenario: '{src}' is a directory, not a TOML file")
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ScenarioError(f"scenario: cannot read '{src}': {exc}") from None
+        origin = src
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
+    for item in overrides or []:
+        apply_override(raw, item)
+    return from_dict(raw, source=origin)
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: a TOML value (number, bool, array, quoted string), else a bare string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_override(raw: dict, item: str) -> None:
+    """Apply one ``section.key=value`` to a raw scenario dict."""
+    key, sep, value = item.partition("=")
+    sec, dot, name = key.strip().partition(".")
+    if not sep or not dot or not name:
+        raise ScenarioError(f"--set '{item}': expected section.key=value, e.g. motor.R=3.0")
+    if sec not in SECTIONS:
+        raise ScenarioError(f"--set {key}: unknown section '{sec}'; allowed: {', '.join(SECTIONS)}")
+    allowed = [f.name for f in dataclasses.fields(SECTIONS[sec])]
+    if name not in allowed:
+        raise ScenarioError(
+            f"--set {key}: unknown key '{name}' in [{sec}]; allowed: {', '.join(allowed)}"
+        )
+    raw.setdefault(sec, {})[name] = parse_value(value.strip())
+
+
+def _build_section(sec: str, cls: type, data: Any, origin: str) -> Any:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{origin}: [{sec}] must be a table, got {data!r}")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in fields:
+            raise ScenarioError(
+                f"{origin}: unknown key '{key}' in [{sec}]; allowed: {', '.join(fields)}"
+            )
+        f = fields[key]
+        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+        if isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(value, list):
+            value = [
+                float(x) if isinstance(x, int) and not isinstance(x, bool) else x for x in value
+            ]
+        check = f.metadata.get("check")
+        problem = check(value) if check else None
+        if (
+            problem is None
+            and isinstance(default, float)
+            and not (isinstance(value, float) and math.isfinite(value))
+        ):
+            problem = "a finite number"
+        if problem:
+            raise ScenarioError(
+                f"{origin}: {sec}.{key} = {value!r} is not allowed; expected {problem}"
+            )
+        kwargs[key] = value
+    return cls(**kwargs)
+
+
+def from_dict(raw: dict, source: str = "scenario") -> Scenario:
+    """Build and validate a :class:`Scenario` from a raw (TOML-shaped) dict."""
+    raw = copy.deepcopy(raw)
+    kwargs: dict[str, Any] = {}
+    for key, value in raw.items():
+        if key in TOP_KEYS:
+            if not isinstance(value, str):
+                raise ScenarioError(
+                    f"{source}: {key} = {value!r} is not allowed; expected a string"
+                )
+            kwargs[key] = value
+        elif key in SECTIONS:
+            kwargs[key] = _build_section(key, SECTIONS[key], value, source)
+        else:
+            raise ScenarioError(
+                f"{source}: unknown section or key '{key}'; allowed: "
+                f"{', '.join(TOP_KEYS + tuple(SECTIONS))}"
+            )
+    sc = Scenario(**kwargs)
+    validate(sc, source)
+    return sc
+
+
+def validate(sc: Scenario, origin: str) -> None:
+    """Checks that tie fields together (the single-field checks ran while loading)."""
+    for sec in ("load", "friction"):
+        prof: Profile = getattr(sc, sec)
+        if len(prof.t) == 0 or len(prof.t) != len(prof.value):
+            raise ScenarioError(
+                f"{origin}: {sec}.t and {sec}.value have {len(prof.t)} and {len(prof.value)} "
+                "entries; expected the same number, at least one"
+            )
+        if any(b < a for a, b in zip(prof.t, prof.t[1:], strict=False)):
+            raise ScenarioError(
+                f"{origin}: {sec}.t = {prof.t} is not allowed; expected non-decreasing times"
+            )
+        if any(prof.t[k] == prof.t[k + 2] for k in range(len(prof.t) - 2)):
+            raise ScenarioError(
+                f"{origin}: {sec}.t = {prof.t}: a time appears three times; a step needs two"
+            )
+    if sc.friction.value and min(sc.friction.value) + sc.motor.B < 0:
+        raise ScenarioError(
+            f"{origin}: friction.value = {sc.friction.value}: total friction motor.B + value "
+            "must stay >= 0"
+        )
+    if len(sc.tissue.t) != len(sc.tissue.kind):
+        raise ScenarioError(
+            f"{origin}: tissue.t has {len(sc.tissue.t)} entries and tissue.kind "
+            f"{len(sc.tissue.kind)}; expected the same number"
+        )
+    m, d, s = sc.motor, sc.drive, sc.sim
+    limit = m.tau_e / 20.0
+    if s.dt > limit:
+        raise ScenarioError(
+            f"{origin}: sim.dt = {s.dt:g} s is too large for the electrical time constant "
+            f"L/R = {m.tau_e * 1e3:.3g} ms; allowed: dt <= L/R/20 = {limit:.3g} s"
+        )
+    if d.pwm == "switching" and s.dt > 1.0 / (20.0 * d.pwm_hz):
+        raise ScenarioError(
+            f"{origin}: sim.dt = {s.dt:g} s is too large for switching PWM at {d.pwm_hz:g} Hz; "
+            f"allowed: dt <= 1/(20 pwm_hz) = {1.0 / (20.0 * d.pwm_hz):.3g} s"
+        )
+    _multiple(origin, "sim.log_dt", s.log_dt, s.dt)
+    _multiple(origin, "drive.control_hz", 1.0 / d.control_hz, s.dt, shown=d.control_hz)
+    if s.t_end < s.log_dt:
+        raise ScenarioError(
+            f"{origin}: sim.t_end = {s.t_end:g} s is shorter than sim.log_dt = {s.log_dt:g} s"
+        )
+    steps = s.t_end / s.dt
+    if steps > 2e10:
+        raise ScenarioError(
+            f"{origin}: sim.t_end/sim.dt = {steps:.3g} steps; allowed: at most 2e10"
+        )
+
+
+def _multiple(origin: str, name: str, period: float, dt: float, shown: float | None = None) -> None:
+    ratio = period / dt
+    if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        value = shown if shown is not None else period
+        raise ScenarioError(
+            f"{origin}: {name} = {value:g} is not allowed; expected a period that is a whole "
+            f"multiple of sim.dt = {dt:g} s"
+        )
+
+
+# --- writing ------------------------------------------------------------------------------
+
+
+def to_dict(sc: Scenario) -> dict:
+    out: dict[str, Any] = {"name": sc.name, "description": sc.description}
+    for sec in SECTIONS:
+        out[sec] = dataclasses.asdict(getattr(sc, sec))
+    return out
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def to_toml(sc: Scenario) -> str:
+    """The scenario as TOML with each key's unit and meaning as a comment."""
+    lines = [f"name = {_toml_value(sc.name)}", f"description = {_toml_value(sc.description)}"]
+    for sec, cls in SECTIONS.items():
+        lines += ["", f"[{sec}]"]
+        obj = getattr(sc, sec)
+        for f in dataclasses.fields(cls):
+            unit = (
+                SECTION_UNITS.get(sec, f.metadata["unit"])
+                if f.name == "value"
+                else f.metadata["unit"]
+            )
+            lines.append(
+                f"{f.name} = {_toml_value(getattr(obj, f.name))}  # {unit}: {f.metadata['doc']}"
+            )
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,200 @@
+"""Metrics of a run: step response of the estimate at each true transition, lag, detection.
+
+Definitions (all times in ms from the true transition):
+
+* rise: 10 % to 90 % of the jump; delay: to 50 %; first_98: first time at 98 % (the reading
+  that matches the paper's "settling time"); settling: 2 % band, entered for good before the
+  next transition (None if the estimate has not settled by then); overshoot in % of the jump,
+  from python-control's ``step_info``. Crossing times are interpolated between log samples.
+* lag: the time shift tau that best aligns estimate and truth in least squares,
+  x_hat(t) ~ x(t - tau), searched over 0-500 ms (refined by a parabola through the minimum).
+* detection latency: event time minus true transition time, for the first event of the right
+  kind between the transition and the next one; path error = latency x feed rate. Events that
+  match no transition are false events.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import control
+import numpy as np
+
+from .result import SimulationResult
+from .tissue import Profile
+
+LAG_MAX_S = 0.5
+
+
+def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
+    """First time y reaches level (y normalised so that the jump is upward), interpolated."""
+    idx = np.nonzero(y >= level)[0]
+    if len(idx) == 0:
+        return None
+    k = int(idx[0])
+    if k == 0:
+        return float(t[0])
+    y0, y1 = y[k - 1], y[k]
+    return float(t[k - 1] + (t[k] - t[k - 1]) * (level - y0) / (y1 - y0))
+
+
+def step_metrics(
+    t: np.ndarray, x: np.ndarray, t0: float, v0: float, v1: float, t_next: float
+) -> dict:
+    """Step-response figures of estimate x(t) for a true jump v0 -> v1 at t0, up to t_next."""
+    sel = (t >= t0 - 1e-12) & (t < t_next - 1e-12)
+    tt = t[sel] - t0
+    y = (x[sel] - v0) / (v1 - v0)
+    out: dict[str, Any] = {"t": t0, "from": v0, "to": v1}
+    if len(tt) < 3:
+        return out
+    c10, c50, c90, c98 = (_crossing(tt, y, lv) for lv in (0.1, 0.5, 0.9, 0.98))
+    out["rise_ms"] = None if c10 is None or c90 is None else 1e3 * (c90 - c10)
+    out["delay_ms"] = None if c50 is None else 1e3 * c50
+    out["first_98_ms"] = None if c98 is None else 1e3 * c98
+    info = control.step_info(y, tt, yfinal=1.0)
+    out["overshoot_pct"] = float(info["Overshoot"])
+    outside = np.nonzero(np.abs(y - 1.0) > 0.02)[0]
+    if len(outside) == 0:
+        out["settling_ms"] = 0.0
+    elif outside[-1] >= len(y) - 1:
+        out["settling_ms"] = None
+    else:
+        out["settling_ms"] = 1e3 * float(info["SettlingTime"])
+    return out
+
+
+def best_lag(
+    t: np.ndarray, x: np.ndarray, truth: Profile | np.ndarray, t_from: float
+) -> float | None:
+    """Shift tau (s) minimising the mean square of x(t) - truth(t - tau) for t >= t_from."""
+    dt = float(t[1] - t[0])
+    taus = np.arange(0.0, LAG_MAX_S + dt / 2, dt)
+    sel = t >= t_from
+    if sel.sum() < 10:
+        return None
+    ts, xs = t[sel], x[sel]
+    if isinstance(truth, Profile):
+        cost = np.array([np.mean((xs - truth(ts - tau)) ** 2) for tau in taus])
+    else:
+        tr = np.asarray(truth)
+        cost = np.array([np.mean((xs - np.interp(ts - tau, t, tr)) ** 2) for tau in taus])
+    k = int(np.argmin(cost))
+    if 0 < k < len(taus) - 1:
+        c0, c1, c2 = cost[k - 1], cost[k], cost[k + 1]
+        den = c0 - 2 * c1 + c2
+        shift = 0.5 * (c0 - c2) / den if den > 0 else 0.0
+        return float(taus[k] + shift * dt)
+    return float(taus[k])
+
+
+def _next_times(prof: Profile, t_end: float) -> list[float]:
+    return sorted(set(float(x) for x in prof.t)) + [t_end]
+
+
+def transitions_metrics(
+    t: np.ndarray, x: np.ndarray, prof: Profile, offset: float, t_end: float
+) -> list[dict]:
+    """Step metrics at each jump of a profile (values shifted by ``offset``)."""
+    out = []
+    jumps = prof.jumps()
+    jump_times = [j[0] for j in jumps] + [t_end]
+    breaks = _next_times(prof, t_end)
+    for n, (tj, v0, v1) in enumerate(jumps):
+        m = step_metrics(t, x, tj, v0 + offset, v1 + offset, jump_times[n + 1])
+        after = [b for b in breaks if b > tj + 1e-12]
+        nxt = after[0] if after else t_end
+        m["flat"] = bool(abs(float(prof(min(nxt, t_end) - 1e-9)) - v1) < 1e-12 * max(1.0, abs(v1)))
+        out.append(m)
+    return out
+
+
+def detection_metrics(
+    events: list[dict],
+    tissue_t: list[float],
+    tissue_kind: list[str],
+    feed_mm_s: float,
+    t_end: float,
+) -> dict:
+    """Match detected events to the true transitions; latency, path error, false and missed."""
+    used = [False] * len(events)
+    rows = []
+    bounds = (list(tissue_t[1:]) + [t_end + 1.0]) if tissue_t else []
+    for tt, kind, t_next in zip(tissue_t, tissue_kind, bounds, strict=True):
+        match = None
+        for j, ev in enumerate(events):
+            if not used[j] and ev["kind"] == kind and tt <= ev["t"] < t_next:
+                match = j
+                break
+        row: dict[str, Any] = {
+            "t_true": tt,
+            "kind": kind,
+            "t_event": None,
+            "latency_ms": None,
+            "path_mm": None,
+        }
+        if match is not None:
+            used[match] = True
+            lat = events[match]["t"] - tt
+            row.update(t_event=events[match]["t"], latency_ms=1e3 * lat, path_mm=lat * feed_mm_s)
+        rows.append(row)
+    false = [ev for j, ev in enumerate(events) if not used[j]]
+    lats = [r["latency_ms"] for r in rows if r["latency_ms"] is not None]
+    return {
+        "transitions": rows,
+        "false_events": len(false),
+        "false": false,
+        "missed": sum(r["latency_ms"] is None for r in rows),
+        "max_latency_ms": max(lats) if lats else None,
+        "max_path_mm": max(lats) * feed_mm_s / 1e3 if lats else None,
+    }
+
+
+def _mean(rows: list[dict], key: str) -> float | None:
+    vals = [r[key] for r in rows if r.get(key) is not None and r.get("flat", True)]
+    return float(np.mean(vals)) if vals else None
+
+
+def compute_metrics(res: SimulationResult) -> dict:
+    """All metrics of a run as a JSON-ready dict."""
+    sc = res.scenario
+    t = res["t"]
+    t_end = float(t[-1])
+    b_n = sc.motor.B if sc.observer.B_nominal == "motor" else float(sc.observer.B_nominal)
+    torque = transitions_metrics(t, res["T_hat"], sc.load, 0.0, t_end)
+    friction = transitions_metrics(t, res["B_hat"], sc.friction, sc.motor.B, t_end)
+    # what T_hat estimates: the load plus the friction the nominal model does not know
+    t_dist = res["T_L"] + (res["B"] - b_n) * res["omega"]
+    out: dict[str, Any] = {
+        "torque_transitions": torque,
+        "friction_transitions": friction,
+        "torque_lag_ms": _ms(best_lag(t, res["T_hat"], t_dist, LAG_MAX_S))
+        if sc.load.jumps()
+        else None,
+        "friction_lag_ms": _ms(best_lag(t, res["B_hat"], res["B"], LAG_MAX_S))
+        if len(set(sc.friction.value)) > 1
+        else None,
+        "detection": detection_metrics(
+            res.events, sc.tissue.t, sc.tissue.kind, sc.sim.feed_mm_s, t_end
+        ),
+        "energy": dict(res.energy, residual_rel=res.energy_residual()),
+        "rms_torque_error": float(np.sqrt(np.mean((res["T_hat"] - t_dist) ** 2))),
+    }
+    steps = torque or friction
+    out["summary"] = {
+        "rise_ms": _mean(steps, "rise_ms"),
+        "delay_ms": _mean(steps, "delay_ms"),
+        "first_98_ms": _mean(steps, "first_98_ms"),
+        "overshoot_pct": _mean(steps, "overshoot_pct"),
+        "friction_lag_ms": out["friction_lag_ms"],
+        "max_latency_ms": out["detection"]["max_latency_ms"],
+        "max_path_mm": out["detection"]["max_path_mm"],
+        "false_events": out["detection"]["false_events"],
+        "missed": out["detection"]["missed"],
+    }
+    return out
+
+
+def _ms(x: float | None) -> float | None:
+    return None if x is None or not math.isfinite(x) else 1e3 * x

@@ -1,0 +1,88 @@
+"""Three-phase star-connected BLDC motor with trapezoidal back-EMF (paper eqs 1-16, corrected).
+
+Notation follows the paper: R, L, k_e, J, B, P (poles), theta_e = (P/2) theta_m, omega the
+mechanical speed. Corrections (see README "Reading of the paper"):
+
+* eqs 1-3: the line voltage carries the back-EMF *difference*, V_ab = R(i_a - i_b) +
+  L d(i_a - i_b)/dt + e_a - e_b.
+* eqs 10-12: e_x = (k_e / 2) * omega * Trapezoidal(theta_e - shift_x).
+* eq 13: ramps 1 - (6/pi)(theta_e - 2pi/3) and -1 + (6/pi)(theta_e - 5pi/3).
+* eq 14 (shape form) for the torque, never eq 9 (which divides by the speed).
+* Table 1's K_emf = 175 is read as flux linkage 0.175 V*s, so k_e = P * 0.175 = 0.7 V*s/rad.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from numba import njit
+
+from .params import nonnegative, param, positive, positive_even_int
+
+TWO_PI = 2.0 * math.pi
+SHIFT_B = 2.0 * math.pi / 3.0
+SHIFT_C = 4.0 * math.pi / 3.0
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """Electrical and mechanical parameters (Table 1, with k_e corrected)."""
+
+    R: float = param(2.875, "Ohm", "phase resistance", positive)
+    L: float = param(0.0085, "H", "phase inductance (self minus mutual)", positive)
+    k_e: float = param(
+        0.7,
+        "V*s/rad",
+        "back-EMF constant; phase EMF amplitude is (k_e/2)*omega, T_e = k_e*I with two phases on",
+        positive,
+    )
+    J: float = param(0.0008, "kg*m^2", "rotor and bit inertia", positive)
+    B: float = param(
+        0.0001, "N*m*s/rad", "motor viscous friction (bone friction is added)", nonnegative
+    )
+    poles: int = param(4, "-", "number of poles P (pole pairs P/2)", positive_even_int)
+
+    @property
+    def pole_pairs(self) -> int:
+        return self.poles // 2
+
+    @property
+    def tau_e(self) -> float:
+        """Electrical time constant L/R in s (the same in two- and three-phase conduction)."""
+        return self.L / self.R
+
+
+@njit(cache=True, inline="always")
+def trapezoidal(theta_e: float) -> float:
+    """Unit trapezoidal back-EMF shape, eq 13 as corrected: continuous and 2*pi-periodic.
+
+    Flat +1 on [0, 2pi/3], ramp down on [2pi/3, pi], flat -1 on [pi, 5pi/3], ramp up on
+    [5pi/3, 2pi].
+    """
+    x = theta_e % TWO_PI
+    if x < SHIFT_B:
+        return 1.0
+    if x < math.pi:
+        return 1.0 - (6.0 / math.pi) * (x - SHIFT_B)
+    if x < 5.0 * math.pi / 3.0:
+        return -1.0
+    return -1.0 + (6.0 / math.pi) * (x - 5.0 * math.pi / 3.0)
+
+
+@njit(cache=True, inline="always")
+def emf_shapes(theta_e: float) -> tuple[float, float, float]:
+    """Shape functions of phases a, b, c (eqs 10-12 without the (k_e/2)*omega factor)."""
+    return (
+        trapezoidal(theta_e),
+        trapezoidal(theta_e - SHIFT_B),
+        trapezoidal(theta_e - SHIFT_C),
+    )
+
+
+@njit(cache=True, inline="always")
+def electrical_torque(
+    k_e: float, fa: float, fb: float, fc: float, i_a: float, i_b: float, i_c: float
+) -> float:
+    """Electrical torque T_e in N*m, eq 14: (k_e/2) * sum_x Trapezoidal_x * i_x."""
+    return 0.5 * k_e * (fa * i_a + fb * i_b + fc * i_c)

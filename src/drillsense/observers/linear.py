@@ -1,0 +1,25 @@
+"""Step-response figures of an observer's linear loop, from python-control (the oracle)."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+
+def step_figures(tf, t_end: float = 5.0, n: int = 50001) -> dict:
+    """rise (10-90 %), delay (50 %), first 98 %, 2 % settling (ms) and overshoot (%) of a loop."""
+    t = np.linspace(0.0, t_end, n)
+    _, y = control.step_response(tf, t)
+    info = control.step_info(y, t, yfinal=1.0)
+
+    def first(level: float) -> float:
+        k = int(np.argmax(y >= level))
+        return float(t[k - 1] + (t[k] - t[k - 1]) * (level - y[k - 1]) / (y[k] - y[k - 1]))
+
+    return {
+        "rise_ms": 1e3 * (first(0.9) - first(0.1)),
+        "delay_ms": 1e3 * first(0.5),
+        "first_98_ms": 1e3 * first(0.98),
+        "settling_ms": 1e3 * float(info["SettlingTime"]),
+        "overshoot_pct": float(info["Overshoot"]),
+    }

@@ -1,0 +1,74 @@
+"""Load and tissue along the drilling path: piecewise profiles and the true transitions.
+
+A profile is piecewise linear through its points (t, value); two points at the same time make
+a step. Before the first point the profile holds its first value, after the last its last. The
+load torque T_L(t) (N*m) and the bone's viscous friction B_bone(t) (N*m*s/rad, added to the
+motor's B) are such profiles. The tissue path lists the true transitions (time and kind) that
+detection is scored against.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .params import number_list, param, string_list
+
+TRANSITION_KINDS = ("enter_cortical", "enter_cancellous", "breakthrough")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Piecewise-linear profile through points (t[k], value[k]); repeated times make steps."""
+
+    t: list[float] = param([0.0], "s", "breakpoint times, non-decreasing", number_list)
+    value: list[float] = param([0.0], "(see section)", "values at the breakpoints", number_list)
+
+    def __call__(self, t: np.ndarray | float) -> np.ndarray:
+        """Evaluate at times t (right-continuous at steps)."""
+        tt = np.asarray(self.t, float)
+        vv = np.asarray(self.value, float)
+        t = np.asarray(t, float)
+        out = np.interp(t, tt, vv)
+        # np.interp takes the left value at a repeated time; a step applies from its time on.
+        for k in range(len(tt) - 1):
+            if tt[k] == tt[k + 1]:
+                out = np.where(t == tt[k], vv[k + 1], out)
+        return out
+
+    def jumps(self) -> list[tuple[float, float, float]]:
+        """Steps of the profile as (time, value before, value after)."""
+        out = []
+        for k in range(len(self.t) - 1):
+            if self.t[k] == self.t[k + 1] and self.value[k] != self.value[k + 1]:
+                out.append((float(self.t[k]), float(self.value[k]), float(self.value[k + 1])))
+        return out
+
+
+@dataclass(frozen=True)
+class TissuePath:
+    """The true tissue transitions along the path (what detection is scored against)."""
+
+    t: list[float] = param([], "s", "times of the true transitions", number_list)
+    kind: list[str] = param([], "-", "kind of each transition", string_list(TRANSITION_KINDS))
+
+
+@njit(cache=True, inline="always")
+def profile_at(pt: np.ndarray, pv: np.ndarray, n: int, idx: int, t: float) -> tuple[float, int]:
+    """Profile value at time t with a moving index (t never decreases within a run).
+
+    Returns the value and the index of the segment [pt[idx], pt[idx+1]) that holds t.
+    """
+    while idx + 1 < n and pt[idx + 1] <= t:
+        idx += 1
+    if t < pt[0]:
+        return pv[0], idx
+    if idx + 1 >= n:
+        return pv[n - 1], idx
+    t0 = pt[idx]
+    t1 = pt[idx + 1]
+    if t1 <= t0:
+        return pv[idx + 1], idx
+    return pv[idx] + (pv[idx + 1] - pv[idx]) * (t - t0) / (t1 - t0), idx

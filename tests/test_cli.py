@@ -1,0 +1,150 @@
+"""The command line through subprocess, as a user runs it; bad input included."""
+
+import json
+import tomllib
+
+import pytest
+
+from drillsense import load_scenario
+from drillsense.io.scenario import SECTIONS, builtin_text
+
+from .conftest import cli
+
+
+def test_scenarios_and_show_round_trip(tmp_path):
+    r = cli("scenarios")
+    assert r.returncode == 0 and "paper-torque" in r.stdout and "paper-friction" in r.stdout
+    r = cli("show", "paper-torque")
+    assert r.returncode == 0
+    path = tmp_path / "my.toml"
+    path.write_text(r.stdout)
+    assert load_scenario(str(path)) == load_scenario("paper-torque")
+
+
+@pytest.mark.parametrize("name", ["paper-torque", "paper-friction"])
+def test_builtins_spell_out_every_key(name):
+    raw = tomllib.loads(builtin_text(name))
+    import dataclasses
+
+    for sec, cls in SECTIONS.items():
+        assert set(raw[sec]) == {f.name for f in dataclasses.fields(cls)}, sec
+
+
+def test_run_writes_files(tmp_path):
+    out = tmp_path / "out"
+    r = cli(
+        "run", "paper-torque", "--out", str(out), "--set", "sim.t_end=2.5", "--set", "motor.R=3.0"
+    )
+    assert r.returncode == 0, r.stderr
+    for f in ("timeseries.csv", "metrics.json", "events.json", "run.png", "scenario.toml"):
+        assert (out / f).stat().st_size > 0
+    header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[:14] == [
+        "t",
+        "omega",
+        "theta_m",
+        "i_a",
+        "i_b",
+        "i_c",
+        "v_a",
+        "v_b",
+        "v_c",
+        "T_e",
+        "T_L",
+        "B",
+        "T_hat",
+        "B_hat",
+    ]
+    events = json.loads((out / "events.json").read_text())
+    assert [e["kind"] for e in events] == ["enter_cortical", "enter_cancellous"]
+    assert load_scenario(str(out / "scenario.toml")).motor.R == 3.0
+
+
+def test_reproduce_writes_figures_and_table(tmp_path):
+    r = cli("reproduce", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert "settling: first at 98 %" in r.stdout and "friction lag" in r.stdout
+    for f in ("fig4_load_torque.png", "fig5_friction.png", "metrics.json", "timeseries_torque.csv"):
+        assert (tmp_path / f).stat().st_size > 0
+    table = json.loads((tmp_path / "metrics.json").read_text())["table"]
+    assert {row["quantity"] for row in table} >= {"rise 10-90 % (ms)", "friction lag (ms)"}
+
+
+BAD = [
+    (["--set", "motor.R=-1"], "motor.R = -1"),
+    (["--set", "motor.poles=5"], "positive even integer"),
+    (["--set", "motor.foo=1"], "unknown key 'foo'"),
+    (["--set", "nosuch.x=1"], "unknown section 'nosuch'"),
+    (["--set", "motor.R"], "section.key=value"),
+    (["--set", "observer.error_angle=radians"], '"electrical", "mechanical"'),
+    (["--set", "sim.dt=0.001"], "L/R"),
+    (["--set", "sim.log_dt=1.5e-5"], "whole multiple"),
+    (["--set", "load.t=[0, 2, 1]", "--set", "load.value=[0, 0, 0]"], "non-decreasing"),
+    (["--set", "load.t=[0, 1]"], "same number"),
+]
+
+
+@pytest.mark.parametrize("args,needle", BAD)
+def test_bad_values_exit_2_with_one_line(args, needle, tmp_path):
+    r = cli("run", "paper-torque", "--out", str(tmp_path / "o"), *args)
+    assert r.returncode == 2
+    assert needle in r.stderr
+    assert "Traceback" not in r.stderr + r.stdout
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_files(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[motor\nR = 1")
+    unknown = tmp_path / "unknown.toml"
+    unknown.write_text("[motor]\nRR = 1.0\n")
+    wrongtype = tmp_path / "wrongtype.toml"
+    wrongtype.write_text('[sim]\nt_end = "long"\n')
+    for path, needle in (
+        (bad, "malformed TOML"),
+        (unknown, "unknown key 'RR'"),
+        (tmp_path / "missing.toml", "neither a file nor a built-in"),
+        (wrongtype, "sim.t_end = 'long'"),
+    ):
+        r = cli("run", str(path), "--out", str(tmp_path / "o"))
+        assert r.returncode == 2, path
+        assert needle in r.stderr
+        assert "Traceback" not in r.stderr
+    r = cli("show", "nope")
+    assert r.returncode == 2 and "unknown built-in" in r.stderr
+
+
+def test_bad_input_overwrites_nothing(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    keep = out / "metrics.json"
+    keep.write_text("precious")
+    r = cli("run", "paper-torque", "--out", str(out), "--set", "motor.L=0")
+    assert r.returncode == 2
+    assert keep.read_text() == "precious"
+
+
+def test_divergence_is_caught_and_named(tmp_path):
+    r = cli(
+        "run",
+        "paper-torque",
+        "--out",
+        str(tmp_path / "o"),
+        "--set",
+        "observer.kd=1e5",
+        "--set",
+        "observer.N=1e6",
+    )
+    assert r.returncode == 2
+    assert "diverged at t =" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_readme_schema_is_current():
+    """The README's schema table is the output of `drillsense schema`: no drift."""
+    from .conftest import ROOT
+
+    r = cli("schema")
+    readme = (ROOT / "README.md").read_text()
+    missing = [line for line in r.stdout.splitlines() if line not in readme]
+    assert missing == []

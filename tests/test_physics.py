@@ -1,0 +1,100 @@
+"""The drill against independent oracles: energy balance, floating phase, analytic steady states."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drillsense import load_scenario, simulate
+from drillsense.drive import COMMUTATION
+
+
+@pytest.mark.parametrize(
+    "name,sets",
+    [
+        ("paper-torque", []),
+        ("paper-friction", []),
+        ("paper-torque", ["drive.mode=voltage", "sim.start=rest", "sim.t_end=1.5"]),
+        ("paper-torque", ['drive.pwm="switching"', "sim.dt=1e-6", "sim.t_end=1.2"]),
+    ],
+)
+def test_energy_balance_closes(name, sets):
+    """Electrical energy in = copper + friction + load work + change of magnetic and kinetic."""
+    res = simulate(load_scenario(name, sets))
+    assert res.energy["electrical_in_J"] > 1.0
+    assert abs(res.energy_residual()) < 0.01
+
+
+def test_energy_balance_can_fail():
+    """The balance is a real check: leaving out the load work breaks it by far more than 1 %."""
+    res = simulate(load_scenario("paper-torque", ["sim.t_end=1.5"]))
+    e = res.energy
+    partial = (
+        e["copper_loss_J"] + e["friction_loss_J"] + e["magnetic_change_J"] + e["kinetic_change_J"]
+    )
+    assert abs(e["electrical_in_J"] - partial) / e["electrical_in_J"] > 0.1
+
+
+def test_open_phase_carries_no_current_after_its_diode_stops():
+    res = simulate(
+        load_scenario("paper-torque", ["sim.t_end=1.3", "sim.log_dt=1e-5"]), metrics=False
+    )
+    sector = res["sector"].astype(int)
+    currents = np.column_stack([res["i_a"], res["i_b"], res["i_c"]])
+    start = 0
+    checked = 0
+    for k in range(1, len(sector) + 1):
+        if k == len(sector) or sector[k] != sector[start]:
+            fl = COMMUTATION[sector[start], 2]
+            i_f = currents[start:k, fl]
+            zero = np.nonzero(i_f == 0.0)[0]
+            if len(zero):
+                assert np.all(i_f[zero[0] :] == 0.0), "current returned to an open phase"
+                before = i_f[: zero[0]]
+                # while the diode conducts, the current decays without changing sign
+                assert np.all(before >= 0) or np.all(before <= 0)
+                checked += 1
+            start = k
+    assert checked > 20
+    # Kirchhoff: the star point takes no current
+    assert np.max(np.abs(currents.sum(axis=1))) < 1e-9
+
+
+def test_no_load_speed_in_voltage_mode_matches_analytic():
+    """u = k_e*omega + 2*R*i and k_e*i = B*omega give omega = u / (k_e + 2*R*B/k_e)."""
+    res = simulate(
+        load_scenario(
+            "paper-torque",
+            [
+                "drive.mode=voltage",
+                "sim.start=rest",
+                "sim.t_end=1.0",
+                "load.t=[0.0]",
+                "load.value=[0.0]",
+            ],
+        )
+    )
+    w = res["omega"][res["t"] > 0.8].mean()
+    k_e, R, B, u = 0.7, 2.875, 1e-4, 90.0
+    assert w == pytest.approx(u / (k_e + 2 * R * B / k_e), rel=2e-3)
+
+
+def test_speed_loop_holds_reference_and_current_matches_torque_constant(paper_torque):
+    """Under 2 N*m the mean speed is the reference and the mean torque T_L + B*omega."""
+    res = paper_torque
+    sel = (res["t"] > 1.5) & (res["t"] < 2.0)
+    w_ref = 1000 * math.pi / 30
+    assert res["omega"][sel].mean() == pytest.approx(w_ref, rel=3e-3)
+    assert res["T_e"][sel].mean() == pytest.approx(2.0 + 1e-4 * w_ref, rel=0.03)
+
+
+def test_chunking_does_not_change_the_result(monkeypatch):
+    import drillsense.simulation as sim_mod
+
+    sc = load_scenario("paper-torque", ["sim.t_end=1.2"])
+    whole = simulate(sc, metrics=False)
+    monkeypatch.setattr(sim_mod, "CHUNK_STEPS", 700)
+    chunked = simulate(sc, metrics=False)
+    for name in whole.columns:
+        assert np.array_equal(whole[name], chunked[name], equal_nan=True), name
+    assert whole.events == chunked.events
