@@ -42,3 +42,14 @@ def test_commutation_drives_the_flat_phases():
         k_e, current = 0.7, 2.0
         torque = 0.5 * k_e * (f[hi] * current - f[lo] * current)
         assert abs(torque - k_e * current) < 1e-12
+
+
+def test_sector_ramp_matches_trapezoid():
+    """The kernel's per-sector ramp of the open phase equals eq 13 everywhere in the sector."""
+    from drillsense.kernel import ramp_shape
+
+    for k in range(6):
+        fl = COMMUTATION[k, 2]
+        for x in np.linspace(0, 1, 51):
+            theta = (k + x) * math.pi / 3
+            assert abs(ramp_shape(k, theta) - emf_shapes(theta)[fl]) < 1e-12

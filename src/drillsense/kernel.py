@@ -27,10 +27,12 @@ import numpy as np
 from numba import njit
 
 from . import detection
-from .drive import COMMUTATION, pi_speed_step, sector_of
+from .drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step
 from .motor import TWO_PI, emf_shapes
 from .observers import BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
-from .tissue import profile_at
+
+INV_SECTOR = 1.0 / SECTOR_WIDTH
+PI = math.pi
 
 # --- parameter vector ---------------------------------------------------------------------
 (
@@ -45,8 +47,8 @@ N_P = P_DET + 8
 (
     S_K, S_IA, S_IB, S_IC, S_W, S_TH, S_THE, S_U, S_PI, S_VA, S_VB, S_VC, S_VN,
     S_TL, S_B, S_EIN, S_ECU, S_EFR, S_ELD, S_IDXL, S_IDXF, S_NLOG, S_NEV, S_STATUS,
-    S_TFAIL,
-) = range(25)  # fmt: skip
+    S_TFAIL, S_SECT,
+) = range(26)  # fmt: skip
 S_OBS = 32
 S_DET = S_OBS + BLOCK
 N_S = S_DET + 8
@@ -88,7 +90,7 @@ def log_row(p, s, row, log):
     log[row, 13] = s[S_OBS + SLOT_B_HAT]
     log[row, 14] = p[P_WREF]
     log[row, 15] = s[S_U]
-    log[row, 16] = sector_of(the)
+    log[row, 16] = s[S_SECT]
     log[row, 17] = 0.5 * ke * w * fa
     log[row, 18] = 0.5 * ke * w * fb
     log[row, 19] = 0.5 * ke * w * fc
@@ -96,33 +98,47 @@ def log_row(p, s, row, log):
 
 
 @njit(cache=True, inline="always")
-def _electrical_step(i, v, e, hi, lo, fl, uu, half_vdc, R, tau, alpha, h):
-    """Advance the phase currents i over h (exact for frozen EMF); set terminal voltages v.
+def ramp_shape(sector: int, theta_e: float) -> float:
+    """EMF shape of the open phase of a sector at theta_e (the two others are +1 and -1).
 
-    Returns (v_n, energy in, copper energy, time-integral of each current (3 values)).
+    Inside a sector the open phase's trapezoid ramps linearly, down from +1 to -1 in even
+    sectors and up from -1 to +1 in odd ones (eq 13), so no modulo is needed per step.
+    """
+    x = (theta_e - sector * SECTOR_WIDTH) * INV_SECTOR
+    r = 1.0 - 2.0 * x
+    return r if sector % 2 == 0 else -r
+
+
+@njit(cache=True, inline="always")
+def _electrical_step(i, v, hi, lo, fl, uu, E, f_fl, half_vdc, R, tau, alpha, h):
+    """Advance the phase currents i over h with the EMF frozen; set terminal voltages v.
+
+    The driven phases have EMF +E (high) and -E (low), the open one E * f_fl. The update is
+    exact for frozen EMF; a diode turn-off inside the step splits it at that instant.
+    Returns (v_n, energy in, copper energy, time-integral of T_e / (k_e/2)).
     """
     v[hi] = 0.5 * uu
     v[lo] = -0.5 * uu
+    e_f = E * f_fl
     i_h0, i_l0, i_f0 = i[hi], i[lo], i[fl]
     three = False
     if i_f0 != 0.0:
         # the open phase still carries current: its freewheeling diode clamps it to a rail
         v[fl] = -half_vdc if i_f0 > 0.0 else half_vdc
         three = True
+    elif e_f > half_vdc:
+        v[fl] = half_vdc
+        three = True
+    elif e_f < -half_vdc:
+        v[fl] = -half_vdc
+        three = True
     else:
-        vf = -0.5 * (e[hi] + e[lo]) + e[fl]
-        if vf > half_vdc:
-            v[fl] = half_vdc
-            three = True
-        elif vf < -half_vdc:
-            v[fl] = -half_vdc
-            three = True
-        else:
-            v[fl] = vf
+        v[fl] = e_f  # floating: terminal at v_n + e_f with v_n = 0 (e_hi + e_lo = 0)
+    inf2 = (uu - 2.0 * E) / (2.0 * R)
     if three:
-        vn = (v[0] + v[1] + v[2] - e[0] - e[1] - e[2]) / 3.0
-        inf_h = (v[hi] - vn - e[hi]) / R
-        inf_l = (v[lo] - vn - e[lo]) / R
+        vn = (v[fl] - e_f) / 3.0
+        inf_h = (v[hi] - vn - E) / R
+        inf_l = (v[lo] - vn + E) / R
         inf_f = -(inf_h + inf_l)
         i_f1 = inf_f + (i_f0 - inf_f) * alpha
         if i_f0 != 0.0 and i_f1 * i_f0 <= 0.0:
@@ -130,59 +146,45 @@ def _electrical_step(i, v, e, hi, lo, fl, uu, half_vdc, R, tau, alpha, h):
             a_s = -inf_f / (i_f0 - inf_f)
             t_s = -tau * math.log(a_s)
             i_hs = inf_h + (i_h0 - inf_h) * a_s
-            i_ls = -i_hs
             p0 = v[hi] * i_h0 + v[lo] * i_l0 + v[fl] * i_f0
-            ps = v[hi] * i_hs + v[lo] * i_ls
+            ps = uu * i_hs
             e_in = 0.5 * t_s * (p0 + ps)
             e_cu = 0.5 * t_s * R * (i_h0 * i_h0 + i_l0 * i_l0 + i_f0 * i_f0 + 2.0 * i_hs * i_hs)
-            q_h = 0.5 * t_s * (i_h0 + i_hs)
-            q_l = 0.5 * t_s * (i_l0 + i_ls)
-            q_f = 0.5 * t_s * i_f0
+            q = 0.5 * t_s * ((i_h0 + i_hs) - (i_l0 - i_hs) + f_fl * i_f0)
             # rest of the step: two phases on, the third floating
             h2 = h - t_s
-            a2 = math.exp(-h2 / tau)
-            inf2 = (uu - (e[hi] - e[lo])) / (2.0 * R)
-            i_h1 = inf2 + (i_hs - inf2) * a2
-            v[fl] = -0.5 * (e[hi] + e[lo]) + e[fl]
+            i_h1 = inf2 + (i_hs - inf2) * math.exp(-h2 / tau)
+            v[fl] = e_f
             e_in += 0.5 * h2 * uu * (i_hs + i_h1)
-            e_cu += 0.5 * h2 * R * 2.0 * (i_hs * i_hs + i_h1 * i_h1)
-            q_h += 0.5 * h2 * (i_hs + i_h1)
-            q_l -= 0.5 * h2 * (i_hs + i_h1)
+            e_cu += h2 * R * (i_hs * i_hs + i_h1 * i_h1)
+            q += h2 * (i_hs + i_h1)
             i[hi] = i_h1
             i[lo] = -i_h1
             i[fl] = 0.0
-            vn = -0.5 * (e[hi] + e[lo])
-            qa = q_h if hi == 0 else (q_l if lo == 0 else q_f)
-            qb = q_h if hi == 1 else (q_l if lo == 1 else q_f)
-            qc = q_h if hi == 2 else (q_l if lo == 2 else q_f)
-            return vn, e_in, e_cu, qa, qb, qc
+            return 0.0, e_in, e_cu, q
         i_h1 = inf_h + (i_h0 - inf_h) * alpha
         i_l1 = inf_l + (i_l0 - inf_l) * alpha
         i_f1 = -(i_h1 + i_l1)
-    else:
-        vn = -0.5 * (e[hi] + e[lo])
-        inf2 = (uu - (e[hi] - e[lo])) / (2.0 * R)
-        i_h1 = inf2 + (i_h0 - inf2) * alpha
-        i_l1 = -i_h1
-        i_f1 = 0.0
-    p0 = v[hi] * i_h0 + v[lo] * i_l0 + v[fl] * i_f0
-    p1 = v[hi] * i_h1 + v[lo] * i_l1 + v[fl] * i_f1
-    e_in = 0.5 * h * (p0 + p1)
-    e_cu = 0.5 * h * R * (i_h0**2 + i_l0**2 + i_f0**2 + i_h1**2 + i_l1**2 + i_f1**2)
+        p0 = v[hi] * i_h0 + v[lo] * i_l0 + v[fl] * i_f0
+        p1 = v[hi] * i_h1 + v[lo] * i_l1 + v[fl] * i_f1
+        e_cu = 0.5 * h * R * (i_h0**2 + i_l0**2 + i_f0**2 + i_h1**2 + i_l1**2 + i_f1**2)
+        q = 0.5 * h * ((i_h0 + i_h1) - (i_l0 + i_l1) + f_fl * (i_f0 + i_f1))
+        i[hi] = i_h1
+        i[lo] = i_l1
+        i[fl] = i_f1
+        return vn, 0.5 * h * (p0 + p1), e_cu, q
+    # two phases on (i_lo = -i_hi), the third floating with no current
+    i_h1 = inf2 + (i_h0 - inf2) * alpha
+    e_in = 0.5 * h * uu * (i_h0 + i_h1)
+    e_cu = h * R * (i_h0 * i_h0 + i_h1 * i_h1)
     i[hi] = i_h1
-    i[lo] = i_l1
-    i[fl] = i_f1
-    q_h = 0.5 * h * (i_h0 + i_h1)
-    q_l = 0.5 * h * (i_l0 + i_l1)
-    q_f = 0.5 * h * (i_f0 + i_f1)
-    qa = q_h if hi == 0 else (q_l if lo == 0 else q_f)
-    qb = q_h if hi == 1 else (q_l if lo == 1 else q_f)
-    qc = q_h if hi == 2 else (q_l if lo == 2 else q_f)
-    return vn, e_in, e_cu, qa, qb, qc
+    i[lo] = -i_h1
+    i[fl] = 0.0
+    return 0.0, e_in, e_cu, h * (i_h0 + i_h1)
 
 
-@njit(cache=True)
-def advance(p, s, prof_t, prof_v, prof_n, n_steps, log, ev):
+@njit(cache=True, nogil=True)
+def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
     """Integrate n_steps steps from state s (updated in place); returns the status code."""
     R = p[P_R]
     L = p[P_L]
@@ -207,26 +209,25 @@ def advance(p, s, prof_t, prof_v, prof_n, n_steps, log, ev):
     hc = h * n_ctrl
     tau = L / R
     alpha = math.exp(-h / tau)
+    inv_j = 1.0 / J
     op = p[P_OBS : P_OBS + BLOCK]
     dp = p[P_DET : P_DET + 8]
     os = s[S_OBS : S_OBS + BLOCK]
     ds = s[S_DET : S_DET + 8]
     nl = int(prof_n[0])
     nf = int(prof_n[1])
-    lt = prof_t[0]
-    lv = prof_v[0]
-    ft = prof_t[1]
-    fv = prof_v[1]
+    lt, lv, ls = prof_t[0], prof_v[0], prof_s[0]
+    ft, fv, fs = prof_t[1], prof_v[1], prof_s[1]
 
     i = np.empty(3)
     v = np.empty(3)
-    e = np.empty(3)
     i[0], i[1], i[2] = s[S_IA], s[S_IB], s[S_IC]
     v[0], v[1], v[2] = s[S_VA], s[S_VB], s[S_VC]
     k = int(s[S_K])
     w = s[S_W]
     th = s[S_TH]
     the = s[S_THE]
+    sec = int(s[S_SECT])
     u = s[S_U]
     integ = s[S_PI]
     vn = s[S_VN]
@@ -241,12 +242,17 @@ def advance(p, s, prof_t, prof_v, prof_n, n_steps, log, ev):
     row = int(s[S_NLOG])
     n_ev = int(s[S_NEV])
     status = STATUS_OK
+    to_ctrl = (n_ctrl - k % n_ctrl) % n_ctrl  # steps until the next control sample
+    to_log = n_log - k % n_log
 
     for _ in range(n_steps):
         t = k * h
-        if k % n_ctrl == 0:
-            fa, fb, fc = emf_shapes(the)
-            te_meas = 0.5 * ke * (fa * i[0] + fb * i[1] + fc * i[2])
+        if to_ctrl == 0:
+            to_ctrl = n_ctrl
+            hi = COMMUTATION[sec, 0]
+            lo = COMMUTATION[sec, 1]
+            fl = COMMUTATION[sec, 2]
+            te_meas = 0.5 * ke * (i[hi] - i[lo] + ramp_shape(sec, the) * i[fl])
             if mode == 0:
                 integ, u = pi_speed_step(kp, ki, vdc, integ, wref - w, hc)
             else:
@@ -259,49 +265,93 @@ def advance(p, s, prof_t, prof_v, prof_n, n_steps, log, ev):
                 ev[n_ev, 1] = code
                 ev[n_ev, 2] = x
                 n_ev += 1
+        to_ctrl -= 1
         if switching:
             ph = (t * fpwm) % 1.0
             uu = vdc if ph < 0.5 * (1.0 + u / vdc) else -vdc
         else:
             uu = u
-        sec = sector_of(the)
+        E = 0.5 * ke * w
+        dth = pp * w * h
+        th_lo = sec * SECTOR_WIDTH
+        th_end = the + dth
+        # a hall edge inside the step: split the step at the commutation instant
+        if th_end > th_lo + SECTOR_WIDTH:
+            r = (th_lo + SECTOR_WIDTH - the) / dth
+            nxt = sec + 1 if sec < 5 else 0
+            b = th_lo + SECTOR_WIDTH if sec < 5 else 0.0
+        elif th_end < th_lo:
+            r = (the - th_lo) / (-dth)
+            nxt = sec - 1 if sec > 0 else 5
+            b = th_lo if sec > 0 else TWO_PI
+        else:
+            r = 1.0
+            nxt = sec
+            b = 0.0
         hi = COMMUTATION[sec, 0]
         lo = COMMUTATION[sec, 1]
         fl = COMMUTATION[sec, 2]
-        fa, fb, fc = emf_shapes(the + 0.5 * pp * w * h)
-        eh = 0.5 * ke * w
-        e[0] = eh * fa
-        e[1] = eh * fb
-        e[2] = eh * fc
-        vn, de_in, de_cu, qa, qb, qc = _electrical_step(
-            i, v, e, hi, lo, fl, uu, half_vdc, R, tau, alpha, h
-        )
-        te_avg = 0.5 * ke * (fa * qa + fb * qb + fc * qc) / h
+        if r >= 1.0:
+            f_fl = ramp_shape(sec, the + 0.5 * dth)
+            vn, de_in, de_cu, q = _electrical_step(
+                i, v, hi, lo, fl, uu, E, f_fl, half_vdc, R, tau, alpha, h
+            )
+        else:
+            h1 = r * h
+            f_fl = ramp_shape(sec, the + 0.5 * r * dth)
+            vn, de_in, de_cu, q = _electrical_step(
+                i, v, hi, lo, fl, uu, E, f_fl, half_vdc, R, tau, math.exp(-h1 / tau), h1
+            )
+            h2 = h - h1
+            sec = nxt
+            hi = COMMUTATION[sec, 0]
+            lo = COMMUTATION[sec, 1]
+            fl = COMMUTATION[sec, 2]
+            f_fl = ramp_shape(sec, b + 0.5 * (1.0 - r) * dth)
+            vn, de_in2, de_cu2, q2 = _electrical_step(
+                i, v, hi, lo, fl, uu, E, f_fl, half_vdc, R, tau, math.exp(-h2 / tau), h2
+            )
+            de_in += de_in2
+            de_cu += de_cu2
+            q += q2
+        te_avg = 0.5 * ke * q / h
         tm = t + 0.5 * h
-        TL, idx_l = profile_at(lt, lv, nl, idx_l, tm)
-        bb, idx_f = profile_at(ft, fv, nf, idx_f, tm)
-        Btot = Bm + bb
-        c = 0.5 * h * Btot / J
-        w_new = (w * (1.0 - c) + h * (te_avg - TL) / J) / (1.0 + c)
+        while idx_l + 1 < nl and lt[idx_l + 1] <= tm:
+            idx_l += 1
+        TL = lv[idx_l] + ls[idx_l] * (tm - lt[idx_l])
+        while idx_f + 1 < nf and ft[idx_f + 1] <= tm:
+            idx_f += 1
+        Btot = Bm + fv[idx_f] + fs[idx_f] * (tm - ft[idx_f])
+        c = 0.5 * h * Btot * inv_j
+        w_new = (w * (1.0 - c) + h * (te_avg - TL) * inv_j) / (1.0 + c)
         w_avg = 0.5 * (w + w_new)
         th += h * w_avg
         the += pp * h * w_avg
-        if the >= TWO_PI:
-            the -= TWO_PI
-        elif the < 0.0:
-            the += TWO_PI
+        # keep theta_e inside the commutated sector (the split used the start-of-step speed)
+        th_lo = sec * SECTOR_WIDTH
+        if r < 1.0:
+            if nxt == 0 and the > PI:
+                the -= TWO_PI
+            elif nxt == 5 and the < PI:
+                the += TWO_PI
+        if the < th_lo:
+            the = th_lo
+        elif the > th_lo + SECTOR_WIDTH:
+            the = th_lo + SECTOR_WIDTH
         e_in += de_in
         e_cu += de_cu
         e_fr += 0.5 * h * Btot * (w * w + w_new * w_new)
         e_ld += h * TL * w_avg
         w = w_new
         k += 1
-        if k % n_log == 0:
+        to_log -= 1
+        if to_log == 0:
+            to_log = n_log
             s[S_K] = k
             s[S_IA], s[S_IB], s[S_IC] = i[0], i[1], i[2]
             s[S_VA], s[S_VB], s[S_VC] = v[0], v[1], v[2]
             s[S_W], s[S_TH], s[S_THE], s[S_U], s[S_VN] = w, th, the, u, vn
-            s[S_TL], s[S_B] = TL, Btot
+            s[S_TL], s[S_B], s[S_SECT] = TL, Btot, sec
             if row < log.shape[0]:
                 log_row(p, s, row, log)
                 row += 1
@@ -317,7 +367,7 @@ def advance(p, s, prof_t, prof_v, prof_n, n_steps, log, ev):
     s[S_IA], s[S_IB], s[S_IC] = i[0], i[1], i[2]
     s[S_VA], s[S_VB], s[S_VC] = v[0], v[1], v[2]
     s[S_W], s[S_TH], s[S_THE], s[S_U], s[S_PI], s[S_VN] = w, th, the, u, integ, vn
-    s[S_TL], s[S_B] = TL, Btot
+    s[S_TL], s[S_B], s[S_SECT] = TL, Btot, sec
     s[S_EIN], s[S_ECU], s[S_EFR], s[S_ELD] = e_in, e_cu, e_fr, e_ld
     s[S_IDXL], s[S_IDXF] = idx_l, idx_f
     s[S_NLOG] = row

@@ -8,7 +8,7 @@ from collections.abc import Callable
 import numpy as np
 
 from . import detection, kernel
-from .drive import MODES, PWM_KINDS
+from .drive import MODES, PWM_KINDS, sector_of
 from .errors import SimulationError
 from .io.scenario import Scenario
 from .observers import BLOCK, KIND_CODE, pid
@@ -24,7 +24,7 @@ def _nominal(value, motor_value: float) -> float:
     return float(motor_value if value == "motor" else value)
 
 
-def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The scenario as kernel inputs: parameter vector, initial state, profile arrays."""
     m, d, o, s = sc.motor, sc.drive, sc.observer, sc.sim
     p = np.zeros(kernel.N_P)
@@ -60,14 +60,14 @@ def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, 
     )
     detection.pack(p[kernel.P_DET : kernel.P_DET + 8], sc.detector, hc)
 
-    n = max(len(sc.load.t), len(sc.friction.t))
-    prof_t = np.zeros((2, n))
-    prof_v = np.zeros((2, n))
+    segs = [sc.load.segments(), sc.friction.segments()]
+    n = max(len(g[0]) for g in segs)
+    prof = np.zeros((3, 2, n))  # breakpoints, values, slopes of load and friction
     prof_n = np.zeros(2, dtype=np.int64)
-    for row, prof in enumerate((sc.load, sc.friction)):
-        prof_t[row, : len(prof.t)] = prof.t
-        prof_v[row, : len(prof.t)] = prof.value
-        prof_n[row] = len(prof.t)
+    for row, g in enumerate(segs):
+        for j in range(3):
+            prof[j, row, : len(g[0])] = g[j]
+        prof_n[row] = len(g[0])
 
     st = np.zeros(kernel.N_S)
     if s.start == "steady":
@@ -75,13 +75,14 @@ def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, 
     else:
         w0 = 0.0
     st[kernel.S_W] = w0
+    st[kernel.S_SECT] = sector_of(0.0)
     # the PI integrator starts at the no-load line voltage, so a steady start is steady
     st[kernel.S_PI] = m.k_e * w0 if d.mode == "speed" else 0.0
     st[kernel.S_U] = st[kernel.S_PI]
     st[kernel.S_TL] = float(sc.load(0.0))
     st[kernel.S_B] = m.B + float(sc.friction(0.0))
     pid.init_state(st[kernel.S_OBS : kernel.S_OBS + BLOCK], 0.0, w0)
-    return p, st, prof_t, prof_v, prof_n
+    return p, st, prof, prof_n
 
 
 def n_steps_of(sc: Scenario) -> int:
@@ -92,7 +93,7 @@ def simulate(
     sc: Scenario, progress: ProgressFn | None = None, metrics: bool = True
 ) -> SimulationResult:
     """Simulate a scenario; returns the logged time series, events, energy and metrics."""
-    p, st, prof_t, prof_v, prof_n = pack(sc)
+    p, st, prof, prof_n = pack(sc)
     n_total = n_steps_of(sc)
     n_log = int(p[kernel.P_NLOG])
     log = np.full((n_total // n_log + 1, kernel.N_COLS), np.nan)
@@ -106,7 +107,7 @@ def simulate(
     done = 0
     while done < n_total:
         n = min(chunk, n_total - done)
-        status = kernel.advance(p, st, prof_t, prof_v, prof_n, n, log, ev)
+        status = kernel.advance(p, st, prof[0], prof[1], prof[2], prof_n, n, log, ev)
         done += n
         if status != kernel.STATUS_OK:
             _raise_nonfinite(st, log)

@@ -12,7 +12,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .params import number_list, param, string_list
 
@@ -38,6 +37,23 @@ class Profile:
                 out = np.where(t == tt[k], vv[k + 1], out)
         return out
 
+    def segments(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Breakpoints, values and slopes of each segment, with a flat start at t = 0.
+
+        The kernel evaluates segment k as value[k] + slope[k] * (t - t[k]); a step is a
+        segment of zero length and the last segment is flat.
+        """
+        tt = [float(x) for x in self.t]
+        vv = [float(x) for x in self.value]
+        if tt[0] > 0.0:
+            tt.insert(0, 0.0)
+            vv.insert(0, vv[0])
+        slope = [
+            (vv[k + 1] - vv[k]) / (tt[k + 1] - tt[k]) if tt[k + 1] > tt[k] else 0.0
+            for k in range(len(tt) - 1)
+        ] + [0.0]
+        return np.array(tt), np.array(vv), np.array(slope)
+
     def jumps(self) -> list[tuple[float, float, float]]:
         """Steps of the profile as (time, value before, value after)."""
         out = []
@@ -53,22 +69,3 @@ class TissuePath:
 
     t: list[float] = param([], "s", "times of the true transitions", number_list)
     kind: list[str] = param([], "-", "kind of each transition", string_list(TRANSITION_KINDS))
-
-
-@njit(cache=True, inline="always")
-def profile_at(pt: np.ndarray, pv: np.ndarray, n: int, idx: int, t: float) -> tuple[float, int]:
-    """Profile value at time t with a moving index (t never decreases within a run).
-
-    Returns the value and the index of the segment [pt[idx], pt[idx+1]) that holds t.
-    """
-    while idx + 1 < n and pt[idx + 1] <= t:
-        idx += 1
-    if t < pt[0]:
-        return pv[0], idx
-    if idx + 1 >= n:
-        return pv[n - 1], idx
-    t0 = pt[idx]
-    t1 = pt[idx + 1]
-    if t1 <= t0:
-        return pv[idx + 1], idx
-    return pv[idx] + (pv[idx + 1] - pv[idx]) * (t - t0) / (t1 - t0), idx
