@@ -98,3 +98,34 @@ def test_chunking_does_not_change_the_result(monkeypatch):
     for name in whole.columns:
         assert np.array_equal(whole[name], chunked[name], equal_nan=True), name
     assert whole.events == chunked.events
+
+
+def test_simulate_many_equals_one_by_one():
+    from drillsense import simulate_many
+
+    base = load_scenario("paper-torque", ["sim.t_end=1.5"])
+    scenarios = [
+        base.replace(observer__kp=kp, motor__J=J) for kp in (0.006, 0.0081) for J in (7e-4, 9e-4)
+    ]
+    together = simulate_many(scenarios, workers=2)
+    for sc, res in zip(scenarios, together, strict=True):
+        alone = simulate(sc)
+        for name in alone.columns:
+            assert np.array_equal(alone[name], res[name], equal_nan=True), name
+        assert alone.events == res.events and alone.energy == res.energy
+    # the batch really holds different runs
+    assert not np.array_equal(together[0]["T_hat"], together[3]["T_hat"])
+
+
+def test_kernel_matches_scipy_reference():
+    """The kernel against solve_ivp on the same model (same discrete control) at tight tolerance."""
+    from drillsense.bench.scipy_reference import simulate_scipy
+
+    sets = ["sim.t_end=0.3", "load.t=[0.0, 0.1, 0.1]", "load.value=[0.0, 0.0, 2.0]", "tissue.t=[]",
+            "tissue.kind=[]"]  # fmt: skip
+    sc = load_scenario("paper-torque", sets)
+    ker = simulate(sc, metrics=False)
+    ref = simulate_scipy(sc, rtol=1e-8)
+    for name in ("omega", "i_a", "i_b", "i_c", "T_hat"):
+        a, b = ker[name], ref[name]
+        assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)) < 1e-3, name

@@ -8,7 +8,7 @@
 from .errors import DrillsenseError, ScenarioError, SimulationError
 from .io.scenario import Scenario, load_scenario
 from .result import SimulationResult
-from .simulation import simulate
+from .simulation import simulate, simulate_many
 
 __all__ = [
     "DrillsenseError",
@@ -18,5 +18,6 @@ __all__ = [
     "SimulationResult",
     "load_scenario",
     "simulate",
+    "simulate_many",
 ]
 __version__ = "0.1.0"

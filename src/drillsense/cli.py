@@ -145,6 +145,60 @@ def run(
 
 
 @app.command()
+def bench(
+    quick: Annotated[bool, typer.Option(help="Shorter scipy runs and batch.")] = False,
+    json_file: Annotated[
+        Path | None, typer.Option("--json", help="Write the figures as JSON.")
+    ] = None,
+) -> None:
+    """Measure the kernel: speed, scipy at matched accuracy, batches, memory, start-up."""
+    from .bench.run import TARGETS, run_bench
+    from .io.results import write_json
+
+    with err_console.status("benchmarking") as status:
+        res = run_bench(quick, say=lambda msg: status.update(f"benchmarking: {msg}"))
+    t = Table(title=f"drillsense bench ({res['machine']})")
+    for col in ("figure", "value", "unit", "target", "met"):
+        t.add_column(col, justify="right" if col in ("value", "target") else "left")
+    for key, label, unit, scale, target, ok in TARGETS:
+        value = res.get(key)
+        shown = "-" if value is None else f"{value * scale:.3g}"
+        met = "" if ok is None or value is None else ("yes" if ok(value) else "NO")
+        t.add_row(label, shown, unit, target, met)
+    out_console.print(t)
+    for name in ("continuous", "discrete"):
+        d = res[f"scipy_{name}"]
+        v = Table(
+            title=f"kernel vs solve_ivp, {name} control, paper-torque {res['scipy_t_end_s']:g} s"
+        )
+        for col in (
+            "solver",
+            "step / rtol",
+            "wall (s)",
+            "err omega",
+            "err currents",
+            "err T_hat",
+            "ratio",
+        ):
+            v.add_column(col, justify="left" if col == "solver" else "right")
+        for c in d["kernels"]:
+            e = c["errors"]
+            ratio = (
+                "-" if c["ratio"] is None else f"{c['ratio']:.0f} (scipy rtol {c['scipy_rtol']:g})"
+            )
+            v.add_row("kernel", f"{c['dt'] * 1e6:g} us", f"{c['wall_s']:.4f}", f"{e['omega']:.2g}",
+                      f"{e['currents']:.2g}", f"{e['T_hat']:.2g}", ratio)  # fmt: skip
+        for x in d["tried"]:
+            e = x["errors"]
+            v.add_row("solve_ivp RK45", f"{x['rtol']:g}", f"{x['wall_s']:.2f}", f"{e['omega']:.2g}",
+                      f"{e['currents']:.2g}", f"{e['T_hat']:.2g}", "")  # fmt: skip
+        out_console.print(v)
+    if json_file is not None:
+        write_json(json_file, res)
+        out_console.print(f"wrote {json_file}")
+
+
+@app.command()
 def scenarios() -> None:
     """List the built-in scenarios."""
     from .io.scenario import builtin_names, load_scenario

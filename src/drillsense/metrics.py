@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import control
 import numpy as np
 
 from .result import SimulationResult
@@ -53,6 +52,8 @@ def step_metrics(
     out["rise_ms"] = None if c10 is None or c90 is None else 1e3 * (c90 - c10)
     out["delay_ms"] = None if c50 is None else 1e3 * c50
     out["first_98_ms"] = None if c98 is None else 1e3 * c98
+    import control  # imported here: a plain simulation does not need it
+
     info = control.step_info(y, tt, yfinal=1.0)
     out["overshoot_pct"] = float(info["Overshoot"])
     outside = np.nonzero(np.abs(y - 1.0) > 0.02)[0]

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import control
+import numpy as np
 
 from .io.figures import disturbance_figure
 from .io.results import prepare_out_dir, write_json, write_timeseries
@@ -41,7 +42,9 @@ def _linear_friction_lag(res: SimulationResult) -> float | None:
     gain = m.pole_pairs if o.error_angle == "electrical" else 1.0
     tf = pid.loop_tf(m.J, m.B, o.kp, o.ki, o.kd, o.N, gain)
     t, w = res["t"], res["omega"]
-    t_hat = control.forced_response(tf, t, (res["B"] - m.B) * w).outputs
+    # an exactly uniform grid keeps python-control on its fast (single expm) path
+    grid = np.arange(len(t)) * sc.sim.log_dt
+    t_hat = control.forced_response(tf, grid, (res["B"] - m.B) * w).outputs
     lag = best_lag(t, m.B + t_hat / w, res["B"], LAG_MAX_S)
     return None if lag is None else 1e3 * lag
 

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numpy as np
 
@@ -148,3 +150,27 @@ def _raise_nonfinite(st: np.ndarray, log: np.ndarray) -> None:
         f"the simulation diverged at t = {t:.6g} s: non-finite {', '.join(bad) or 'state'} "
         "(try a smaller sim.dt or check the gains)"
     )
+
+
+def simulate_many(
+    scenarios: Sequence[Scenario],
+    workers: int | None = None,
+    metrics: bool = True,
+    done: Callable[[int, int], None] | None = None,
+) -> list[SimulationResult]:
+    """Simulate many scenarios on all cores; the same results as one by one, bit for bit.
+
+    The kernel releases the GIL (numba ``nogil``), so threads run kernels truly in parallel
+    without copying scenarios into other processes. ``done(finished, total)`` is called as
+    runs finish. Results come back in the order of ``scenarios``.
+    """
+    workers = workers or os.cpu_count() or 1
+    total = len(scenarios)
+    results: list[SimulationResult | None] = [None] * total
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(simulate, sc, None, metrics): k for k, sc in enumerate(scenarios)}
+        for n, fut in enumerate(as_completed(futures), start=1):
+            results[futures[fut]] = fut.result()
+            if done is not None:
+                done(n, total)
+    return results  # type: ignore[return-value]

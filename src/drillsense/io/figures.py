@@ -57,7 +57,7 @@ def disturbance_figure(res: SimulationResult, path: Path, quantity: str, title: 
     axes[2].legend(loc="upper right", fontsize=8, ncol=3)
     axes[2].grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
 

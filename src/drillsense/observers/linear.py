@@ -6,7 +6,7 @@ import control
 import numpy as np
 
 
-def step_figures(tf, t_end: float = 5.0, n: int = 50001) -> dict:
+def step_figures(tf, t_end: float = 5.0, n: int = 5001) -> dict:
     """rise (10-90 %), delay (50 %), first 98 %, 2 % settling (ms) and overshoot (%) of a loop."""
     t = np.linspace(0.0, t_end, n)
     _, y = control.step_response(tf, t)

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 
-import control
 from numba import njit
 
 # parameter block of the observer inside the kernel's parameter vector
@@ -74,6 +73,8 @@ def step(op, os, T_e: float, theta_m: float, omega: float, h: float) -> float:
 
 def loop_tf(J: float, B: float, kp: float, ki: float, kd: float, n: float, gain: float):
     """T_hat / T_d of the observer's linear loop as a python-control TransferFunction."""
+    import control  # imported here: a plain simulation does not need it (start-up, memory)
+
     s = control.tf("s")
     c = gain * (kp + ki / s + kd * n * s / (s + n))
     plant = 1 / (J * s**2 + B * s)

@@ -1,0 +1,310 @@
+"""The drill integrated by scipy's ``solve_ivp``: the reference a user would write today.
+
+The same model as the kernel: the same plant equations (two or three phases conducting, the
+open phase clamped by its diode until its current reaches zero), the same discrete speed
+loop, observer and detector (the very compiled functions the kernel calls, at the control
+rate). The continuous plant is integrated adaptively (RK45 by default) between events and
+restarted at each of them, as motulator does: every control sample (the inverter voltage is
+held between samples), every commutation (hall edge) and every diode turn-off. It is never
+pinned to a step by ``max_step``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .. import detection, kernel
+from ..drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step
+from ..io.scenario import Scenario
+from ..motor import SHIFT_B, SHIFT_C, TWO_PI, trapezoidal
+from ..observers import BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
+from ..simulation import pack
+
+SIX_PI = 6.0 / math.pi
+FIVE_PI_3 = 5.0 * math.pi / 3.0
+
+
+def _trap(theta_e: float) -> float:
+    """Eq 13 in plain Python (calling the compiled one from Python costs more)."""
+    x = theta_e % TWO_PI
+    if x < SHIFT_B:
+        return 1.0
+    if x < math.pi:
+        return 1.0 - SIX_PI * (x - SHIFT_B)
+    if x < FIVE_PI_3:
+        return -1.0
+    return -1.0 + SIX_PI * (x - FIVE_PI_3)
+
+
+def _profile(prof: np.ndarray, row: int, n: int, t: float) -> float:
+    pt, pv, ps = prof[0, row, :n], prof[1, row, :n], prof[2, row, :n]
+    k = int(np.searchsorted(pt, t, side="right")) - 1
+    k = min(max(k, 0), n - 1)
+    return float(pv[k] + ps[k] * (t - pt[k]))
+
+
+def simulate_scipy(
+    sc: Scenario, rtol: float, atol: float | None = None, method: str = "RK45"
+) -> dict:
+    """Integrate a scenario with solve_ivp; returns the logged signals by name.
+
+    atol defaults to rtol times the signals' scales (1 A for currents, 1 rad/s, 1 rad).
+    """
+    p, st, prof, prof_n = pack(sc)
+    R, L, ke, J = p[kernel.P_R], p[kernel.P_L], p[kernel.P_KE], p[kernel.P_J]
+    Bm, pp, vdc = p[kernel.P_B], p[kernel.P_PP], p[kernel.P_VDC]
+    half = 0.5 * vdc
+    mode = int(p[kernel.P_MODE])
+    wref, kp, ki = p[kernel.P_WREF], p[kernel.P_KP], p[kernel.P_KI]
+    v_open = min(max(p[kernel.P_VOPEN], -vdc), vdc)
+    h = p[kernel.P_DT]
+    n_ctrl, n_log = int(p[kernel.P_NCTRL]), int(p[kernel.P_NLOG])
+    hc = h * n_ctrl
+    kind = int(p[kernel.P_OBS_KIND])
+    det_signal = int(p[kernel.P_DET_SIGNAL])
+    op = p[kernel.P_OBS : kernel.P_OBS + BLOCK]
+    dp = p[kernel.P_DET : kernel.P_DET + 8]
+    os_ = st[kernel.S_OBS : kernel.S_OBS + BLOCK].copy()
+    ds = st[kernel.S_DET : kernel.S_DET + 8].copy()
+    nl, nf = int(prof_n[0]), int(prof_n[1])
+    atol = rtol if atol is None else atol
+
+    # plant state: i_a, i_b, i_c, omega, theta_m, theta_e (unwrapped)
+    y = np.array([0.0, 0.0, 0.0, st[kernel.S_W], 0.0, 0.0])
+    integ = st[kernel.S_PI]
+    u = st[kernel.S_U]
+    n_samples = int(round(sc.sim.t_end / hc))
+    log_every = max(1, n_log // n_ctrl)
+    rows = []
+    events = []
+    nfev = 0
+
+    def sector_of(th_e: float) -> int:
+        return int((th_e % (2 * math.pi)) / SECTOR_WIDTH) % 6
+
+    def log(t):
+        th_e = y[5]
+        fa, fb, fc = trapezoidal(th_e), trapezoidal(th_e - SHIFT_B), trapezoidal(th_e - SHIFT_C)
+        te = 0.5 * ke * (fa * y[0] + fb * y[1] + fc * y[2])
+        rows.append((t, y[3], y[4], y[0], y[1], y[2], te, os_[SLOT_T_HAT], os_[SLOT_B_HAT]))
+
+    sector = sector_of(y[5])
+    # the unwrapped angle of the current sector's lower hall edge, advanced edge by edge so
+    # that an event located a hair before the edge can never put it a turn off
+    lo_edge = math.floor(y[5] / SECTOR_WIDTH) * SECTOR_WIDTH
+    for n in range(n_samples):
+        t0 = n * hc
+        if n % log_every == 0:
+            log(t0)
+        hi, lo, fl = COMMUTATION[sector]
+        fa, fb, fc = trapezoidal(y[5]), trapezoidal(y[5] - SHIFT_B), trapezoidal(y[5] - SHIFT_C)
+        f = (fa, fb, fc)
+        te_meas = 0.5 * ke * (f[0] * y[0] + f[1] * y[1] + f[2] * y[2])
+        if mode == 0:
+            integ, u = pi_speed_step(kp, ki, vdc, integ, wref - y[3], hc)
+        else:
+            u = v_open
+        t_hat = observer_step(kind, op, os_, te_meas, y[4], y[3], hc)
+        x = t_hat if det_signal == 0 else os_[SLOT_B_HAT]
+        code = detection.step(dp, ds, t0, x)
+        if code:
+            events.append((t0, code))
+        t, t1 = t0, t0 + hc
+        while t < t1 - 1e-15:
+            hi, lo, fl = (int(c) for c in COMMUTATION[sector])
+            diode = y[fl] != 0.0
+            v = [0.0, 0.0, 0.0]
+            v[hi], v[lo] = 0.5 * u, -0.5 * u
+            if diode:
+                v[fl] = -half if y[fl] > 0 else half
+            hi_edge = lo_edge + SECTOR_WIDTH
+            TL = _profile(prof, 0, nl, 0.5 * (t + t1))
+            Bt = Bm + _profile(prof, 1, nf, 0.5 * (t + t1))
+
+            def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, v=v, TL=TL, Bt=Bt, u=u):
+                th = z[5]
+                fa, fb, fc = _trap(th), _trap(th - SHIFT_B), _trap(th - SHIFT_C)
+                E = 0.5 * ke * z[3]
+                e = (E * fa, E * fb, E * fc)
+                di = [0.0, 0.0, 0.0]
+                if diode:
+                    vn = (v[0] + v[1] + v[2] - e[0] - e[1] - e[2]) / 3.0
+                    for x_ in range(3):
+                        di[x_] = (v[x_] - vn - e[x_] - R * z[x_]) / L
+                else:
+                    d = (u - (e[hi] - e[lo]) - 2.0 * R * z[hi]) / (2.0 * L)
+                    di[hi], di[lo] = d, -d
+                te = 0.5 * ke * (fa * z[0] + fb * z[1] + fc * z[2])
+                dw = (te - Bt * z[3] - TL) / J
+                return [di[0], di[1], di[2], dw, z[3], pp * z[3]]
+
+            def edge_up(_t, z, e=hi_edge):
+                return z[5] - e
+
+            def edge_down(_t, z, e=lo_edge):
+                return z[5] - e
+
+            def diode_off(_t, z, fl=fl):
+                return z[fl]
+
+            edge_up.terminal, edge_up.direction = True, 1
+            edge_down.terminal, edge_down.direction = True, -1
+            diode_off.terminal, diode_off.direction = True, 0
+            evs = [edge_up, edge_down] + ([diode_off] if diode else [])
+            sol = solve_ivp(rhs, (t, t1), y, method=method, rtol=rtol, atol=atol, events=evs)
+            nfev += sol.nfev
+            y = sol.y[:, -1].copy()
+            t = float(sol.t[-1])
+            if sol.status == 1:
+                if len(sol.t_events[0]):
+                    sector = (sector + 1) % 6
+                    lo_edge += SECTOR_WIDTH
+                elif len(sol.t_events[1]):
+                    sector = (sector - 1) % 6
+                    lo_edge -= SECTOR_WIDTH
+                elif diode:
+                    y[fl] = 0.0
+                    y[hi] = 0.5 * (y[hi] - y[lo])
+                    y[lo] = -y[hi]
+            elif sol.status < 0:
+                raise RuntimeError(sol.message)
+    log(n_samples * hc)
+    a = np.array(rows)
+    names = ("t", "omega", "theta_m", "i_a", "i_b", "i_c", "T_e", "T_hat", "B_hat")
+    out = {name: a[:, j] for j, name in enumerate(names)}
+    out["events"] = events
+    out["nfev"] = nfev
+    return out
+
+
+def simulate_scipy_continuous(
+    sc: Scenario, rtol: float, atol: float | None = None, method: str = "RK45"
+) -> dict:
+    """The drill with the speed loop and the observer in continuous time, by solve_ivp.
+
+    The variant a scipy user would write to avoid restarting at every control sample: the PI
+    integrator and the observer's states (nominal angle and speed, PID integral, derivative
+    filter) are ODE states, so the integration restarts only at commutations and diode
+    turn-offs. Its kernel counterpart runs control and observer at every step
+    (``drive.control_hz = 1/sim.dt``). The detector runs on the logged estimate.
+    """
+    p, st, prof, prof_n = pack(sc)
+    R, L, ke, J = p[kernel.P_R], p[kernel.P_L], p[kernel.P_KE], p[kernel.P_J]
+    Bm, pp, vdc = p[kernel.P_B], p[kernel.P_PP], p[kernel.P_VDC]
+    half = 0.5 * vdc
+    wref, kp, ki = p[kernel.P_WREF], p[kernel.P_KP], p[kernel.P_KI]
+    op = p[kernel.P_OBS : kernel.P_OBS + BLOCK]
+    from ..observers import pid
+
+    okp, oki, okd, on, og = op[pid.KP], op[pid.KI], op[pid.KD], op[pid.N], op[pid.GAIN]
+    jn, bn, wmin = op[pid.J_N], op[pid.B_N], op[pid.W_MIN]
+    nl, nf = int(prof_n[0]), int(prof_n[1])
+    atol = rtol if atol is None else atol
+    w0 = st[kernel.S_W]
+    # i_a, i_b, i_c, omega, theta_m, theta_e, PI integral, theta_n, omega_n, xi, xd
+    y = np.array([0.0, 0.0, 0.0, w0, 0.0, 0.0, st[kernel.S_PI], 0.0, w0, 0.0, 0.0])
+    t_log = np.arange(0.0, sc.sim.t_end + 0.5 * sc.sim.log_dt, sc.sim.log_dt)
+    logged = np.zeros((len(t_log), len(y)))
+    nfev = 0
+    sector = int((y[5] % TWO_PI) / SECTOR_WIDTH) % 6
+    lo_edge = math.floor(y[5] / SECTOR_WIDTH) * SECTOR_WIDTH
+    breaks = np.unique(np.concatenate([prof[0, 0, :nl], prof[0, 1, :nf], [sc.sim.t_end]]))
+    t = 0.0
+    k_log = 0
+    while t < sc.sim.t_end - 1e-12:
+        hi, lo, fl = (int(c) for c in COMMUTATION[sector])
+        diode = y[fl] != 0.0
+        hi_edge = lo_edge + SECTOR_WIDTH
+        t1 = float(breaks[np.searchsorted(breaks, t, side="right")])
+        tm = 0.5 * (t + t1)
+        TL = _profile(prof, 0, nl, tm)
+        Bt = Bm + _profile(prof, 1, nf, tm)
+
+        # the conducting diode (and so the rail) is fixed for the segment; the segment ends
+        # when its current reaches zero
+        rail = -half if y[fl] > 0 else half
+
+        def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, TL=TL, Bt=Bt, rail=rail):
+            th = z[5]
+            fa, fb, fc = _trap(th), _trap(th - SHIFT_B), _trap(th - SHIFT_C)
+            E = 0.5 * ke * z[3]
+            e = (E * fa, E * fb, E * fc)
+            err = wref - z[3]
+            u = kp * err + z[6]
+            d_int = ki * err
+            if u > vdc:
+                u = vdc
+                d_int = min(d_int, 0.0)
+            elif u < -vdc:
+                u = -vdc
+                d_int = max(d_int, 0.0)
+            di = [0.0, 0.0, 0.0]
+            if diode:
+                v = [0.0, 0.0, 0.0]
+                v[hi], v[lo] = 0.5 * u, -0.5 * u
+                v[fl] = rail
+                vn = (v[0] + v[1] + v[2] - e[0] - e[1] - e[2]) / 3.0
+                for x_ in range(3):
+                    di[x_] = (v[x_] - vn - e[x_] - R * z[x_]) / L
+            else:
+                d = (u - (e[hi] - e[lo]) - 2.0 * R * z[hi]) / (2.0 * L)
+                di[hi], di[lo] = d, -d
+            te = 0.5 * ke * (fa * z[0] + fb * z[1] + fc * z[2])
+            eo = og * (z[7] - z[4])
+            t_hat = okp * eo + oki * z[9] + okd * on * (eo - z[10])
+            return [
+                di[0], di[1], di[2], (te - Bt * z[3] - TL) / J, z[3], pp * z[3], d_int,
+                z[8], (te - bn * z[8] - t_hat) / jn, eo, on * (eo - z[10]),
+            ]  # fmt: skip
+
+        def edge_up(_t, z, e=hi_edge):
+            return z[5] - e
+
+        def edge_down(_t, z, e=lo_edge):
+            return z[5] - e
+
+        def diode_off(_t, z, fl=fl):
+            return z[fl]
+
+        edge_up.terminal, edge_up.direction = True, 1
+        edge_down.terminal, edge_down.direction = True, -1
+        diode_off.terminal, diode_off.direction = True, 0
+        evs = [edge_up, edge_down] + ([diode_off] if diode else [])
+        sel = (t_log >= t - 1e-12) & (t_log <= t1 + 1e-12)
+        sol = solve_ivp(rhs, (t, t1), y, method=method, rtol=rtol, atol=atol, events=evs,
+                        dense_output=True)  # fmt: skip
+        nfev += sol.nfev
+        t_new = float(sol.t[-1])
+        idx = np.nonzero(sel & (t_log <= t_new + 1e-12))[0]
+        idx = idx[idx >= k_log]
+        if len(idx):
+            logged[idx] = sol.sol(t_log[idx]).T
+            k_log = int(idx[-1]) + 1
+        y = sol.y[:, -1].copy()
+        t = t_new
+        if sol.status == 1:
+            if len(sol.t_events[0]):
+                sector = (sector + 1) % 6
+                lo_edge += SECTOR_WIDTH
+            elif len(sol.t_events[1]):
+                sector = (sector - 1) % 6
+                lo_edge -= SECTOR_WIDTH
+            elif diode:
+                y[fl] = 0.0
+                y[hi] = 0.5 * (y[hi] - y[lo])
+                y[lo] = -y[hi]
+        elif sol.status < 0:
+            raise RuntimeError(sol.message)
+    z = logged
+    eo = og * (z[:, 7] - z[:, 4])
+    t_hat = okp * eo + oki * z[:, 9] + okd * on * (eo - z[:, 10])
+    w = z[:, 3]
+    b_hat = np.where(np.abs(w) >= wmin, bn + t_hat / np.where(w == 0, 1.0, w), 0.0)
+    x = t_hat if sc.detector.signal == "torque" else b_hat
+    events = detection.detect_offline(t_log, x, sc.detector)
+    out = {"t": t_log, "omega": w, "theta_m": z[:, 4], "T_hat": t_hat, "B_hat": b_hat}
+    out.update({"i_a": z[:, 0], "i_b": z[:, 1], "i_c": z[:, 2], "events": events, "nfev": nfev})
+    return out
