@@ -126,18 +126,12 @@ def test_bad_input_overwrites_nothing(tmp_path):
 
 
 def test_divergence_is_caught_and_named(tmp_path):
-    r = cli(
-        "run",
-        "paper-torque",
-        "--out",
-        str(tmp_path / "o"),
-        "--set",
-        "observer.kd=1e5",
-        "--set",
-        "observer.N=1e6",
-    )
+    """A load so large that the speed overflows: the run stops and names time and state."""
+    huge = "load.value=[0, 0, 1e306, 1e306, 0, 0, 0, 0, 0]"
+    r = cli("run", "paper-torque", "--out", str(tmp_path / "o"), "--set", huge)
     assert r.returncode == 2
     assert "diverged at t =" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o").exists()
 
 
 def test_readme_schema_is_current():
@@ -148,3 +142,32 @@ def test_readme_schema_is_current():
     readme = (ROOT / "README.md").read_text()
     missing = [line for line in r.stdout.splitlines() if line not in readme]
     assert missing == []
+
+
+def test_compare_and_tune(tmp_path):
+    out = tmp_path / "cmp"
+    r = cli("compare", "paper-torque", "--set", "sensors.current_noise_std=0.05", "--set",
+            "sensors.encoder_counts=4096", "--set", "sim.t_end=2.5", "--out", str(out))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((out / "compare.json").read_text())["rows"]
+    assert [x["observer"] for x in rows] == ["pid", "dob", "eso", "kalman"]
+    assert all(x["missed"] == 0 for x in rows)
+    assert (out / "compare.csv").read_text().startswith("observer,rise_ms")
+    assert (out / "compare.png").stat().st_size > 0
+    tuned = tmp_path / "tuned.toml"
+    r = cli("tune", "eso", "--bandwidth", "10", "--write", str(tuned))
+    assert r.returncode == 0, r.stderr
+    assert "poles (rad/s)" in r.stdout
+    sc = load_scenario(str(tuned))
+    assert sc.observer.kind == "eso" and sc.observer.bandwidth_hz == pytest.approx(19.65, rel=0.01)
+
+
+def test_tune_and_stability_refusals(tmp_path):
+    r = cli("tune", "pid")
+    assert r.returncode == 2 and "exactly one of" in r.stderr
+    r = cli("tune", "foo", "--bandwidth", "3")
+    assert r.returncode == 2 and "unknown observer" in r.stderr
+    r = cli("run", "paper-torque", "--out", str(tmp_path / "o"), "--set", "observer.kp=0.0001",
+            "--set", "observer.ki=1", "--set", "observer.kd=0.0001")  # fmt: skip
+    assert r.returncode == 2 and "unstable" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

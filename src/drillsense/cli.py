@@ -199,6 +199,93 @@ def bench(
 
 
 @app.command()
+def tune(
+    kind: Annotated[str, typer.Argument(help="Observer kind: pid, dob, eso or kalman.")],
+    bandwidth: Annotated[
+        float | None, typer.Option(help="Target -3 dB bandwidth of the loop (Hz).")
+    ] = None,
+    rise_ms: Annotated[float | None, typer.Option(help="Target 10-90 % rise time (ms).")] = None,
+    scenario: Annotated[
+        str | None, typer.Option(help="Scenario whose motor and sensors to tune for.")
+    ] = None,
+    set_: SetOpt = None,
+    write: Annotated[
+        Path | None, typer.Option(help="Write the scenario with the tuned observer here.")
+    ] = None,
+) -> None:
+    """Derive observer settings for a target bandwidth or rise time; print gains, poles, figures."""
+    from .io.scenario import load_scenario, to_toml
+    from .observers.config import KINDS
+    from .observers.tuning import tune as run_tune
+
+    def job():
+        if kind not in KINDS:
+            raise DrillsenseError(f"tune: unknown observer '{kind}'; allowed: {', '.join(KINDS)}")
+        base = scenario or (str(write) if write is not None and write.is_file() else "paper-torque")
+        sc = load_scenario(base, set_ or [])
+        result = run_tune(sc, kind, bandwidth=bandwidth, rise_ms=rise_ms)
+        if write is not None:
+            write.write_text(to_toml(result.scenario))
+        return result
+
+    result = _guard(job)
+    t = Table(
+        title=f"{kind} tuned for " + (f"{bandwidth:g} Hz" if bandwidth else f"{rise_ms:g} ms rise")
+    )
+    t.add_column("key")
+    t.add_column("value", justify="right")
+    for key, value in result.gains().items():
+        t.add_row(f"observer.{key}", f"{value:.6g}" if isinstance(value, float) else str(value))
+    t.add_row("loop bandwidth (Hz)", f"{result.bandwidth_hz:.4g}")
+    for key in ("rise_ms", "delay_ms", "first_98_ms", "overshoot_pct"):
+        t.add_row(key, f"{result.figures[key]:.4g}")
+    poles = ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" for p in result.poles)
+    t.add_row("poles (rad/s)", poles)
+    out_console.print(t)
+    if write is not None:
+        out_console.print(f"wrote {write}")
+
+
+@app.command()
+def compare(
+    scenario: Annotated[
+        str, typer.Argument(help="A built-in scenario name or a TOML file.")
+    ] = "paper-torque",
+    set_: SetOpt = None,
+    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results/compare"),
+) -> None:
+    """Run every observer on the same scenario and noise draw; table, compare.json/.csv/.png."""
+    from .compare import compare as run_compare
+    from .compare import write_compare
+    from .io.scenario import load_scenario
+
+    def job():
+        sc = load_scenario(scenario, set_ or [])
+        with err_console.status("running every observer"):
+            rows, runs = run_compare(sc)
+        return sc, rows, write_compare(out, sc, rows, runs)
+
+    sc, rows, files = _guard(job)
+    s = sc.sensors
+    t = Table(
+        title=f"{sc.name}: observers compared (current noise {s.current_noise_std:g} A, "
+        f"position {s.position} {s.counts(sc.motor.pole_pairs) or 'ideal'}, seed {sc.sim.seed})"
+    )
+    heads = ("observer", "rise (ms)", "delay (ms)", "first 98 % (ms)", "friction lag (ms)",
+             "RMS error (N*m)", "noise std (N*m)", "latency each (ms)", "false")  # fmt: skip
+    for col in heads:
+        t.add_column(col, justify="left" if col == "observer" else "right")
+    for r in rows:
+        lat = " ".join("-" if x is None else f"{x:.1f}" for x in r["latency_ms"])
+        t.add_row(r["observer"], _fmt(r["rise_ms"]), _fmt(r["delay_ms"]), _fmt(r["first_98_ms"]),
+                  _fmt(r["friction_lag_ms"]), f"{r['rms_error']:.3g}",
+                  "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}", lat,
+                  str(r["false_events"]))  # fmt: skip
+    out_console.print(t)
+    out_console.print(f"wrote {', '.join(str(f) for f in files)}")
+
+
+@app.command()
 def scenarios() -> None:
     """List the built-in scenarios."""
     from .io.scenario import builtin_names, load_scenario

@@ -29,7 +29,8 @@ from numba import njit
 from . import detection
 from .drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step
 from .motor import TWO_PI, emf_shapes
-from .observers import BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
+from .observers import P_BLOCK, S_BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
+from .sensors import normal, quantise
 
 INV_SECTOR = 1.0 / SECTOR_WIDTH
 PI = math.pi
@@ -37,20 +38,21 @@ PI = math.pi
 # --- parameter vector ---------------------------------------------------------------------
 (
     P_R, P_L, P_KE, P_J, P_B, P_PP, P_VDC, P_MODE, P_WREF, P_KP, P_KI, P_VOPEN,
-    P_PWM, P_FPWM, P_DT, P_NCTRL, P_NLOG, P_OBS_KIND, P_DET_SIGNAL,
-) = range(19)  # fmt: skip
-P_OBS = 24
-P_DET = P_OBS + BLOCK
+    P_PWM, P_FPWM, P_DT, P_NCTRL, P_NLOG, P_OBS_KIND, P_DET_SIGNAL, P_INOISE, P_QSTEP,
+    P_SEED, P_BN, P_WMIN, P_AW,
+) = range(25)  # fmt: skip
+P_OBS = 25
+P_DET = P_OBS + P_BLOCK
 N_P = P_DET + 8
 
 # --- state vector ---------------------------------------------------------------------------
 (
     S_K, S_IA, S_IB, S_IC, S_W, S_TH, S_THE, S_U, S_PI, S_VA, S_VB, S_VC, S_VN,
     S_TL, S_B, S_EIN, S_ECU, S_EFR, S_ELD, S_IDXL, S_IDXF, S_NLOG, S_NEV, S_STATUS,
-    S_TFAIL, S_SECT,
-) = range(26)  # fmt: skip
+    S_TFAIL, S_SECT, S_WF, S_THPREV,
+) = range(28)  # fmt: skip
 S_OBS = 32
-S_DET = S_OBS + BLOCK
+S_DET = S_OBS + S_BLOCK
 N_S = S_DET + 8
 
 # --- log columns ----------------------------------------------------------------------------
@@ -210,9 +212,18 @@ def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
     tau = L / R
     alpha = math.exp(-h / tau)
     inv_j = 1.0 / J
-    op = p[P_OBS : P_OBS + BLOCK]
+    sigma_i = p[P_INOISE]
+    q_step = p[P_QSTEP]
+    seed = int(p[P_SEED])
+    sensed = sigma_i > 0.0 or q_step > 0.0
+    b_nom = p[P_BN]
+    w_min = p[P_WMIN]
+    a_w = p[P_AW]
+    wf = s[S_WF]
+    th_prev = s[S_THPREV]
+    op = p[P_OBS : P_OBS + P_BLOCK]
     dp = p[P_DET : P_DET + 8]
-    os = s[S_OBS : S_OBS + BLOCK]
+    os = s[S_OBS : S_OBS + S_BLOCK]
     ds = s[S_DET : S_DET + 8]
     nl = int(prof_n[0])
     nf = int(prof_n[1])
@@ -249,15 +260,37 @@ def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
         t = k * h
         if to_ctrl == 0:
             to_ctrl = n_ctrl
-            hi = COMMUTATION[sec, 0]
-            lo = COMMUTATION[sec, 1]
-            fl = COMMUTATION[sec, 2]
-            te_meas = 0.5 * ke * (i[hi] - i[lo] + ramp_shape(sec, the) * i[fl])
+            if sensed:
+                # what the observer measures: noisy phase currents, a quantised angle
+                cnt = 3 * (k // n_ctrl)
+                th_m = quantise(th, q_step)
+                fa, fb, fc = emf_shapes(pp * th_m)
+                te_meas = (
+                    0.5
+                    * ke
+                    * (
+                        fa * (i[0] + sigma_i * normal(seed, cnt))
+                        + fb * (i[1] + sigma_i * normal(seed, cnt + 1))
+                        + fc * (i[2] + sigma_i * normal(seed, cnt + 2))
+                    )
+                )
+            else:
+                th_m = th
+                hi = COMMUTATION[sec, 0]
+                lo = COMMUTATION[sec, 1]
+                fl = COMMUTATION[sec, 2]
+                te_meas = 0.5 * ke * (i[hi] - i[lo] + ramp_shape(sec, the) * i[fl])
             if mode == 0:
                 integ, u = pi_speed_step(kp, ki, vdc, integ, wref - w, hc)
             else:
                 u = v_open
-            t_hat = observer_step(kind, op, os, te_meas, th, w, hc)
+            t_hat = observer_step(kind, op, os, te_meas, th_m, hc)
+            # B_hat = B_n + T_hat / omega, with omega from the measured angle (filtered), the
+            # same for every observer; held at low speed
+            wf += a_w * ((th_m - th_prev) / hc - wf)
+            th_prev = th_m
+            if abs(wf) >= w_min and wf != 0.0:
+                os[SLOT_B_HAT] = b_nom + t_hat / wf
             x = t_hat if det_signal == 0 else os[SLOT_B_HAT]
             code = detection.step(dp, ds, t, x)
             if code != 0 and n_ev < ev.shape[0]:
@@ -368,6 +401,7 @@ def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
     s[S_VA], s[S_VB], s[S_VC] = v[0], v[1], v[2]
     s[S_W], s[S_TH], s[S_THE], s[S_U], s[S_PI], s[S_VN] = w, th, the, u, integ, vn
     s[S_TL], s[S_B], s[S_SECT] = TL, Btot, sec
+    s[S_WF], s[S_THPREV] = wf, th_prev
     s[S_EIN], s[S_ECU], s[S_EFR], s[S_ELD] = e_in, e_cu, e_fr, e_ld
     s[S_IDXL], s[S_IDXF] = idx_l, idx_f
     s[S_NLOG] = row

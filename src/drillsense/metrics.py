@@ -176,9 +176,7 @@ def compute_metrics(res: SimulationResult) -> dict:
         "friction_lag_ms": _ms(best_lag(t, res["B_hat"], res["B"], LAG_MAX_S))
         if len(set(sc.friction.value)) > 1
         else None,
-        "detection": detection_metrics(
-            res.events, sc.tissue.t, sc.tissue.kind, sc.sim.feed_mm_s, t_end
-        ),
+        "detection": detection_metrics(res.events, *_within(sc, t_end), sc.sim.feed_mm_s, t_end),
         "energy": dict(res.energy, residual_rel=res.energy_residual()),
         "rms_torque_error": float(np.sqrt(np.mean((res["T_hat"] - t_dist) ** 2))),
     }
@@ -195,6 +193,12 @@ def compute_metrics(res: SimulationResult) -> dict:
         "missed": out["detection"]["missed"],
     }
     return out
+
+
+def _within(sc, t_end: float) -> tuple[list[float], list[str]]:
+    """The true transitions that fall inside the run (a shortened run scores only those)."""
+    pairs = [(t, k) for t, k in zip(sc.tissue.t, sc.tissue.kind, strict=True) if t < t_end]
+    return [p[0] for p in pairs], [p[1] for p in pairs]
 
 
 def _ms(x: float | None) -> float | None:

@@ -9,21 +9,17 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 
 import numpy as np
 
-from . import detection, kernel
+from . import detection, kernel, observers
 from .drive import MODES, PWM_KINDS, sector_of
 from .errors import SimulationError
 from .io.scenario import Scenario
-from .observers import BLOCK, KIND_CODE, pid
+from .observers import KIND_CODE, P_BLOCK, S_BLOCK
 from .result import SimulationResult
 
 ProgressFn = Callable[[float, float], None]
 """Called after each chunk with (simulated time so far, t_end) in s."""
 
 CHUNK_STEPS = 200_000
-
-
-def _nominal(value, motor_value: float) -> float:
-    return float(motor_value if value == "motor" else value)
 
 
 def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -46,20 +42,13 @@ def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     p[kernel.P_OBS_KIND] = KIND_CODE[o.kind]
     p[kernel.P_DET_SIGNAL] = detection.SIGNALS.index(sc.detector.signal)
     hc = n_ctrl * s.dt
-    gain = m.pole_pairs if o.error_angle == "electrical" else 1.0
-    op = p[kernel.P_OBS : kernel.P_OBS + BLOCK]
-    pid.pack(
-        op,
-        o.kp,
-        o.ki,
-        o.kd,
-        o.N,
-        gain,
-        _nominal(o.J_nominal, m.J),
-        _nominal(o.B_nominal, m.B),
-        o.omega_min_rpm * math.pi / 30.0,
-        hc,
-    )
+    counts = sc.sensors.counts(m.pole_pairs)
+    p[kernel.P_INOISE] = sc.sensors.current_noise_std
+    p[kernel.P_QSTEP] = 2.0 * math.pi / counts if counts else 0.0
+    p[kernel.P_SEED] = s.seed
+    p[kernel.P_BN] = observers.nominal(sc)[1]
+    p[kernel.P_WMIN] = o.omega_min_rpm * math.pi / 30.0
+    p[kernel.P_AW] = 1.0 - math.exp(-2.0 * math.pi * sc.sensors.speed_filter_hz * hc)
     detection.pack(p[kernel.P_DET : kernel.P_DET + 8], sc.detector, hc)
 
     segs = [sc.load.segments(), sc.friction.segments()]
@@ -77,13 +66,20 @@ def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     else:
         w0 = 0.0
     st[kernel.S_W] = w0
+    st[kernel.S_WF] = w0
     st[kernel.S_SECT] = sector_of(0.0)
     # the PI integrator starts at the no-load line voltage, so a steady start is steady
     st[kernel.S_PI] = m.k_e * w0 if d.mode == "speed" else 0.0
     st[kernel.S_U] = st[kernel.S_PI]
     st[kernel.S_TL] = float(sc.load(0.0))
     st[kernel.S_B] = m.B + float(sc.friction(0.0))
-    pid.init_state(st[kernel.S_OBS : kernel.S_OBS + BLOCK], 0.0, w0)
+    observers.pack(
+        sc,
+        p[kernel.P_OBS : kernel.P_OBS + P_BLOCK],
+        st[kernel.S_OBS : kernel.S_OBS + S_BLOCK],
+        hc,
+        w0,
+    )
     return p, st, prof, prof_n
 
 
@@ -143,7 +139,7 @@ def _raise_nonfinite(st: np.ndarray, log: np.ndarray) -> None:
         "i_a": st[kernel.S_IA],
         "i_b": st[kernel.S_IB],
         "theta_m": st[kernel.S_TH],
-        "T_hat": st[kernel.S_OBS + pid.T_HAT],
+        "T_hat": st[kernel.S_OBS + observers.SLOT_T_HAT],
     }
     bad = [k for k, v in names.items() if not math.isfinite(v)]
     raise SimulationError(

@@ -20,7 +20,7 @@ from .. import detection, kernel
 from ..drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step
 from ..io.scenario import Scenario
 from ..motor import SHIFT_B, SHIFT_C, TWO_PI, trapezoidal
-from ..observers import BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
+from ..observers import P_BLOCK, S_BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
 from ..simulation import pack
 
 SIX_PI = 6.0 / math.pi
@@ -65,9 +65,9 @@ def simulate_scipy(
     hc = h * n_ctrl
     kind = int(p[kernel.P_OBS_KIND])
     det_signal = int(p[kernel.P_DET_SIGNAL])
-    op = p[kernel.P_OBS : kernel.P_OBS + BLOCK]
+    op = p[kernel.P_OBS : kernel.P_OBS + P_BLOCK]
     dp = p[kernel.P_DET : kernel.P_DET + 8]
-    os_ = st[kernel.S_OBS : kernel.S_OBS + BLOCK].copy()
+    os_ = st[kernel.S_OBS : kernel.S_OBS + S_BLOCK].copy()
     ds = st[kernel.S_DET : kernel.S_DET + 8].copy()
     nl, nf = int(prof_n[0]), int(prof_n[1])
     atol = rtol if atol is None else atol
@@ -107,7 +107,7 @@ def simulate_scipy(
             integ, u = pi_speed_step(kp, ki, vdc, integ, wref - y[3], hc)
         else:
             u = v_open
-        t_hat = observer_step(kind, op, os_, te_meas, y[4], y[3], hc)
+        t_hat = observer_step(kind, op, os_, te_meas, y[4], hc)
         x = t_hat if det_signal == 0 else os_[SLOT_B_HAT]
         code = detection.step(dp, ds, t0, x)
         if code:
@@ -196,7 +196,7 @@ def simulate_scipy_continuous(
     Bm, pp, vdc = p[kernel.P_B], p[kernel.P_PP], p[kernel.P_VDC]
     half = 0.5 * vdc
     wref, kp, ki = p[kernel.P_WREF], p[kernel.P_KP], p[kernel.P_KI]
-    op = p[kernel.P_OBS : kernel.P_OBS + BLOCK]
+    op = p[kernel.P_OBS : kernel.P_OBS + P_BLOCK]
     from ..observers import pid
 
     okp, oki, okd, on, og = op[pid.KP], op[pid.KI], op[pid.KD], op[pid.N], op[pid.GAIN]

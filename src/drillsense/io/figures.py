@@ -67,3 +67,30 @@ def run_figure(res: SimulationResult, path: Path) -> Path:
     sc = res.scenario
     quantity = "friction" if len(set(sc.friction.value)) > 1 and not sc.load.jumps() else "torque"
     return disturbance_figure(res, path, quantity, f"{sc.name}: true vs observed {quantity}")
+
+
+def compare_figure(runs: list[SimulationResult], names: list[str], path: Path) -> Path:
+    """The estimates of every observer over the truth, with a zoom on the first transition."""
+    res0 = runs[0]
+    sc = res0.scenario
+    t = res0["t"]
+    _b = sc.motor.B
+    truth = res0["T_L"] + (res0["B"] - _b) * res0["omega"]
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7), height_ratios=[3, 2])
+    for ax in axes:
+        ax.plot(t, truth, color="black", lw=2, label="true disturbance $T_d$")
+        for name, res in zip(names, runs, strict=True):
+            ax.plot(t, res["T_hat"], lw=1.0, label=name)
+        for tt in sc.tissue.t:
+            ax.axvline(tt, color="0.75", lw=0.8, ls=":")
+        ax.grid(alpha=0.3)
+        ax.set_ylabel("torque (N·m)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[0].set_title(f"{sc.name}: observers compared on the same drilling and noise")
+    t0 = sc.tissue.t[0] if sc.tissue.t else 0.0
+    axes[1].set_xlim(t0 - 0.05, t0 + 0.35)
+    axes[1].set_xlabel("time (s); lower panel: the first transition")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

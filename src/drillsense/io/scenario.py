@@ -22,6 +22,7 @@ from ..errors import ScenarioError
 from ..motor import MotorParams
 from ..observers.config import ObserverParams
 from ..params import nonnegative_int, one_of, param, positive
+from ..sensors import SensorsParams
 from ..tissue import Profile, TissuePath
 
 
@@ -46,6 +47,7 @@ SECTIONS: dict[str, type] = {
     "motor": MotorParams,
     "drive": DriveParams,
     "observer": ObserverParams,
+    "sensors": SensorsParams,
     "load": Profile,
     "friction": Profile,
     "tissue": TissuePath,
@@ -65,6 +67,7 @@ class Scenario:
     motor: MotorParams = field(default_factory=MotorParams)
     drive: DriveParams = field(default_factory=DriveParams)
     observer: ObserverParams = field(default_factory=ObserverParams)
+    sensors: SensorsParams = field(default_factory=SensorsParams)
     load: Profile = field(default_factory=Profile)
     friction: Profile = field(default_factory=Profile)
     tissue: TissuePath = field(default_factory=TissuePath)
@@ -261,6 +264,10 @@ def validate(sc: Scenario, origin: str) -> None:
         raise ScenarioError(
             f"{origin}: sim.t_end/sim.dt = {steps:.3g} steps; allowed: at most 2e10"
         )
+    from ..observers import check_stable  # here: the observers import this module's types
+
+    n_ctrl = max(1, round(1.0 / (d.control_hz * s.dt)))
+    check_stable(sc, n_ctrl * s.dt, origin)
 
 
 def _multiple(origin: str, name: str, period: float, dt: float, shown: float | None = None) -> None:

@@ -50,11 +50,10 @@ def init_state(os, theta_m: float, omega: float) -> None:
 
 
 @njit(cache=True, inline="always")
-def step(op, os, T_e: float, theta_m: float, omega: float, h: float) -> float:
+def step(op, os, T_e: float, theta_m: float, h: float) -> float:
     """One sample of the observer: update the estimate, then advance the nominal model by h.
 
-    Returns T_hat (N*m). B_hat = B_n + T_hat/omega is kept in the state, held while
-    |omega| < W_MIN so it never divides by a standstill speed.
+    Returns T_hat (N*m).
     """
     e = op[GAIN] * (os[TH_N] - theta_m)
     kd_n = op[KD] * op[N]
@@ -66,8 +65,6 @@ def step(op, os, T_e: float, theta_m: float, omega: float, h: float) -> float:
     os[TH_N] += 0.5 * h * (w_n + w_new)
     os[W_N] = w_new
     os[T_HAT] = t_hat
-    if abs(omega) >= op[W_MIN]:
-        os[B_HAT] = op[B_N] + t_hat / omega
     return t_hat
 
 

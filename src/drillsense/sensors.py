@@ -1,0 +1,88 @@
+"""Sensors: what the observers see. Phase-current noise, a quantised rotor angle.
+
+Every random draw comes from ``sim.seed`` through a counter-based generator (splitmix64 of
+seed and sample index), so a run gives the same noise whatever its chunking or thread, and the
+same seed gives the same draw for every observer compared on a scenario.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .params import nonnegative, nonnegative_int, one_of, param, positive
+
+POSITIONS = ("encoder", "hall")
+
+
+@dataclass(frozen=True)
+class SensorsParams:
+    """Measurement chain of the observers (the speed loop keeps an ideal speed signal).
+
+    Defaults are ideal sensors, so the paper's scenarios stay as they are. The observers
+    sample at ``drive.control_hz``.
+    """
+
+    current_noise_std: float = param(
+        0.0, "A", "standard deviation of white noise on each phase current", nonnegative
+    )
+    position: str = param(
+        "encoder", "-", "angle from an encoder or from the hall sectors only", one_of(*POSITIONS)
+    )
+    encoder_counts: int = param(
+        0, "counts/rev", "encoder resolution (quantised angle); 0 = ideal", nonnegative_int
+    )
+    speed_filter_hz: float = param(
+        200.0,
+        "Hz",
+        "low-pass of the speed from the measured angle, for B_hat = B_n + T_hat/omega",
+        positive,
+    )
+
+    def counts(self, pole_pairs: int) -> int:
+        """Angle quantisation steps per mechanical revolution (0: none)."""
+        return 6 * pole_pairs if self.position == "hall" else self.encoder_counts
+
+    def angle_variance(self, pole_pairs: int) -> float:
+        """Variance of the quantisation error (rad^2); for ideal sensors a nominal 4096 counts."""
+        n = self.counts(pole_pairs) or 4096
+        return (2.0 * math.pi / n) ** 2 / 12.0
+
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@njit(cache=True, inline="always")
+def _splitmix(x):
+    z = x + _GOLDEN
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, inline="always")
+def uniform(seed: int, counter: int) -> float:
+    """A uniform draw in (0, 1) for (seed, counter)."""
+    z = _splitmix(_splitmix(np.uint64(seed)) ^ np.uint64(counter))
+    return ((z >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, inline="always")
+def normal(seed: int, counter: int) -> float:
+    """A standard normal draw for (seed, counter) (Box-Muller on two uniforms)."""
+    u1 = uniform(seed, 2 * counter)
+    u2 = uniform(seed, 2 * counter + 1)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+@njit(cache=True, inline="always")
+def quantise(theta: float, step: float) -> float:
+    """The angle an incremental sensor with resolution ``step`` reports (0: exact)."""
+    if step <= 0.0:
+        return theta
+    return math.floor(theta / step) * step
