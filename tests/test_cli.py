@@ -171,3 +171,17 @@ def test_tune_and_stability_refusals(tmp_path):
             "--set", "observer.ki=1", "--set", "observer.kd=0.0001")  # fmt: skip
     assert r.returncode == 2 and "unstable" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_bench_quick_runs_and_reports_every_figure(tmp_path):
+    """The benchmark command works end to end (its figures are not judged here: speed is
+    measured in benchmarks, not in timed tests)."""
+    out = tmp_path / "bench.json"
+    r = cli("bench", "--quick", "--json", str(out))
+    assert r.returncode == 0, r.stderr
+    data = json.loads(out.read_text())
+    for key in ("kernel_steps_per_s_dt1us", "kernel_steps_per_s_dt10us", "ratio_vs_scipy",
+                "ratio_vs_scipy_discrete", "batch_scaling", "peak_mem_mb", "steps_per_s_t25s",
+                "bytes_per_logged_sample", "reproduce_cold_s", "reproduce_warm_s"):  # fmt: skip
+        assert data[key] > 0, key
+    assert "kernel vs solve_ivp" in r.stdout

@@ -129,3 +129,17 @@ def test_kernel_matches_scipy_reference():
     for name in ("omega", "i_a", "i_b", "i_c", "T_hat"):
         a, b = ker[name], ref[name]
         assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)) < 1e-3, name
+
+
+def test_kernel_matches_continuous_scipy_reference():
+    """With control at every step the kernel approaches the continuous-control reference."""
+    from drillsense.bench.scipy_reference import simulate_scipy_continuous
+
+    sets = ["sim.t_end=0.3", "load.t=[0.0, 0.1, 0.1]", "load.value=[0.0, 0.0, 2.0]", "tissue.t=[]",
+            "tissue.kind=[]", "sim.dt=5e-6", "drive.control_hz=200000"]  # fmt: skip
+    sc = load_scenario("paper-torque", sets)
+    ker = simulate(sc, metrics=False)
+    ref = simulate_scipy_continuous(sc, rtol=1e-8)
+    for name in ("omega", "i_a", "i_b", "i_c", "T_hat"):
+        a, b = ker[name], ref[name]
+        assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)) < 2e-3, name

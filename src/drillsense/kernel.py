@@ -70,7 +70,6 @@ STATUS_OK, STATUS_NONFINITE = 0, 1
 def log_row(p, s, row, log):
     """Write the state at the current instant into log[row]."""
     ke = p[P_KE]
-    pp = p[P_PP]
     the = s[S_THE]
     w = s[S_W]
     fa, fb, fc = emf_shapes(the)
@@ -96,7 +95,6 @@ def log_row(p, s, row, log):
     log[row, 17] = 0.5 * ke * w * fa
     log[row, 18] = 0.5 * ke * w * fb
     log[row, 19] = 0.5 * ke * w * fc
-    _ = pp
 
 
 @njit(cache=True, inline="always")

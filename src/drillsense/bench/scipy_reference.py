@@ -200,7 +200,8 @@ def simulate_scipy_continuous(
     from ..observers import pid
 
     okp, oki, okd, on, og = op[pid.KP], op[pid.KI], op[pid.KD], op[pid.N], op[pid.GAIN]
-    jn, bn, wmin = op[pid.J_N], op[pid.B_N], op[pid.W_MIN]
+    jn, bn = op[pid.J_N], op[pid.B_N]
+    wmin = sc.observer.omega_min_rpm * math.pi / 30.0
     nl, nf = int(prof_n[0]), int(prof_n[1])
     atol = rtol if atol is None else atol
     w0 = st[kernel.S_W]

@@ -81,13 +81,12 @@ def pack(sc, op: np.ndarray, os: np.ndarray, h: float, omega0: float) -> None:
     """Write the observer's parameters and its initial state (steady, nothing estimated)."""
     o = sc.observer
     J_n, B_n = nominal(sc)
-    w_min = o.omega_min_rpm * math.pi / 30.0
     if o.kind == "pid":
-        pid.pack(op, o.kp, o.ki, o.kd, o.N, pid_gain(sc), J_n, B_n, w_min, h)
+        pid.pack(op, o.kp, o.ki, o.kd, o.N, pid_gain(sc), J_n, B_n, h)
         pid.init_state(os, 0.0, omega0)
         return
     A, B, C, D = discrete_system(sc, h)
-    lti.pack(op, A, B, C, D, B_n, w_min)
+    lti.pack(op, A, B, C, D)
     lti.init_state(os, lti.steady_state(A, B, B_n * omega0, 0.0, omega0, h))
 
 
@@ -102,7 +101,7 @@ def own_dynamics(sc, h: float) -> np.ndarray:
     op = np.zeros(P_BLOCK)
     o = sc.observer
     J_n, B_n = nominal(sc)
-    pid.pack(op, o.kp, o.ki, o.kd, o.N, pid_gain(sc), J_n, B_n, 0.0, h)
+    pid.pack(op, o.kp, o.ki, o.kd, o.N, pid_gain(sc), J_n, B_n, h)
     # without integral action the integrator state feeds nothing back: leave it out, or its
     # eigenvalue of exactly 1 would read as marginal stability
     idx = (pid.TH_N, pid.W_N, pid.XD) if o.ki == 0.0 else (pid.TH_N, pid.W_N, pid.XI, pid.XD)

@@ -17,9 +17,7 @@ A0 = 1
 B0 = A0 + MAX_N * MAX_N
 C0 = B0 + 2 * MAX_N
 D0 = C0 + 2 * MAX_N
-B_NOM = D0 + 4
-W_MIN = B_NOM + 1
-SIZE = W_MIN + 1
+SIZE = D0 + 4
 
 T_HAT, B_HAT = 4, 5  # the state slots every observer shares
 W_HAT = 3  # the observer's own speed estimate (kept for inspection)
@@ -27,7 +25,7 @@ X0 = 6  # the state vector, then as much scratch space
 STATE_SIZE = X0 + 2 * MAX_N
 
 
-def pack(op: np.ndarray, A, B, C, D, B_n: float, w_min: float) -> None:
+def pack(op: np.ndarray, A, B, C, D) -> None:
     """Write a discrete system (n <= MAX_N states, 2 inputs, 2 outputs) into block ``op``."""
     A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C, D))
     n = A.shape[0]
@@ -41,8 +39,6 @@ def pack(op: np.ndarray, A, B, C, D, B_n: float, w_min: float) -> None:
     op[C0 : C0 + n] = C[0]
     op[C0 + MAX_N : C0 + MAX_N + n] = C[1]
     op[D0 : D0 + 4] = D.ravel()
-    op[B_NOM] = B_n
-    op[W_MIN] = w_min
 
 
 def steady_state(A, B, te0: float, theta0: float, omega0: float, h: float) -> np.ndarray:

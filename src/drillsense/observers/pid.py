@@ -20,7 +20,7 @@ import math
 from numba import njit
 
 # parameter block of the observer inside the kernel's parameter vector
-KP, KI, KD, N, GAIN, J_N, B_N, AD, W_MIN = range(9)
+KP, KI, KD, N, GAIN, J_N, B_N, AD = range(8)
 # state block (T_hat and B_hat sit in the slots every observer shares)
 TH_N, W_N, XI, XD, T_HAT, B_HAT = range(6)
 
@@ -34,12 +34,11 @@ def pack(
     gain: float,
     J_n: float,
     B_n: float,
-    w_min: float,
     h: float,
 ) -> None:
     """Write the PID observer's parameters into the kernel's observer block ``op``."""
     op[KP], op[KI], op[KD], op[N], op[GAIN] = kp, ki, kd, n, gain
-    op[J_N], op[B_N], op[W_MIN] = J_n, B_n, w_min
+    op[J_N], op[B_N] = J_n, B_n
     op[AD] = 1.0 - math.exp(-n * h)
 
 
