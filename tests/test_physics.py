@@ -117,29 +117,28 @@ def test_simulate_many_equals_one_by_one():
     assert not np.array_equal(together[0]["T_hat"], together[3]["T_hat"])
 
 
-def test_kernel_matches_scipy_reference():
-    """The kernel against solve_ivp on the same model (same discrete control) at tight tolerance."""
-    from drillsense.bench.scipy_reference import simulate_scipy
-
-    sets = ["sim.t_end=0.3", "load.t=[0.0, 0.1, 0.1]", "load.value=[0.0, 0.0, 2.0]", "tissue.t=[]",
+STEP_0_3 = ["sim.t_end=0.3", "load.t=[0.0, 0.1, 0.1]", "load.value=[0.0, 0.0, 2.0]", "tissue.t=[]",
             "tissue.kind=[]"]  # fmt: skip
-    sc = load_scenario("paper-torque", sets)
+
+
+@pytest.mark.parametrize(
+    "variant,sets,tol",
+    [
+        # the same model, the same discrete 20 kHz control
+        ("discrete", [], 1e-3),
+        # control at every step approaches the continuous-control reference
+        ("continuous", ["sim.dt=5e-6", "drive.control_hz=200000"], 2e-3),
+    ],
+)
+def test_kernel_matches_scipy_reference(variant, sets, tol):
+    """The kernel against solve_ivp (restarted at every event) at a tight tolerance."""
+    from drillsense.bench import scipy_reference
+
+    fn = {"discrete": scipy_reference.simulate_scipy,
+          "continuous": scipy_reference.simulate_scipy_continuous}[variant]  # fmt: skip
+    sc = load_scenario("paper-torque", STEP_0_3 + sets)
     ker = simulate(sc, metrics=False)
-    ref = simulate_scipy(sc, rtol=1e-8)
+    ref = fn(sc, rtol=1e-8)
     for name in ("omega", "i_a", "i_b", "i_c", "T_hat"):
         a, b = ker[name], ref[name]
-        assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)) < 1e-3, name
-
-
-def test_kernel_matches_continuous_scipy_reference():
-    """With control at every step the kernel approaches the continuous-control reference."""
-    from drillsense.bench.scipy_reference import simulate_scipy_continuous
-
-    sets = ["sim.t_end=0.3", "load.t=[0.0, 0.1, 0.1]", "load.value=[0.0, 0.0, 2.0]", "tissue.t=[]",
-            "tissue.kind=[]", "sim.dt=5e-6", "drive.control_hz=200000"]  # fmt: skip
-    sc = load_scenario("paper-torque", sets)
-    ker = simulate(sc, metrics=False)
-    ref = simulate_scipy_continuous(sc, rtol=1e-8)
-    for name in ("omega", "i_a", "i_b", "i_c", "T_hat"):
-        a, b = ker[name], ref[name]
-        assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)) < 2e-3, name
+        assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)) < tol, name

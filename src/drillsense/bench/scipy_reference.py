@@ -46,6 +46,63 @@ def _profile(prof: np.ndarray, row: int, n: int, t: float) -> float:
     return float(pv[k] + ps[k] * (t - pt[k]))
 
 
+def _phase_derivatives(z, u, hi, lo, fl, diode, rail, R, L, ke):
+    """di/dt of the three phases and the EMF shapes, with two or three phases conducting.
+
+    The driven phases sit at +-u/2; the open one, while its diode conducts, at ``rail``.
+    """
+    th = z[5]
+    fa, fb, fc = _trap(th), _trap(th - SHIFT_B), _trap(th - SHIFT_C)
+    E = 0.5 * ke * z[3]
+    e = (E * fa, E * fb, E * fc)
+    di = [0.0, 0.0, 0.0]
+    if diode:
+        v = [0.0, 0.0, 0.0]
+        v[hi], v[lo], v[fl] = 0.5 * u, -0.5 * u, rail
+        vn = (v[0] + v[1] + v[2] - e[0] - e[1] - e[2]) / 3.0
+        for x in range(3):
+            di[x] = (v[x] - vn - e[x] - R * z[x]) / L
+    else:
+        d = (u - (e[hi] - e[lo]) - 2.0 * R * z[hi]) / (2.0 * L)
+        di[hi], di[lo] = d, -d
+    return di, (fa, fb, fc)
+
+
+def _events(lo_edge: float, fl: int, diode: bool) -> list:
+    """Terminal events: the next hall edge up or down, and the open phase's diode turning off."""
+
+    def edge_up(_t, z, e=lo_edge + SECTOR_WIDTH):
+        return z[5] - e
+
+    def edge_down(_t, z, e=lo_edge):
+        return z[5] - e
+
+    def diode_off(_t, z, fl=fl):
+        return z[fl]
+
+    edge_up.terminal, edge_up.direction = True, 1
+    edge_down.terminal, edge_down.direction = True, -1
+    diode_off.terminal, diode_off.direction = True, 0
+    return [edge_up, edge_down] + ([diode_off] if diode else [])
+
+
+def _after_event(sol, sector: int, lo_edge: float, y: np.ndarray, hi: int, lo: int, fl: int,
+                 diode: bool) -> tuple[int, float]:  # fmt: skip
+    """Commutate at a hall edge, or open the phase whose diode current reached zero."""
+    if sol.status < 0:
+        raise RuntimeError(sol.message)
+    if sol.status == 1:
+        if len(sol.t_events[0]):
+            return (sector + 1) % 6, lo_edge + SECTOR_WIDTH
+        if len(sol.t_events[1]):
+            return (sector - 1) % 6, lo_edge - SECTOR_WIDTH
+        if diode:
+            y[fl] = 0.0
+            y[hi] = 0.5 * (y[hi] - y[lo])
+            y[lo] = -y[hi]
+    return sector, lo_edge
+
+
 def simulate_scipy(
     sc: Scenario, rtol: float, atol: float | None = None, method: str = "RK45"
 ) -> dict:
@@ -116,61 +173,21 @@ def simulate_scipy(
         while t < t1 - 1e-15:
             hi, lo, fl = (int(c) for c in COMMUTATION[sector])
             diode = y[fl] != 0.0
-            v = [0.0, 0.0, 0.0]
-            v[hi], v[lo] = 0.5 * u, -0.5 * u
-            if diode:
-                v[fl] = -half if y[fl] > 0 else half
-            hi_edge = lo_edge + SECTOR_WIDTH
+            rail = -half if y[fl] > 0 else half
             TL = _profile(prof, 0, nl, 0.5 * (t + t1))
             Bt = Bm + _profile(prof, 1, nf, 0.5 * (t + t1))
 
-            def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, v=v, TL=TL, Bt=Bt, u=u):
-                th = z[5]
-                fa, fb, fc = _trap(th), _trap(th - SHIFT_B), _trap(th - SHIFT_C)
-                E = 0.5 * ke * z[3]
-                e = (E * fa, E * fb, E * fc)
-                di = [0.0, 0.0, 0.0]
-                if diode:
-                    vn = (v[0] + v[1] + v[2] - e[0] - e[1] - e[2]) / 3.0
-                    for x_ in range(3):
-                        di[x_] = (v[x_] - vn - e[x_] - R * z[x_]) / L
-                else:
-                    d = (u - (e[hi] - e[lo]) - 2.0 * R * z[hi]) / (2.0 * L)
-                    di[hi], di[lo] = d, -d
+            def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, rail=rail, TL=TL, Bt=Bt, u=u):
+                di, (fa, fb, fc) = _phase_derivatives(z, u, hi, lo, fl, diode, rail, R, L, ke)
                 te = 0.5 * ke * (fa * z[0] + fb * z[1] + fc * z[2])
-                dw = (te - Bt * z[3] - TL) / J
-                return [di[0], di[1], di[2], dw, z[3], pp * z[3]]
+                return [di[0], di[1], di[2], (te - Bt * z[3] - TL) / J, z[3], pp * z[3]]
 
-            def edge_up(_t, z, e=hi_edge):
-                return z[5] - e
-
-            def edge_down(_t, z, e=lo_edge):
-                return z[5] - e
-
-            def diode_off(_t, z, fl=fl):
-                return z[fl]
-
-            edge_up.terminal, edge_up.direction = True, 1
-            edge_down.terminal, edge_down.direction = True, -1
-            diode_off.terminal, diode_off.direction = True, 0
-            evs = [edge_up, edge_down] + ([diode_off] if diode else [])
+            evs = _events(lo_edge, fl, diode)
             sol = solve_ivp(rhs, (t, t1), y, method=method, rtol=rtol, atol=atol, events=evs)
             nfev += sol.nfev
             y = sol.y[:, -1].copy()
             t = float(sol.t[-1])
-            if sol.status == 1:
-                if len(sol.t_events[0]):
-                    sector = (sector + 1) % 6
-                    lo_edge += SECTOR_WIDTH
-                elif len(sol.t_events[1]):
-                    sector = (sector - 1) % 6
-                    lo_edge -= SECTOR_WIDTH
-                elif diode:
-                    y[fl] = 0.0
-                    y[hi] = 0.5 * (y[hi] - y[lo])
-                    y[lo] = -y[hi]
-            elif sol.status < 0:
-                raise RuntimeError(sol.message)
+            sector, lo_edge = _after_event(sol, sector, lo_edge, y, hi, lo, fl, diode)
     log(n_samples * hc)
     a = np.array(rows)
     names = ("t", "omega", "theta_m", "i_a", "i_b", "i_c", "T_e", "T_hat", "B_hat")
@@ -218,21 +235,15 @@ def simulate_scipy_continuous(
     while t < sc.sim.t_end - 1e-12:
         hi, lo, fl = (int(c) for c in COMMUTATION[sector])
         diode = y[fl] != 0.0
-        hi_edge = lo_edge + SECTOR_WIDTH
         t1 = float(breaks[np.searchsorted(breaks, t, side="right")])
         tm = 0.5 * (t + t1)
         TL = _profile(prof, 0, nl, tm)
         Bt = Bm + _profile(prof, 1, nf, tm)
-
         # the conducting diode (and so the rail) is fixed for the segment; the segment ends
         # when its current reaches zero
         rail = -half if y[fl] > 0 else half
 
         def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, TL=TL, Bt=Bt, rail=rail):
-            th = z[5]
-            fa, fb, fc = _trap(th), _trap(th - SHIFT_B), _trap(th - SHIFT_C)
-            E = 0.5 * ke * z[3]
-            e = (E * fa, E * fb, E * fc)
             err = wref - z[3]
             u = kp * err + z[6]
             d_int = ki * err
@@ -242,17 +253,7 @@ def simulate_scipy_continuous(
             elif u < -vdc:
                 u = -vdc
                 d_int = max(d_int, 0.0)
-            di = [0.0, 0.0, 0.0]
-            if diode:
-                v = [0.0, 0.0, 0.0]
-                v[hi], v[lo] = 0.5 * u, -0.5 * u
-                v[fl] = rail
-                vn = (v[0] + v[1] + v[2] - e[0] - e[1] - e[2]) / 3.0
-                for x_ in range(3):
-                    di[x_] = (v[x_] - vn - e[x_] - R * z[x_]) / L
-            else:
-                d = (u - (e[hi] - e[lo]) - 2.0 * R * z[hi]) / (2.0 * L)
-                di[hi], di[lo] = d, -d
+            di, (fa, fb, fc) = _phase_derivatives(z, u, hi, lo, fl, diode, rail, R, L, ke)
             te = 0.5 * ke * (fa * z[0] + fb * z[1] + fc * z[2])
             eo = og * (z[7] - z[4])
             t_hat = okp * eo + oki * z[9] + okd * on * (eo - z[10])
@@ -261,19 +262,7 @@ def simulate_scipy_continuous(
                 z[8], (te - bn * z[8] - t_hat) / jn, eo, on * (eo - z[10]),
             ]  # fmt: skip
 
-        def edge_up(_t, z, e=hi_edge):
-            return z[5] - e
-
-        def edge_down(_t, z, e=lo_edge):
-            return z[5] - e
-
-        def diode_off(_t, z, fl=fl):
-            return z[fl]
-
-        edge_up.terminal, edge_up.direction = True, 1
-        edge_down.terminal, edge_down.direction = True, -1
-        diode_off.terminal, diode_off.direction = True, 0
-        evs = [edge_up, edge_down] + ([diode_off] if diode else [])
+        evs = _events(lo_edge, fl, diode)
         sel = (t_log >= t - 1e-12) & (t_log <= t1 + 1e-12)
         sol = solve_ivp(rhs, (t, t1), y, method=method, rtol=rtol, atol=atol, events=evs,
                         dense_output=True)  # fmt: skip
@@ -286,19 +275,7 @@ def simulate_scipy_continuous(
             k_log = int(idx[-1]) + 1
         y = sol.y[:, -1].copy()
         t = t_new
-        if sol.status == 1:
-            if len(sol.t_events[0]):
-                sector = (sector + 1) % 6
-                lo_edge += SECTOR_WIDTH
-            elif len(sol.t_events[1]):
-                sector = (sector - 1) % 6
-                lo_edge -= SECTOR_WIDTH
-            elif diode:
-                y[fl] = 0.0
-                y[hi] = 0.5 * (y[hi] - y[lo])
-                y[lo] = -y[hi]
-        elif sol.status < 0:
-            raise RuntimeError(sol.message)
+        sector, lo_edge = _after_event(sol, sector, lo_edge, y, hi, lo, fl, diode)
     z = logged
     eo = og * (z[:, 7] - z[:, 4])
     t_hat = okp * eo + oki * z[:, 9] + okd * on * (eo - z[:, 10])
