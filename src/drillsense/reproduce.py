@@ -12,7 +12,7 @@ from .io.figures import disturbance_figure
 from .io.results import prepare_out_dir, write_json, write_timeseries
 from .io.scenario import load_scenario
 from .metrics import LAG_MAX_S, best_lag
-from .observers import linear, pid
+from .observers import linear, loop_tf
 from .result import SimulationResult
 from .simulation import simulate
 
@@ -29,18 +29,14 @@ RunFn = Callable[[str, list[str]], SimulationResult]
 
 
 def _linear(res: SimulationResult) -> dict:
-    sc = res.scenario
-    m, o = sc.motor, sc.observer
-    gain = m.pole_pairs if o.error_angle == "electrical" else 1.0
-    return linear.step_figures(pid.loop_tf(m.J, m.B, o.kp, o.ki, o.kd, o.N, gain))
+    return linear.step_figures(loop_tf(res.scenario))
 
 
 def _linear_friction_lag(res: SimulationResult) -> float | None:
     """The lag the linear loop alone gives on the run's own disturbance, T_d = (B - B_n) omega."""
     sc = res.scenario
-    m, o = sc.motor, sc.observer
-    gain = m.pole_pairs if o.error_angle == "electrical" else 1.0
-    tf = pid.loop_tf(m.J, m.B, o.kp, o.ki, o.kd, o.N, gain)
+    m = sc.motor
+    tf = loop_tf(sc)
     t, w = res["t"], res["omega"]
     # an exactly uniform grid keeps python-control on its fast (single expm) path
     grid = np.arange(len(t)) * sc.sim.log_dt
