@@ -15,7 +15,6 @@ import numpy as np
 
 from .io.results import prepare_out_dir, write_json
 from .io.scenario import Scenario
-from .observers import nominal
 from .observers.config import KINDS
 from .result import SimulationResult
 from .sensors import SensorsParams
@@ -60,15 +59,13 @@ def row_of(kind: str, res: SimulationResult, ideal: SimulationResult) -> dict:
     m = res.metrics
     s = m["summary"]
     det = m["detection"]
-    _, b_n = nominal(res.scenario)
-    t_d = res["T_L"] + (res["B"] - b_n) * res["omega"]
     return {
         "observer": kind,
         "rise_ms": s["rise_ms"],
         "delay_ms": s["delay_ms"],
         "first_98_ms": s["first_98_ms"],
         "friction_lag_ms": m["friction_lag_ms"],
-        "rms_error": float(np.sqrt(np.mean((res["T_hat"] - t_d) ** 2))),
+        "rms_error": m["rms_torque_error"],
         "noise_std": estimate_noise(res, ideal),
         "latency_ms": [r["latency_ms"] for r in det["transitions"]],
         "max_latency_ms": det["max_latency_ms"],

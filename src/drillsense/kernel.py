@@ -31,6 +31,7 @@ from .drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step
 from .motor import TWO_PI, emf_shapes
 from .observers import P_BLOCK, S_BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
 from .sensors import normal, quantise
+from .tissue import segment_value
 
 INV_SECTOR = 1.0 / SECTOR_WIDTH
 PI = math.pi
@@ -347,12 +348,9 @@ def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
             q += q2
         te_avg = 0.5 * ke * q / h
         tm = t + 0.5 * h
-        while idx_l + 1 < nl and lt[idx_l + 1] <= tm:
-            idx_l += 1
-        TL = lv[idx_l] + ls[idx_l] * (tm - lt[idx_l])
-        while idx_f + 1 < nf and ft[idx_f + 1] <= tm:
-            idx_f += 1
-        Btot = Bm + fv[idx_f] + fs[idx_f] * (tm - ft[idx_f])
+        TL, idx_l = segment_value(lt, lv, ls, nl, idx_l, tm)
+        bb, idx_f = segment_value(ft, fv, fs, nf, idx_f, tm)
+        Btot = Bm + bb
         c = 0.5 * h * Btot * inv_j
         w_new = (w * (1.0 - c) + h * (te_avg - TL) * inv_j) / (1.0 + c)
         w_avg = 0.5 * (w + w_new)

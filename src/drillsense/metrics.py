@@ -157,16 +157,23 @@ def _mean(rows: list[dict], key: str) -> float | None:
     return float(np.mean(vals)) if vals else None
 
 
+def true_disturbance(res: SimulationResult) -> np.ndarray:
+    """What T_hat estimates: the load plus the friction the nominal model does not know,
+    T_d = T_L + (B - B_n) omega (N*m)."""
+    from .observers import nominal
+
+    _, b_n = nominal(res.scenario)
+    return res["T_L"] + (res["B"] - b_n) * res["omega"]
+
+
 def compute_metrics(res: SimulationResult) -> dict:
     """All metrics of a run as a JSON-ready dict."""
     sc = res.scenario
     t = res["t"]
     t_end = float(t[-1])
-    b_n = sc.motor.B if sc.observer.B_nominal == "motor" else float(sc.observer.B_nominal)
     torque = transitions_metrics(t, res["T_hat"], sc.load, 0.0, t_end)
     friction = transitions_metrics(t, res["B_hat"], sc.friction, sc.motor.B, t_end)
-    # what T_hat estimates: the load plus the friction the nominal model does not know
-    t_dist = res["T_L"] + (res["B"] - b_n) * res["omega"]
+    t_dist = true_disturbance(res)
     out: dict[str, Any] = {
         "torque_transitions": torque,
         "friction_transitions": friction,

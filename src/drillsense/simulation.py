@@ -36,12 +36,11 @@ def pack(sc: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         d.pwm_hz,
     )
     p[kernel.P_DT] = s.dt
-    n_ctrl = max(1, round(1.0 / (d.control_hz * s.dt)))
-    p[kernel.P_NCTRL] = n_ctrl
+    p[kernel.P_NCTRL] = sc.control_steps
     p[kernel.P_NLOG] = max(1, round(s.log_dt / s.dt))
     p[kernel.P_OBS_KIND] = KIND_CODE[o.kind]
     p[kernel.P_DET_SIGNAL] = detection.SIGNALS.index(sc.detector.signal)
-    hc = n_ctrl * s.dt
+    hc = sc.control_dt
     counts = sc.sensors.counts(m.pole_pairs)
     p[kernel.P_INOISE] = sc.sensors.current_noise_std
     p[kernel.P_QSTEP] = 2.0 * math.pi / counts if counts else 0.0

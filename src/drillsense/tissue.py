@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .params import number_list, param, string_list
 
@@ -69,3 +70,15 @@ class TissuePath:
 
     t: list[float] = param([], "s", "times of the true transitions", number_list)
     kind: list[str] = param([], "-", "kind of each transition", string_list(TRANSITION_KINDS))
+
+
+@njit(cache=True, inline="always")
+def segment_value(pt, pv, ps, n: int, idx: int, t: float) -> tuple[float, int]:
+    """A profile from :meth:`Profile.segments` at time t, with a moving segment index.
+
+    The index only moves forward (t never decreases within a run), so a step costs a
+    comparison. Returns the value and the index of the segment that holds t.
+    """
+    while idx + 1 < n and pt[idx + 1] <= t:
+        idx += 1
+    return pv[idx] + ps[idx] * (t - pt[idx]), idx

@@ -17,11 +17,12 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from .. import detection, kernel
-from ..drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step
+from ..drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step, sector_of
 from ..io.scenario import Scenario
 from ..motor import SHIFT_B, SHIFT_C, TWO_PI, trapezoidal
 from ..observers import P_BLOCK, S_BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
 from ..simulation import pack
+from ..tissue import segment_value
 
 SIX_PI = 6.0 / math.pi
 FIVE_PI_3 = 5.0 * math.pi / 3.0
@@ -40,10 +41,8 @@ def _trap(theta_e: float) -> float:
 
 
 def _profile(prof: np.ndarray, row: int, n: int, t: float) -> float:
-    pt, pv, ps = prof[0, row, :n], prof[1, row, :n], prof[2, row, :n]
-    k = int(np.searchsorted(pt, t, side="right")) - 1
-    k = min(max(k, 0), n - 1)
-    return float(pv[k] + ps[k] * (t - pt[k]))
+    """The kernel's own profile evaluation, from the first segment on."""
+    return float(segment_value(prof[0, row], prof[1, row], prof[2, row], n, 0, t)[0])
 
 
 def _phase_derivatives(z, u, hi, lo, fl, diode, rail, R, L, ke):
@@ -139,16 +138,13 @@ def simulate_scipy(
     events = []
     nfev = 0
 
-    def sector_of(th_e: float) -> int:
-        return int((th_e % (2 * math.pi)) / SECTOR_WIDTH) % 6
-
     def log(t):
         th_e = y[5]
         fa, fb, fc = trapezoidal(th_e), trapezoidal(th_e - SHIFT_B), trapezoidal(th_e - SHIFT_C)
         te = 0.5 * ke * (fa * y[0] + fb * y[1] + fc * y[2])
         rows.append((t, y[3], y[4], y[0], y[1], y[2], te, os_[SLOT_T_HAT], os_[SLOT_B_HAT]))
 
-    sector = sector_of(y[5])
+    sector = sector_of(y[5] % TWO_PI)
     # the unwrapped angle of the current sector's lower hall edge, advanced edge by edge so
     # that an event located a hair before the edge can never put it a turn off
     lo_edge = math.floor(y[5] / SECTOR_WIDTH) * SECTOR_WIDTH
@@ -227,7 +223,7 @@ def simulate_scipy_continuous(
     t_log = np.arange(0.0, sc.sim.t_end + 0.5 * sc.sim.log_dt, sc.sim.log_dt)
     logged = np.zeros((len(t_log), len(y)))
     nfev = 0
-    sector = int((y[5] % TWO_PI) / SECTOR_WIDTH) % 6
+    sector = sector_of(y[5] % TWO_PI)
     lo_edge = math.floor(y[5] / SECTOR_WIDTH) * SECTOR_WIDTH
     breaks = np.unique(np.concatenate([prof[0, 0, :nl], prof[0, 1, :nf], [sc.sim.t_end]]))
     t = 0.0

@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..metrics import true_disturbance  # noqa: E402
 from ..result import SimulationResult  # noqa: E402
 
 RPM = 30.0 / np.pi
@@ -74,8 +75,7 @@ def compare_figure(runs: list[SimulationResult], names: list[str], path: Path) -
     res0 = runs[0]
     sc = res0.scenario
     t = res0["t"]
-    _b = sc.motor.B
-    truth = res0["T_L"] + (res0["B"] - _b) * res0["omega"]
+    truth = true_disturbance(res0)
     fig, axes = plt.subplots(2, 1, figsize=(9, 7), height_ratios=[3, 2])
     for ax in axes:
         ax.plot(t, truth, color="black", lw=2, label="true disturbance $T_d$")

@@ -74,6 +74,16 @@ class Scenario:
     detector: DetectorParams = field(default_factory=DetectorParams)
     sim: SimParams = field(default_factory=SimParams)
 
+    @property
+    def control_steps(self) -> int:
+        """Integration steps per control (and observer) sample."""
+        return max(1, round(1.0 / (self.drive.control_hz * self.sim.dt)))
+
+    @property
+    def control_dt(self) -> float:
+        """The control and observer sample period in s (a whole number of steps)."""
+        return self.control_steps * self.sim.dt
+
     def replace(self, **changes: Any) -> Scenario:
         """A copy with ``section.key`` (as ``section__key``) or whole sections replaced."""
         raw = to_dict(self)
@@ -266,8 +276,7 @@ def validate(sc: Scenario, origin: str) -> None:
         )
     from ..observers import check_stable  # here: the observers import this module's types
 
-    n_ctrl = max(1, round(1.0 / (d.control_hz * s.dt)))
-    check_stable(sc, n_ctrl * s.dt, origin)
+    check_stable(sc, sc.control_dt, origin)
 
 
 def _multiple(origin: str, name: str, period: float, dt: float, shown: float | None = None) -> None:

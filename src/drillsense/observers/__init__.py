@@ -152,7 +152,7 @@ def loop_tf(sc, h: float | None = None):
     if o.kind == "eso":
         return eso.loop_tf(o.bandwidth_hz)
     if h is None:
-        h = 1.0 / sc.drive.control_hz
+        h = sc.control_dt
     A, B, _, C = kalman.model(J_n, B_n, h)
     L = kalman.gain(J_n, B_n, h, o.process_noise, measurement_noise(sc), torque_noise(sc))
     filt = control.ss(A - L @ C, L, np.array([[0.0, 0.0, 1.0]]), 0.0, h)

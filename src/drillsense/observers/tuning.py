@@ -99,7 +99,7 @@ class Tuning:
 def describe(sc) -> Tuning:
     """The loop figures of the scenario's observer as it is set; poles in the s-plane (rad/s),
     from the observer's own discrete dynamics at its sample rate."""
-    h = 1.0 / sc.drive.control_hz
+    h = sc.control_dt
     tf = loop_tf(sc)
     z = np.linalg.eigvals(own_dynamics(sc, h)).astype(complex)
     poles = np.sort_complex(np.log(z) / h)
