@@ -32,4 +32,4 @@ bench: venv
 	$(BIN)/drillsense bench
 
 clean:
-	rm -rf $(VENV) results
+	rm -rf $(VENV) results $${XDG_CACHE_HOME:-$$HOME/.cache}/drillsense

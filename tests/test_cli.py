@@ -6,7 +6,8 @@ import tomllib
 import pytest
 
 from drillsense import load_scenario
-from drillsense.io.scenario import SECTIONS, builtin_text
+from drillsense.io.toml_text import builtin_text
+from drillsense.scenario import SECTIONS
 
 from .conftest import cli
 

@@ -46,7 +46,7 @@ def test_commutation_drives_the_flat_phases():
 
 def test_sector_ramp_matches_trapezoid():
     """The kernel's per-sector ramp of the open phase equals eq 13 everywhere in the sector."""
-    from drillsense.kernel import ramp_shape
+    from drillsense.inverter import ramp_shape
 
     for k in range(6):
         fl = COMMUTATION[k, 2]

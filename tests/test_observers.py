@@ -1,4 +1,5 @@
-"""The observers beyond the paper: linear loops, convergence, tuning, Kalman gain, stability."""
+"""The observers against python-control's response of their linear loops (docs/PHYSICS.md);
+convergence, tuning, the Kalman gain, stability, seeded sensors."""
 
 import math
 
@@ -8,16 +9,74 @@ import pytest
 
 from drillsense import load_scenario, simulate
 from drillsense.errors import ScenarioError
-from drillsense.observers import kalman, loop_tf, measurement_noise, nominal, torque_noise
+from drillsense.observers import kalman, loop_tf, measurement_noise, nominal, pid, torque_noise
+from drillsense.observers.loop_figures import step_figures
 from drillsense.observers.tuning import magnitude, tune
 
-STEP = ["sim.t_end=2.0", "load.t=[0.0, 0.2, 0.2]", "load.value=[0.0, 0.0, 1.5]", "tissue.t=[]",
-        "tissue.kind=[]"]  # fmt: skip
+from .helpers import STEP, nrms
+
 KINDS = ["pid", "dob", "eso", "kalman"]
 
 
-def nrms(a, b):
-    return np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2))
+# --- the paper's PID observer ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "gains",
+    [
+        ["observer.error_angle=electrical"],
+        ["observer.error_angle=mechanical"],
+        ["observer.kp=0.05", "observer.ki=0.02", "observer.kd=0.01", "observer.N=200"],
+        ["observer.kp=0.02", "observer.ki=0.0", "observer.kd=0.008", "motor.poles=8"],
+    ],
+)
+def test_t_hat_matches_linear_loop(gains):
+    res = simulate(load_scenario("paper-torque", STEP + gains))
+    sc = res.scenario
+    m, o = sc.motor, sc.observer
+    g = m.pole_pairs if o.error_angle == "electrical" else 1.0
+    tf = pid.closed_loop(m.J, m.B, o.kp, o.ki, o.kd, o.N, g)
+    expected = control.forced_response(tf, res["t"], res["T_L"]).outputs
+    assert nrms(res["T_hat"], expected) < 0.02
+
+
+def test_pid_loop_check_can_fail():
+    """Must-differ: the mechanical-radian loop does not fit the electrical-radian run."""
+    res = simulate(load_scenario("paper-torque", STEP))
+    tf = pid.closed_loop(0.8e-3, 1e-4, 0.0081, 0.0014, 0.0044, 100.0, 1.0)
+    expected = control.forced_response(tf, res["t"], res["T_L"]).outputs
+    assert nrms(res["T_hat"], expected) > 0.05
+
+
+def test_friction_estimate_converges_to_friction():
+    sets = [
+        "sim.t_end=6.0",
+        "friction.t=[0.0, 0.2, 0.2]",
+        "friction.value=[0.0, 0.0, 0.006]",
+        "tissue.t=[]",
+        "tissue.kind=[]",
+        "load.t=[0.0]",
+        "load.value=[0.0]",
+        "detector.signal=friction",
+        "detector.threshold=0.001",
+    ]
+    res = simulate(load_scenario("paper-torque", sets))
+    late = res["t"] > 5.5
+    assert res["B_hat"][late].mean() == pytest.approx(0.006 + 1e-4, rel=0.01)
+
+
+def test_paper_reading_reproduces_paper_figures(paper_torque):
+    """Electrical-radian error, P = 4: within 10 % of the paper's 140 / 65 / 183 ms."""
+    first = paper_torque.metrics["torque_transitions"][0]
+    assert first["rise_ms"] == pytest.approx(140, rel=0.10)
+    assert first["delay_ms"] == pytest.approx(65, rel=0.10)
+    assert first["first_98_ms"] == pytest.approx(183, rel=0.10)
+    lin = step_figures(pid.closed_loop(0.8e-3, 1e-4, 0.0081, 0.0014, 0.0044, 100.0, 2.0))
+    for key in ("rise_ms", "delay_ms", "first_98_ms"):
+        assert first[key] == pytest.approx(lin[key], rel=0.02)
+
+
+# --- every kind ------------------------------------------------------------------------------
 
 
 def linear_response(sc, res):
@@ -96,9 +155,7 @@ def test_kalman_gain_equals_dlqe():
     L = kalman.gain(J_n, B_n, h, q, r, tn)
     A, _, G, C = kalman.model(J_n, B_n, h)
     L_ref, _, _ = control.dlqe(A, G, C, np.diag([tn**2, q * h]), np.array([[r]]))
-    assert np.allclose(
-        L, A @ np.asarray(L_ref).reshape(3, 1) if False else L_ref, rtol=1e-6, atol=0
-    ) or np.allclose(L, A @ np.linalg.solve(A, L_ref), rtol=1e-6)
+    assert np.allclose(L, np.asarray(L_ref).reshape(3, 1), rtol=1e-6, atol=0)
 
 
 def test_unstable_observer_is_refused():

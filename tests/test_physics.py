@@ -8,6 +8,8 @@ import pytest
 from drillsense import load_scenario, simulate
 from drillsense.drive import COMMUTATION
 
+from .helpers import nrms
+
 
 @pytest.mark.parametrize(
     "name,sets",
@@ -140,5 +142,25 @@ def test_kernel_matches_scipy_reference(variant, sets, tol):
     ker = simulate(sc, metrics=False)
     ref = fn(sc, rtol=1e-8)
     for name in ("omega", "i_a", "i_b", "i_c", "T_hat"):
-        a, b = ker[name], ref[name]
-        assert np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2)) < tol, name
+        assert nrms(ker[name], ref[name]) < tol, name
+
+
+@pytest.mark.parametrize("dt", [2.5e-6, 1e-6])
+def test_switching_pwm_applies_the_asked_mean(dt):
+    """Bipolar PWM: the mean applied line voltage is the command, and the loaded steady speed
+    is that of averaged PWM (before its edges were resolved, 90 V at 2.5 us applied 96 V)."""
+    sets = ["drive.mode=voltage", "sim.t_end=0.6", "load.t=[0.0]", "load.value=[1.0]",
+            "tissue.t=[]", "tissue.kind=[]", f"sim.dt={dt}"]  # fmt: skip
+    sw = simulate(load_scenario("paper-torque", sets + ['drive.pwm="switching"']))
+    av = simulate(load_scenario("paper-torque", sets))
+    late = sw["t"] > 0.5
+    assert sw["u_applied"][late].mean() == pytest.approx(90.0, rel=2e-3)
+    assert sw["omega"][late].mean() == pytest.approx(av["omega"][late].mean(), rel=5e-3)
+    # the voltage does switch: single rows sit far from the mean
+    assert np.std(sw["u_applied"][1:]) == 0.0 or np.ptp(sw["v_a"][late]) > 50.0
+    assert abs(sw.energy_residual()) < 0.01
+
+
+def test_averaged_pwm_applies_the_command():
+    res = simulate(load_scenario("paper-torque", ["drive.mode=voltage", "sim.t_end=0.2"]))
+    assert np.allclose(res["u_applied"][1:], 90.0, rtol=1e-12)  # row 0: before the first sample

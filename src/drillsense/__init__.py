@@ -5,10 +5,15 @@
 >>> result.metrics["summary"]["delay_ms"]  # doctest: +SKIP
 """
 
-from .errors import DrillsenseError, ScenarioError, SimulationError
-from .io.scenario import Scenario, load_scenario
-from .result import SimulationResult
-from .simulation import simulate, simulate_many
+from ._cache import use_source_keyed_cache
+
+use_source_keyed_cache()  # before numba is imported by anything below
+
+from .errors import DrillsenseError, ScenarioError, SimulationError  # noqa: E402
+from .io.toml_text import load_scenario  # noqa: E402
+from .result import SimulationResult  # noqa: E402
+from .scenario import Scenario  # noqa: E402
+from .simulation import simulate, simulate_many  # noqa: E402
 
 __all__ = [
     "DrillsenseError",

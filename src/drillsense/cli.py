@@ -80,7 +80,7 @@ def reproduce(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
 ) -> None:
     """Run the paper's scenarios; write Figs 4-5, metrics.json, time series; print the table."""
-    from .io.scenario import load_scenario
+    from .io.toml_text import load_scenario
     from .reproduce import reproduce as run_reproduce
 
     def job():
@@ -115,8 +115,8 @@ def run(
     set_: SetOpt = None,
 ) -> None:
     """Simulate one scenario; write timeseries.csv, metrics.json, events.json and a figure."""
-    from .io.results import write_run
-    from .io.scenario import load_scenario
+    from .io.output import write_run
+    from .io.toml_text import load_scenario
 
     def job():
         sc = load_scenario(scenario, set_ or [])
@@ -153,7 +153,7 @@ def bench(
 ) -> None:
     """Measure the kernel: speed, scipy at matched accuracy, batches, memory, start-up."""
     from .bench.run import TARGETS, run_bench
-    from .io.results import write_json
+    from .io.output import write_json
 
     with err_console.status("benchmarking") as status:
         res = run_bench(quick, say=lambda msg: status.update(f"benchmarking: {msg}"))
@@ -214,7 +214,7 @@ def tune(
     ] = None,
 ) -> None:
     """Derive observer settings for a target bandwidth or rise time; print gains, poles, figures."""
-    from .io.scenario import load_scenario, to_toml
+    from .io.toml_text import load_scenario, to_toml
     from .observers.config import KINDS
     from .observers.tuning import tune as run_tune
 
@@ -257,7 +257,7 @@ def compare(
     """Run every observer on the same scenario and noise draw; table, compare.json/.csv/.png."""
     from .compare import compare as run_compare
     from .compare import write_compare
-    from .io.scenario import load_scenario
+    from .io.toml_text import load_scenario
 
     def job():
         sc = load_scenario(scenario, set_ or [])
@@ -288,7 +288,7 @@ def compare(
 @app.command()
 def scenarios() -> None:
     """List the built-in scenarios."""
-    from .io.scenario import builtin_names, load_scenario
+    from .io.toml_text import builtin_names, load_scenario
 
     t = Table(title="built-in scenarios")
     t.add_column("name")
@@ -301,7 +301,7 @@ def scenarios() -> None:
 @app.command()
 def show(name: Annotated[str, typer.Argument(help="A built-in scenario name.")]) -> None:
     """Print a built-in scenario as TOML, to copy and edit."""
-    from .io.scenario import builtin_text
+    from .io.toml_text import builtin_text
 
     text = _guard(lambda: builtin_text(name))
     sys.stdout.write(text)
@@ -310,7 +310,7 @@ def show(name: Annotated[str, typer.Argument(help="A built-in scenario name.")])
 @app.command()
 def schema() -> None:
     """Print every scenario key with its unit, default and meaning (Markdown)."""
-    from .io.scenario import SECTION_UNITS, SECTIONS
+    from .scenario import SECTION_UNITS, SECTIONS
 
     lines = ["| key | default | unit | meaning |", "|---|---|---|---|"]
     for sec, cls in SECTIONS.items():

@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .io.results import prepare_out_dir, write_json
-from .io.scenario import Scenario
+from .io.output import prepare_out_dir, write_json
 from .observers.config import KINDS
 from .result import SimulationResult
+from .scenario import Scenario
 from .sensors import SensorsParams
 from .simulation import simulate_many
 

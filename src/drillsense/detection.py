@@ -25,10 +25,13 @@ from .params import nonnegative, one_of, param, positive, positive_int
 EVENT_KINDS = ("none", "enter_cortical", "enter_cancellous", "breakthrough")
 SIGNALS = ("torque", "friction")
 
-# parameter block
-THRESHOLD, HOLD, ALPHA, CORTICES, ARM = range(5)
-# state block
-BASE, HOLD_UNTIL, N_CORTEX, STARTED = range(4)
+SIGNAL_TORQUE, SIGNAL_FRICTION = range(2)
+
+# the detector's slots in the kernel's parameter and state vectors
+P_THRESHOLD, P_HOLD, P_ALPHA, P_CORTICES, P_ARM, P_SIGNAL = range(6)
+P_SIZE = 6
+S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED = range(4)
+S_SIZE = 4
 
 
 @dataclass(frozen=True)
@@ -55,42 +58,57 @@ class DetectorParams:
 
 def pack(dp, d: DetectorParams, h: float) -> None:
     """Write the detector's parameters into the kernel's block ``dp`` for sample period h."""
-    dp[THRESHOLD] = d.threshold
-    dp[HOLD] = d.hold_s
-    dp[ALPHA] = 1.0 - math.exp(-h / d.baseline_tau_s)
-    dp[CORTICES] = d.cortices
-    dp[ARM] = d.arm_s
+    dp[P_THRESHOLD] = d.threshold
+    dp[P_HOLD] = d.hold_s
+    dp[P_ALPHA] = 1.0 - math.exp(-h / d.baseline_tau_s)
+    dp[P_CORTICES] = d.cortices
+    dp[P_ARM] = d.arm_s
+    dp[P_SIGNAL] = SIGNALS.index(d.signal)
 
 
 @njit(cache=True, inline="always")
 def step(dp, ds, t: float, x: float) -> int:
     """One detector sample at time t with estimate x; returns an event code (0 = none)."""
-    if ds[STARTED] == 0.0:
-        ds[BASE] = x
-        ds[STARTED] = 1.0
-        ds[HOLD_UNTIL] = dp[ARM]
+    if ds[S_STARTED] == 0.0:
+        ds[S_BASE] = x
+        ds[S_STARTED] = 1.0
+        ds[S_HOLD_UNTIL] = dp[P_ARM]
         return 0
-    if t < ds[HOLD_UNTIL]:
-        ds[BASE] = x
+    if t < ds[S_HOLD_UNTIL]:
+        ds[S_BASE] = x
         return 0
-    d = x - ds[BASE]
+    d = x - ds[S_BASE]
     code = 0
-    if d > dp[THRESHOLD]:
-        ds[N_CORTEX] += 1.0
+    if d > dp[P_THRESHOLD]:
+        ds[S_N_CORTEX] += 1.0
         code = 1
-    elif d < -dp[THRESHOLD]:
-        code = 3 if ds[N_CORTEX] >= dp[CORTICES] else 2
+    elif d < -dp[P_THRESHOLD]:
+        code = 3 if ds[S_N_CORTEX] >= dp[P_CORTICES] else 2
     if code != 0:
-        ds[HOLD_UNTIL] = t + dp[HOLD]
-        ds[BASE] = x
+        ds[S_HOLD_UNTIL] = t + dp[P_HOLD]
+        ds[S_BASE] = x
     else:
-        ds[BASE] += dp[ALPHA] * d
+        ds[S_BASE] += dp[P_ALPHA] * d
     return code
+
+
+@njit(cache=True, inline="always")
+def watch(dp, ds, t: float, t_hat: float, b_hat: float, ev, n_ev: int) -> int:
+    """One detector sample on the estimate it watches; an event goes into row ``n_ev`` of
+    ``ev`` (time, code, value) while there is room. Returns the new event count."""
+    x = t_hat if dp[P_SIGNAL] == SIGNAL_TORQUE else b_hat
+    code = step(dp, ds, t, x)
+    if code != 0 and n_ev < ev.shape[0]:
+        ev[n_ev, 0] = t
+        ev[n_ev, 1] = code
+        ev[n_ev, 2] = x
+        n_ev += 1
+    return n_ev
 
 
 @njit(cache=True)
 def _run(dp, t, x):
-    ds = np.zeros(8)
+    ds = np.zeros(S_SIZE)
     out = np.zeros((len(t), 3))
     n = 0
     for k in range(len(t)):
@@ -106,7 +124,7 @@ def detect_offline(t: np.ndarray, x: np.ndarray, params: DetectorParams) -> list
     t = np.ascontiguousarray(t, float)
     x = np.ascontiguousarray(x, float)
     h = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    dp = np.zeros(8)
+    dp = np.zeros(P_SIZE)
     pack(dp, params, h)
     return events_from_array(_run(dp, t, x))
 

@@ -1,10 +1,7 @@
-"""Drive: six-step inverter from a DC bus, hall-sector commutation, PI speed control.
+"""Drive: the DC bus, hall-sector commutation and the PI speed controller.
 
-The inverter is modelled from the DC-bus midpoint: the phase commutated high sits at +u/2,
-the phase commutated low at -u/2 (u is the commanded line voltage, |u| <= v_dc), and the third
-phase is open. An open phase still carrying current conducts through a freewheeling diode and
-is clamped to the rail opposite to its current; once the current reaches zero the diode blocks
-and the phase floats with no current (see :mod:`drillsense.kernel`).
+The controller sets the line voltage u that the inverter (:mod:`drillsense.inverter`) applies
+between the phase commutated high and the phase commutated low, |u| <= v_dc.
 """
 
 from __future__ import annotations
@@ -35,6 +32,7 @@ COMMUTATION = np.array(
 )
 
 MODES = ("speed", "voltage")
+MODE_SPEED, MODE_VOLTAGE = range(2)
 PWM_KINDS = ("averaged", "switching")
 
 
@@ -68,6 +66,35 @@ class DriveParams:
         return self.speed_ref_rpm * 2.0 * math.pi / 60.0
 
 
+# the controller's slots in the kernel's parameter and state vectors
+P_MODE, P_OMEGA_REF, P_KP, P_KI, P_V_OPEN, P_V_MAX = range(6)
+P_SIZE = 6
+S_U, S_INTEGRAL = range(2)
+S_SIZE = 2
+
+
+def pack(block, d: DriveParams) -> None:
+    """Write the controller's parameters; the open-loop voltage is limited to the bus."""
+    block[P_MODE] = MODES.index(d.mode)
+    block[P_OMEGA_REF], block[P_KP], block[P_KI] = d.speed_ref, d.kp, d.ki
+    block[P_V_OPEN] = min(max(d.v_open, -d.v_dc), d.v_dc)
+    block[P_V_MAX] = d.v_dc
+
+
+def initial_speed(d: DriveParams, k_e: float, start: str) -> float:
+    """The speed a run starts at (rad/s): the reference (speed mode) or the no-load speed of
+    the open-loop voltage, for a steady start; zero from rest."""
+    if start != "steady":
+        return 0.0
+    return d.speed_ref if d.mode == "speed" else d.v_open / k_e
+
+
+def init_state(block, d: DriveParams, k_e: float, omega: float) -> None:
+    """The PI integrator starts at the no-load line voltage, so a steady start is steady."""
+    block[S_INTEGRAL] = k_e * omega if d.mode == "speed" else 0.0
+    block[S_U] = block[S_INTEGRAL]
+
+
 @njit(cache=True, inline="always")
 def sector_of(theta_e: float) -> int:
     """Hall sector 0..5 of a wrapped electrical angle."""
@@ -96,3 +123,14 @@ def pi_speed_step(
     else:
         integ += ki * error * h
     return integ, u
+
+
+@njit(cache=True, inline="always")
+def command(dp, integ: float, omega: float, h: float) -> tuple[float, float]:
+    """One control sample: the line voltage u the inverter is to apply until the next one.
+
+    Returns the new PI integrator state and u (V); in voltage mode u is the open-loop voltage.
+    """
+    if dp[P_MODE] == MODE_SPEED:
+        return pi_speed_step(dp[P_KP], dp[P_KI], dp[P_V_MAX], integ, dp[P_OMEGA_REF] - omega, h)
+    return integ, dp[P_V_OPEN]

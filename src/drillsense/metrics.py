@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from .observers import nominal
 from .result import SimulationResult
 from .tissue import Profile
 
@@ -160,8 +161,6 @@ def _mean(rows: list[dict], key: str) -> float | None:
 def true_disturbance(res: SimulationResult) -> np.ndarray:
     """What T_hat estimates: the load plus the friction the nominal model does not know,
     T_d = T_L + (B - B_n) omega (N*m)."""
-    from .observers import nominal
-
     _, b_n = nominal(res.scenario)
     return res["T_L"] + (res["B"] - b_n) * res["omega"]
 

@@ -1,7 +1,7 @@
 """Three-phase star-connected BLDC motor with trapezoidal back-EMF (paper eqs 1-16, corrected).
 
 Notation follows the paper: R, L, k_e, J, B, P (poles), theta_e = (P/2) theta_m, omega the
-mechanical speed. Corrections (see README "Reading of the paper"):
+mechanical speed. Corrections (docs/PHYSICS.md, "Errata"):
 
 * eqs 1-3: the line voltage carries the back-EMF *difference*, V_ab = R(i_a - i_b) +
   L d(i_a - i_b)/dt + e_a - e_b.
@@ -23,6 +23,12 @@ from .params import nonnegative, param, positive, positive_even_int
 TWO_PI = 2.0 * math.pi
 SHIFT_B = 2.0 * math.pi / 3.0
 SHIFT_C = 4.0 * math.pi / 3.0
+
+# the motor's slots in the kernel's parameter and state vectors (layout.py places the blocks)
+P_R, P_L, P_KE, P_J, P_B, P_POLE_PAIRS = range(6)
+P_SIZE = 6
+S_I_A, S_I_B, S_I_C, S_OMEGA, S_THETA_M, S_THETA_E = range(6)
+S_SIZE = 6
 
 
 @dataclass(frozen=True)
@@ -51,6 +57,18 @@ class MotorParams:
     def tau_e(self) -> float:
         """Electrical time constant L/R in s (the same in two- and three-phase conduction)."""
         return self.L / self.R
+
+
+def pack(block, m: MotorParams) -> None:
+    """Write the motor's parameters into its block of the kernel's parameter vector."""
+    block[P_R], block[P_L], block[P_KE] = m.R, m.L, m.k_e
+    block[P_J], block[P_B], block[P_POLE_PAIRS] = m.J, m.B, m.pole_pairs
+
+
+def init_state(block, omega: float) -> None:
+    """No current, rotor at angle zero, spinning at omega (rad/s)."""
+    block[:] = 0.0
+    block[S_OMEGA] = omega
 
 
 @njit(cache=True, inline="always")
@@ -86,3 +104,23 @@ def electrical_torque(
 ) -> float:
     """Electrical torque T_e in N*m, eq 14: (k_e/2) * sum_x Trapezoidal_x * i_x."""
     return 0.5 * k_e * (fa * i_a + fb * i_b + fc * i_c)
+
+
+@njit(cache=True, inline="always")
+def mean_torque(k_e: float, q: float, h: float) -> float:
+    """Eq 14 averaged over a step of length h: (k_e/2) q / h, q the step's time-integral of
+    sum_x Trapezoidal_x i_x."""
+    return 0.5 * k_e * q / h
+
+
+@njit(cache=True, inline="always")
+def mechanical_step(
+    omega: float, T_e: float, T_L: float, B: float, inv_J: float, h: float
+) -> float:
+    """The speed after a step h of eq 15b, J domega/dt = T_e - B omega - T_L.
+
+    Trapezoidal in the viscous term (so implicit, stable for any B h / J), with T_e the mean
+    electrical torque over the step and T_L, B taken at mid-step.
+    """
+    c = 0.5 * h * B * inv_J
+    return (omega * (1.0 - c) + h * (T_e - T_L) * inv_J) / (1.0 + c)

@@ -9,10 +9,11 @@ import control
 import numpy as np
 
 from .io.figures import disturbance_figure
-from .io.results import prepare_out_dir, write_json, write_timeseries
-from .io.scenario import load_scenario
+from .io.output import prepare_out_dir, write_json, write_timeseries
+from .io.toml_text import load_scenario
 from .metrics import LAG_MAX_S, best_lag
-from .observers import linear, loop_tf
+from .observers import loop_tf
+from .observers.loop_figures import step_figures
 from .result import SimulationResult
 from .simulation import simulate
 
@@ -29,7 +30,7 @@ RunFn = Callable[[str, list[str]], SimulationResult]
 
 
 def _linear(res: SimulationResult) -> dict:
-    return linear.step_figures(loop_tf(res.scenario))
+    return step_figures(loop_tf(res.scenario))
 
 
 def _linear_friction_lag(res: SimulationResult) -> float | None:

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .io.scenario import Scenario
+from .scenario import Scenario
 
 
 @dataclass

@@ -13,9 +13,17 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .drive import COMMUTATION
+from .inverter import ramp_shape
+from .motor import electrical_torque, emf_shapes
 from .params import nonnegative, nonnegative_int, one_of, param, positive
 
 POSITIONS = ("encoder", "hall")
+
+# the sensors' slots in the kernel's parameter vector (they keep no state: the noise is drawn
+# from the seed and the sample index)
+P_CURRENT_NOISE, P_ANGLE_STEP, P_SEED = range(3)
+P_SIZE = 3
 
 
 @dataclass(frozen=True)
@@ -52,6 +60,14 @@ class SensorsParams:
         return (2.0 * math.pi / n) ** 2 / 12.0
 
 
+def pack(block, s: SensorsParams, pole_pairs: int, seed: int) -> None:
+    """Write the noise level, the angle's quantisation step (0: exact) and the seed."""
+    counts = s.counts(pole_pairs)
+    block[P_CURRENT_NOISE] = s.current_noise_std
+    block[P_ANGLE_STEP] = 2.0 * math.pi / counts if counts else 0.0
+    block[P_SEED] = seed
+
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -86,3 +102,29 @@ def quantise(theta: float, step: float) -> float:
     if step <= 0.0:
         return theta
     return math.floor(theta / step) * step
+
+
+@njit(cache=True, inline="always")
+def measure(sp, i, theta_m: float, theta_e: float, sector: int, k_e: float, pole_pairs: float,
+            sample: int) -> tuple[float, float]:  # fmt: skip
+    """What the observers see at control sample ``sample``: the electrical torque from the
+    measured phase currents and angle (eq 14), and the measured rotor angle theta_m (rad)."""
+    sigma = sp[P_CURRENT_NOISE]
+    step = sp[P_ANGLE_STEP]
+    if sigma > 0.0 or step > 0.0:
+        seed = int(sp[P_SEED])
+        cnt = 3 * sample
+        th_m = quantise(theta_m, step)
+        fa, fb, fc = emf_shapes(pole_pairs * th_m)
+        T_e = electrical_torque(
+            k_e, fa, fb, fc,
+            i[0] + sigma * normal(seed, cnt),
+            i[1] + sigma * normal(seed, cnt + 1),
+            i[2] + sigma * normal(seed, cnt + 2),
+        )  # fmt: skip
+        return T_e, th_m
+    # ideal sensors: the driven phases' shapes are +1 and -1, the open one ramps (no modulo)
+    hi, lo, fl = COMMUTATION[sector, 0], COMMUTATION[sector, 1], COMMUTATION[sector, 2]
+    return electrical_torque(
+        k_e, 1.0, -1.0, ramp_shape(sector, theta_e), i[hi], i[lo], i[fl]
+    ), theta_m

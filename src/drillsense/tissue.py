@@ -18,6 +18,10 @@ from .params import number_list, param, string_list
 
 TRANSITION_KINDS = ("enter_cortical", "enter_cancellous", "breakthrough")
 
+# the load's slots in the kernel's state vector (the profiles themselves are separate arrays)
+S_T_L, S_B_BONE, S_SEGMENT_LOAD, S_SEGMENT_FRICTION = range(4)
+S_SIZE = 4
+
 
 @dataclass(frozen=True)
 class Profile:
@@ -72,6 +76,27 @@ class TissuePath:
     kind: list[str] = param([], "-", "kind of each transition", string_list(TRANSITION_KINDS))
 
 
+def profile_arrays(profiles: list[Profile]) -> tuple[np.ndarray, np.ndarray]:
+    """The profiles' segments as the kernel reads them: an array (3, n_profiles, n) of
+    breakpoints, values and slopes, and the number of segments of each."""
+    segs = [p.segments() for p in profiles]
+    n = max(len(g[0]) for g in segs)
+    prof = np.zeros((3, len(segs), n))
+    counts = np.zeros(len(segs), dtype=np.int64)
+    for row, g in enumerate(segs):
+        for j in range(3):
+            prof[j, row, : len(g[0])] = g[j]
+        counts[row] = len(g[0])
+    return prof, counts
+
+
+def init_state(block, load: Profile, friction: Profile) -> None:
+    """The load and the bone friction at t = 0, from the first segments."""
+    block[:] = 0.0
+    block[S_T_L] = float(load(0.0))
+    block[S_B_BONE] = float(friction(0.0))
+
+
 @njit(cache=True, inline="always")
 def segment_value(pt, pv, ps, n: int, idx: int, t: float) -> tuple[float, int]:
     """A profile from :meth:`Profile.segments` at time t, with a moving segment index.
@@ -82,3 +107,13 @@ def segment_value(pt, pv, ps, n: int, idx: int, t: float) -> tuple[float, int]:
     while idx + 1 < n and pt[idx + 1] <= t:
         idx += 1
     return pv[idx] + ps[idx] * (t - pt[idx]), idx
+
+
+@njit(cache=True, inline="always")
+def load_at(prof_t, prof_v, prof_s, n_load: int, n_friction: int, idx_load: int,
+            idx_friction: int, t: float):  # fmt: skip
+    """The load torque T_L (N*m) and the bone friction (N*m*s/rad) at time t, with the moving
+    segment indices; returns (T_L, B_bone, idx_load, idx_friction)."""
+    T_L, idx_load = segment_value(prof_t[0], prof_v[0], prof_s[0], n_load, idx_load, t)
+    b, idx_friction = segment_value(prof_t[1], prof_v[1], prof_s[1], n_friction, idx_friction, t)
+    return T_L, b, idx_load, idx_friction

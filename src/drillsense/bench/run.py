@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io.scenario import Scenario, load_scenario
+from ..io.toml_text import load_scenario
+from ..scenario import Scenario
 from ..simulation import n_steps_of, simulate, simulate_many
 from .scipy_reference import simulate_scipy, simulate_scipy_continuous
 

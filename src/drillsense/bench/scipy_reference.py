@@ -16,13 +16,13 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .. import detection, kernel
-from ..drive import COMMUTATION, SECTOR_WIDTH, pi_speed_step, sector_of
-from ..io.scenario import Scenario
+from .. import detection
+from ..drive import COMMUTATION, SECTOR_WIDTH, initial_speed, pi_speed_step, sector_of
 from ..motor import SHIFT_B, SHIFT_C, TWO_PI, trapezoidal
-from ..observers import P_BLOCK, S_BLOCK, SLOT_B_HAT, SLOT_T_HAT, observer_step
-from ..simulation import pack
-from ..tissue import segment_value
+from ..observers import dispatch, nominal
+from ..observers.pid import error_gain
+from ..observers.registry import pack as pack_observer
+from ..scenario import Scenario
 
 SIX_PI = 6.0 / math.pi
 FIVE_PI_3 = 5.0 * math.pi / 3.0
@@ -40,9 +40,10 @@ def _trap(theta_e: float) -> float:
     return -1.0 + SIX_PI * (x - FIVE_PI_3)
 
 
-def _profile(prof: np.ndarray, row: int, n: int, t: float) -> float:
-    """The kernel's own profile evaluation, from the first segment on."""
-    return float(segment_value(prof[0, row], prof[1, row], prof[2, row], n, 0, t)[0])
+def _start(sc: Scenario) -> tuple[float, float]:
+    """The initial speed and PI integrator (the kernel's steady start)."""
+    w0 = initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
+    return w0, (sc.motor.k_e * w0 if sc.drive.mode == "speed" else 0.0)
 
 
 def _phase_derivatives(z, u, hi, lo, fl, diode, rail, R, L, ke):
@@ -109,31 +110,27 @@ def simulate_scipy(
 
     atol defaults to rtol times the signals' scales (1 A for currents, 1 rad/s, 1 rad).
     """
-    p, st, prof, prof_n = pack(sc)
-    R, L, ke, J = p[kernel.P_R], p[kernel.P_L], p[kernel.P_KE], p[kernel.P_J]
-    Bm, pp, vdc = p[kernel.P_B], p[kernel.P_PP], p[kernel.P_VDC]
+    m, d = sc.motor, sc.drive
+    R, L, ke, J, Bm, pole_pairs = m.R, m.L, m.k_e, m.J, m.B, m.pole_pairs
+    vdc = d.v_dc
     half = 0.5 * vdc
-    mode = int(p[kernel.P_MODE])
-    wref, kp, ki = p[kernel.P_WREF], p[kernel.P_KP], p[kernel.P_KI]
-    v_open = min(max(p[kernel.P_VOPEN], -vdc), vdc)
-    h = p[kernel.P_DT]
-    n_ctrl, n_log = int(p[kernel.P_NCTRL]), int(p[kernel.P_NLOG])
-    hc = h * n_ctrl
-    kind = int(p[kernel.P_OBS_KIND])
-    det_signal = int(p[kernel.P_DET_SIGNAL])
-    op = p[kernel.P_OBS : kernel.P_OBS + P_BLOCK]
-    dp = p[kernel.P_DET : kernel.P_DET + 8]
-    os_ = st[kernel.S_OBS : kernel.S_OBS + S_BLOCK].copy()
-    ds = st[kernel.S_DET : kernel.S_DET + 8].copy()
-    nl, nf = int(prof_n[0]), int(prof_n[1])
+    wref, kp, ki = d.speed_ref, d.kp, d.ki
+    v_open = min(max(d.v_open, -vdc), vdc)
+    hc = sc.control_dt
+    w0, integ = _start(sc)
+    # the compiled observer and detector, as the kernel runs them
+    obs_params, obs_state = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
+    pack_observer(sc, obs_params, obs_state, hc, w0)
+    dp, ds = np.zeros(detection.P_SIZE), np.zeros(detection.S_SIZE)
+    detection.pack(dp, sc.detector, hc)
     atol = rtol if atol is None else atol
 
     # plant state: i_a, i_b, i_c, omega, theta_m, theta_e (unwrapped)
-    y = np.array([0.0, 0.0, 0.0, st[kernel.S_W], 0.0, 0.0])
-    integ = st[kernel.S_PI]
-    u = st[kernel.S_U]
+    y = np.array([0.0, 0.0, 0.0, w0, 0.0, 0.0])
+    u = integ
+    t_hat = b_hat = 0.0
     n_samples = int(round(sc.sim.t_end / hc))
-    log_every = max(1, n_log // n_ctrl)
+    log_every = max(1, round(sc.sim.log_dt / hc))
     rows = []
     events = []
     nfev = 0
@@ -142,7 +139,7 @@ def simulate_scipy(
         th_e = y[5]
         fa, fb, fc = trapezoidal(th_e), trapezoidal(th_e - SHIFT_B), trapezoidal(th_e - SHIFT_C)
         te = 0.5 * ke * (fa * y[0] + fb * y[1] + fc * y[2])
-        rows.append((t, y[3], y[4], y[0], y[1], y[2], te, os_[SLOT_T_HAT], os_[SLOT_B_HAT]))
+        rows.append((t, y[3], y[4], y[0], y[1], y[2], te, t_hat, b_hat))
 
     sector = sector_of(y[5] % TWO_PI)
     # the unwrapped angle of the current sector's lower hall edge, advanced edge by edge so
@@ -156,12 +153,12 @@ def simulate_scipy(
         fa, fb, fc = trapezoidal(y[5]), trapezoidal(y[5] - SHIFT_B), trapezoidal(y[5] - SHIFT_C)
         f = (fa, fb, fc)
         te_meas = 0.5 * ke * (f[0] * y[0] + f[1] * y[1] + f[2] * y[2])
-        if mode == 0:
+        if d.mode == "speed":
             integ, u = pi_speed_step(kp, ki, vdc, integ, wref - y[3], hc)
         else:
             u = v_open
-        t_hat = observer_step(kind, op, os_, te_meas, y[4], hc)
-        x = t_hat if det_signal == 0 else os_[SLOT_B_HAT]
+        t_hat, b_hat = dispatch.observe(obs_params, obs_state, te_meas, y[4], hc)
+        x = t_hat if sc.detector.signal == "torque" else b_hat
         code = detection.step(dp, ds, t0, x)
         if code:
             events.append((t0, code))
@@ -170,13 +167,13 @@ def simulate_scipy(
             hi, lo, fl = (int(c) for c in COMMUTATION[sector])
             diode = y[fl] != 0.0
             rail = -half if y[fl] > 0 else half
-            TL = _profile(prof, 0, nl, 0.5 * (t + t1))
-            Bt = Bm + _profile(prof, 1, nf, 0.5 * (t + t1))
+            TL = float(sc.load(0.5 * (t + t1)))
+            Bt = Bm + float(sc.friction(0.5 * (t + t1)))
 
             def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, rail=rail, TL=TL, Bt=Bt, u=u):
                 di, (fa, fb, fc) = _phase_derivatives(z, u, hi, lo, fl, diode, rail, R, L, ke)
                 te = 0.5 * ke * (fa * z[0] + fb * z[1] + fc * z[2])
-                return [di[0], di[1], di[2], (te - Bt * z[3] - TL) / J, z[3], pp * z[3]]
+                return [di[0], di[1], di[2], (te - Bt * z[3] - TL) / J, z[3], pole_pairs * z[3]]
 
             evs = _events(lo_edge, fl, diode)
             sol = solve_ivp(rhs, (t, t1), y, method=method, rtol=rtol, atol=atol, events=evs)
@@ -204,28 +201,25 @@ def simulate_scipy_continuous(
     turn-offs. Its kernel counterpart runs control and observer at every step
     (``drive.control_hz = 1/sim.dt``). The detector runs on the logged estimate.
     """
-    p, st, prof, prof_n = pack(sc)
-    R, L, ke, J = p[kernel.P_R], p[kernel.P_L], p[kernel.P_KE], p[kernel.P_J]
-    Bm, pp, vdc = p[kernel.P_B], p[kernel.P_PP], p[kernel.P_VDC]
+    m, d, o = sc.motor, sc.drive, sc.observer
+    R, L, ke, J, Bm, pole_pairs = m.R, m.L, m.k_e, m.J, m.B, m.pole_pairs
+    vdc = d.v_dc
     half = 0.5 * vdc
-    wref, kp, ki = p[kernel.P_WREF], p[kernel.P_KP], p[kernel.P_KI]
-    op = p[kernel.P_OBS : kernel.P_OBS + P_BLOCK]
-    from ..observers import pid
-
-    okp, oki, okd, on, og = op[pid.KP], op[pid.KI], op[pid.KD], op[pid.N], op[pid.GAIN]
-    jn, bn = op[pid.J_N], op[pid.B_N]
-    wmin = sc.observer.omega_min_rpm * math.pi / 30.0
-    nl, nf = int(prof_n[0]), int(prof_n[1])
+    wref, kp, ki = d.speed_ref, d.kp, d.ki
+    okp, oki, okd, on, og = o.kp, o.ki, o.kd, o.N, error_gain(sc)
+    jn, bn = nominal(sc)
+    wmin = o.omega_min_rpm * math.pi / 30.0
     atol = rtol if atol is None else atol
-    w0 = st[kernel.S_W]
+    w0, integ0 = _start(sc)
     # i_a, i_b, i_c, omega, theta_m, theta_e, PI integral, theta_n, omega_n, xi, xd
-    y = np.array([0.0, 0.0, 0.0, w0, 0.0, 0.0, st[kernel.S_PI], 0.0, w0, 0.0, 0.0])
+    y = np.array([0.0, 0.0, 0.0, w0, 0.0, 0.0, integ0, 0.0, w0, 0.0, 0.0])
     t_log = np.arange(0.0, sc.sim.t_end + 0.5 * sc.sim.log_dt, sc.sim.log_dt)
     logged = np.zeros((len(t_log), len(y)))
     nfev = 0
     sector = sector_of(y[5] % TWO_PI)
     lo_edge = math.floor(y[5] / SECTOR_WIDTH) * SECTOR_WIDTH
-    breaks = np.unique(np.concatenate([prof[0, 0, :nl], prof[0, 1, :nf], [sc.sim.t_end]]))
+    breaks = np.unique(np.concatenate([sc.load.t, sc.friction.t, [0.0, sc.sim.t_end]]))
+    breaks = breaks[(breaks >= 0.0) & (breaks <= sc.sim.t_end)]
     t = 0.0
     k_log = 0
     while t < sc.sim.t_end - 1e-12:
@@ -233,8 +227,8 @@ def simulate_scipy_continuous(
         diode = y[fl] != 0.0
         t1 = float(breaks[np.searchsorted(breaks, t, side="right")])
         tm = 0.5 * (t + t1)
-        TL = _profile(prof, 0, nl, tm)
-        Bt = Bm + _profile(prof, 1, nf, tm)
+        TL = float(sc.load(tm))
+        Bt = Bm + float(sc.friction(tm))
         # the conducting diode (and so the rail) is fixed for the segment; the segment ends
         # when its current reaches zero
         rail = -half if y[fl] > 0 else half
@@ -254,7 +248,7 @@ def simulate_scipy_continuous(
             eo = og * (z[7] - z[4])
             t_hat = okp * eo + oki * z[9] + okd * on * (eo - z[10])
             return [
-                di[0], di[1], di[2], (te - Bt * z[3] - TL) / J, z[3], pp * z[3], d_int,
+                di[0], di[1], di[2], (te - Bt * z[3] - TL) / J, z[3], pole_pairs * z[3], d_int,
                 z[8], (te - bn * z[8] - t_hat) / jn, eo, on * (eo - z[10]),
             ]  # fmt: skip
 

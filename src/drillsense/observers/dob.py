@@ -17,6 +17,10 @@ import math
 
 import numpy as np
 
+from .estimates import nominal
+from .kind import state_space_kind
+from .statespace import zoh
+
 
 def continuous(J_n: float, B_n: float, order: int, cutoff_hz: float):
     """(A, B, C, D) of the DOB from (T_e, theta_m) to (T_hat, omega_hat)."""
@@ -61,9 +65,28 @@ def continuous(J_n: float, B_n: float, order: int, cutoff_hz: float):
     return A, B, C, D
 
 
-def loop_tf(order: int, cutoff_hz: float):
-    """T_hat / T_d of the DOB's linear loop: Q(s)."""
+def q_filter(order: int, cutoff_hz: float):
+    """Q(s) = (w_c / (s + w_c))^n as a python-control TransferFunction."""
     import control
 
     w = 2.0 * math.pi * cutoff_hz
     return control.tf([w**order], np.poly([-w] * order).tolist())
+
+
+def system(sc, h: float):
+    """The DOB sampled at h (zero-order hold)."""
+    J_n, B_n = nominal(sc)
+    A, B, C, D = continuous(J_n, B_n, sc.observer.q_order, sc.observer.cutoff_hz)
+    Ad, Bd = zoh(A, B, h)
+    return Ad, Bd, C, D
+
+
+KIND = state_space_kind(
+    "dob",
+    ("q_order", "cutoff_hz"),
+    "cutoff_hz",
+    (0.05, 2e3),
+    system,
+    # with a nominal model equal to the plant, T_hat / T_d = Q(s) exactly
+    lambda sc, h: q_filter(sc.observer.q_order, sc.observer.cutoff_hz),
+)

@@ -19,6 +19,10 @@ import math
 
 import numpy as np
 
+from .estimates import nominal
+from .kind import state_space_kind
+from .statespace import zoh
+
 
 def gains(J_n: float, B_n: float, bandwidth_hz: float) -> tuple[float, float, float]:
     w = 2.0 * math.pi * bandwidth_hz
@@ -38,9 +42,27 @@ def continuous(J_n: float, B_n: float, bandwidth_hz: float):
     return A, B, C, np.zeros((2, 2))
 
 
-def loop_tf(bandwidth_hz: float):
+def closed_loop(bandwidth_hz: float):
     """T_hat / T_d of the ESO's linear loop: w_o^3 / (s + w_o)^3."""
     import control
 
     w = 2.0 * math.pi * bandwidth_hz
     return control.tf([w**3], np.poly([-w] * 3).tolist())
+
+
+def system(sc, h: float):
+    """The ESO sampled at h (zero-order hold)."""
+    J_n, B_n = nominal(sc)
+    A, B, C, D = continuous(J_n, B_n, sc.observer.bandwidth_hz)
+    Ad, Bd = zoh(A, B, h)
+    return Ad, Bd, C, D
+
+
+KIND = state_space_kind(
+    "eso",
+    ("bandwidth_hz",),
+    "bandwidth_hz",
+    (0.05, 2e3),
+    system,
+    lambda sc, h: closed_loop(sc.observer.bandwidth_hz),
+)

@@ -12,10 +12,14 @@ the filter is x[k+1] = A x + B T_e + L (theta_m - C x), T_hat = x3, omega_hat = 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from .lti import zoh
+from .estimates import nominal
+from .kind import state_space_kind
+from .statespace import zoh
 
 
 def model(
@@ -54,3 +58,53 @@ def discrete(J_n: float, B_n: float, h: float, q: float, r: float, torque_noise:
     Bo = np.hstack([B, L])
     Co = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0]])
     return Ao, Bo, Co, np.zeros((2, 2))
+
+
+def measurement_noise(sc) -> float:
+    """The angle variance the filter assumes (rad^2): the setting, else the quantisation's."""
+    o = sc.observer
+    return o.measurement_noise or sc.sensors.angle_variance(sc.motor.pole_pairs)
+
+
+def torque_noise(sc) -> float:
+    """Std of the measured T_e's error per sample (N*m) that the filter assumes: two phases of
+    current noise through eq 14, (k_e/2) sqrt(2) sigma_i (1 mA if ideal)."""
+    sigma = sc.sensors.current_noise_std or 1e-3
+    return sc.motor.k_e * sigma / math.sqrt(2.0)
+
+
+def scenario_gain(sc, h: float) -> np.ndarray:
+    """The steady-state gain for the scenario's nominal model, noise settings and sensors."""
+    J_n, B_n = nominal(sc)
+    return gain(J_n, B_n, h, sc.observer.process_noise, measurement_noise(sc), torque_noise(sc))
+
+
+def system(sc, h: float):
+    """The filter at sample period h."""
+    J_n, B_n = nominal(sc)
+    q = sc.observer.process_noise
+    return discrete(J_n, B_n, h, q, measurement_noise(sc), torque_noise(sc))
+
+
+def loop_tf(sc, h: float):
+    """T_hat / T_d of the filter's loop, discrete at h: the filter's response to theta times
+    the plant's sampled response to T_d (kept in state-space form: a slow filter has poles too
+    close to z = 1 for a transfer-function polynomial to hold them)."""
+    import control
+
+    J_n, B_n = nominal(sc)
+    A, _, _, C = model(J_n, B_n, h)
+    L = scenario_gain(sc, h)
+    filt = control.ss(A - L @ C, L, np.array([[0.0, 0.0, 1.0]]), 0.0, h)
+    plant = control.ss([[0.0, 1.0], [0.0, -B_n / J_n]], [[0.0], [-1.0 / J_n]], [[1.0, 0.0]], 0.0)
+    return filt * control.sample_system(plant, h, "zoh")
+
+
+KIND = state_space_kind(
+    "kalman",
+    ("process_noise", "measurement_noise"),
+    "process_noise",
+    (1e-14, 1e9),
+    system,
+    loop_tf,
+)

@@ -1,9 +1,9 @@
 """Tuning an observer for a target bandwidth or rise time, on the scenario's motor.
 
-Each kind has one knob that sets how fast it is: the PID's pole w_0 (all four poles of the loop
-with its derivative filter placed at -w_0, see :func:`pid_gains`), the DOB's Q cut-off, the
-ESO's bandwidth, the Kalman filter's process noise. The knob is found by
-a root search (scipy's brentq, on its logarithm) so that the loop's -3 dB bandwidth
+Each kind has one knob that sets how fast it is (its record's ``knob``): the PID's pole w_0
+(all four poles of the loop with its derivative filter at -w_0, :func:`.pid.gains_for_pole`),
+the DOB's Q cut-off, the ESO's bandwidth, the Kalman filter's process noise. The knob is found
+by a root search (scipy's brentq, on its logarithm) so that the loop's -3 dB bandwidth
 (python-control's ``bandwidth``) or its 10-90 % rise time meets the target, with every other
 element of the loop (the derivative filter, the Q order, the sampling) included.
 """
@@ -17,39 +17,14 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..errors import ScenarioError
-from . import loop_tf, nominal, own_dynamics, pid_gain
-from .linear import step_figures
-
-KNOB_RANGE = {"pid": (1.0, 5e3), "dob": (0.05, 2e3), "eso": (0.05, 2e3), "kalman": (1e-14, 1e9)}
-
-
-def pid_gains(J: float, B: float, w0: float, g: float) -> dict:
-    """PID gains and derivative filter placing all four poles of the loop at -w0.
-
-    With the filter, the loop's characteristic polynomial is
-    J s^4 + (J N + B) s^3 + (B N + g K_p + g K_d N) s^2 + g (K_p N + K_i) s + g K_i N;
-    matching J (s + w0)^4 term by term gives N, K_i, K_p, K_d in turn.
-    """
-    N = 4.0 * w0 - B / J
-    ki = J * w0**4 / (g * N)
-    kp = (4.0 * J * w0**3 - g * ki) / (g * N)
-    kd = (6.0 * J * w0**2 - B * N - g * kp) / (g * N)
-    return {"kp": kp, "ki": ki, "kd": kd, "N": N}
+from .loop_figures import step_figures
+from .registry import KINDS, loop_tf, own_dynamics
 
 
 def with_knob(sc, kind: str, knob: float):
     """The scenario with the observer of ``kind`` set by its knob."""
-    obs = replace(sc.observer, kind=kind)
-    if kind == "pid":
-        J_n, B_n = nominal(sc)
-        obs = replace(obs, **pid_gains(J_n, B_n, knob, pid_gain(replace(sc, observer=obs))))
-    elif kind == "dob":
-        obs = replace(obs, cutoff_hz=knob)
-    elif kind == "eso":
-        obs = replace(obs, bandwidth_hz=knob)
-    else:
-        obs = replace(obs, process_noise=knob)
-    return replace(sc, observer=obs)
+    sc = replace(sc, observer=replace(sc.observer, kind=kind))
+    return replace(sc, observer=replace(sc.observer, **KINDS[kind].with_knob(sc, knob)))
 
 
 def magnitude(tf, f_hz: np.ndarray | float) -> np.ndarray:
@@ -87,13 +62,7 @@ class Tuning:
 
     def gains(self) -> dict:
         o = self.scenario.observer
-        keys = {
-            "pid": ("kp", "ki", "kd", "N", "error_angle"),
-            "dob": ("q_order", "cutoff_hz"),
-            "eso": ("bandwidth_hz",),
-            "kalman": ("process_noise", "measurement_noise"),
-        }[self.kind]
-        return {k: getattr(o, k) for k in keys}
+        return {k: getattr(o, k) for k in KINDS[self.kind].settings}
 
 
 def describe(sc) -> Tuning:
@@ -124,7 +93,7 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
         rise = rise if math.isfinite(rise) else 1e12  # too slow to rise within the window
         return math.log(min(rise, 1e12) / rise_ms)
 
-    lo, hi = (math.log(x) for x in KNOB_RANGE[kind])
+    lo, hi = (math.log(x) for x in KINDS[kind].knob_range)
     f_lo, f_hi = sign * miss(lo), sign * miss(hi)
     if f_lo > 0 or f_hi < 0:
         what = f"--bandwidth {bandwidth:g}" if bandwidth is not None else f"--rise-ms {rise_ms:g}"

@@ -1,8 +1,11 @@
-"""Scenario files (TOML): loading, validation, ``--set`` overrides and writing back.
+"""The scenario: a complete drilling as typed sections, validated as a whole.
 
-A scenario is a set of typed sections (:class:`Scenario`). Every key is validated against its
-field's check; anything wrong raises :class:`~drillsense.errors.ScenarioError` with one line
-naming the field, the value and what is allowed.
+A scenario is a set of typed sections (:class:`Scenario`), one per subsystem, each a frozen
+dataclass whose fields carry their unit, meaning and check (:mod:`.params`). :func:`from_dict`
+builds one from a TOML-shaped dict and validates every key; anything wrong raises
+:class:`~drillsense.errors.ScenarioError` with one line naming the field, the value and what
+is allowed. Reading and writing TOML text, the built-ins and ``--set`` are in
+:mod:`.io.toml_text`.
 """
 
 from __future__ import annotations
@@ -10,20 +13,18 @@ from __future__ import annotations
 import copy
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
-from ..detection import DetectorParams
-from ..drive import DriveParams
-from ..errors import ScenarioError
-from ..motor import MotorParams
-from ..observers.config import ObserverParams
-from ..params import nonnegative_int, one_of, param, positive
-from ..sensors import SensorsParams
-from ..tissue import Profile, TissuePath
+from .detection import DetectorParams
+from .drive import DriveParams
+from .errors import ScenarioError
+from .motor import MotorParams
+from .observers.config import ObserverParams
+from .observers.stability import check_stable
+from .params import nonnegative_int, one_of, param, positive
+from .sensors import SensorsParams
+from .tissue import Profile, TissuePath
 
 
 @dataclass(frozen=True)
@@ -94,77 +95,6 @@ class Scenario:
             else:
                 raw[sec] = value
         return from_dict(raw, source=self.name)
-
-
-# --- built-ins ----------------------------------------------------------------------------
-
-
-def builtin_names() -> list[str]:
-    files = resources.files("drillsense") / "scenarios"
-    return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
-
-
-def builtin_text(name: str) -> str:
-    if name not in builtin_names():
-        raise ScenarioError(
-            f"scenario: unknown built-in '{name}'; allowed: {', '.join(builtin_names())}"
-        )
-    return (resources.files("drillsense") / "scenarios" / f"{name}.toml").read_text()
-
-
-# --- loading ------------------------------------------------------------------------------
-
-
-def load_scenario(source: str | Path, overrides: list[str] | None = None) -> Scenario:
-    """Load a built-in scenario by name or a TOML file, then apply ``section.key=value`` sets."""
-    src = str(source)
-    if src in builtin_names():
-        text, origin = builtin_text(src), src
-    else:
-        path = Path(src)
-        if not path.exists():
-            raise ScenarioError(
-                f"scenario: '{src}' is neither a file nor a built-in; built-ins: "
-                f"{', '.join(builtin_names())}"
-            )
-        if path.is_dir():
-            raise ScenarioError(f"scenario: '{src}' is a directory, not a TOML file")
-        try:
-            text = path.read_text()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ScenarioError(f"scenario: cannot read '{src}': {exc}") from None
-        origin = src
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
-    for item in overrides or []:
-        apply_override(raw, item)
-    return from_dict(raw, source=origin)
-
-
-def parse_value(text: str) -> Any:
-    """A ``--set`` value: a TOML value (number, bool, array, quoted string), else a bare string."""
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
-def apply_override(raw: dict, item: str) -> None:
-    """Apply one ``section.key=value`` to a raw scenario dict."""
-    key, sep, value = item.partition("=")
-    sec, dot, name = key.strip().partition(".")
-    if not sep or not dot or not name:
-        raise ScenarioError(f"--set '{item}': expected section.key=value, e.g. motor.R=3.0")
-    if sec not in SECTIONS:
-        raise ScenarioError(f"--set {key}: unknown section '{sec}'; allowed: {', '.join(SECTIONS)}")
-    allowed = [f.name for f in dataclasses.fields(SECTIONS[sec])]
-    if name not in allowed:
-        raise ScenarioError(
-            f"--set {key}: unknown key '{name}' in [{sec}]; allowed: {', '.join(allowed)}"
-        )
-    raw.setdefault(sec, {})[name] = parse_value(value.strip())
 
 
 def _build_section(sec: str, cls: type, data: Any, origin: str) -> Any:
@@ -274,8 +204,6 @@ def validate(sc: Scenario, origin: str) -> None:
         raise ScenarioError(
             f"{origin}: sim.t_end/sim.dt = {steps:.3g} steps; allowed: at most 2e10"
         )
-    from ..observers import check_stable  # here: the observers import this module's types
-
     check_stable(sc, sc.control_dt, origin)
 
 
@@ -289,41 +217,8 @@ def _multiple(origin: str, name: str, period: float, dt: float, shown: float | N
         )
 
 
-# --- writing ------------------------------------------------------------------------------
-
-
 def to_dict(sc: Scenario) -> dict:
     out: dict[str, Any] = {"name": sc.name, "description": sc.description}
     for sec in SECTIONS:
         out[sec] = dataclasses.asdict(getattr(sc, sec))
     return out
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
-
-
-def to_toml(sc: Scenario) -> str:
-    """The scenario as TOML with each key's unit and meaning as a comment."""
-    lines = [f"name = {_toml_value(sc.name)}", f"description = {_toml_value(sc.description)}"]
-    for sec, cls in SECTIONS.items():
-        lines += ["", f"[{sec}]"]
-        obj = getattr(sc, sec)
-        for f in dataclasses.fields(cls):
-            unit = (
-                SECTION_UNITS.get(sec, f.metadata["unit"])
-                if f.name == "value"
-                else f.metadata["unit"]
-            )
-            lines.append(
-                f"{f.name} = {_toml_value(getattr(obj, f.name))}  # {unit}: {f.metadata['doc']}"
-            )
-    return "\n".join(lines) + "\n"

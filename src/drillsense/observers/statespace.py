@@ -10,35 +10,36 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from scipy.linalg import expm
 
 MAX_N = 6
-N_STATES = 0
-A0 = 1
-B0 = A0 + MAX_N * MAX_N
-C0 = B0 + 2 * MAX_N
-D0 = C0 + 2 * MAX_N
-SIZE = D0 + 4
+# parameter block: the order, then A (MAX_N x MAX_N), B (MAX_N x 2), C (2 x MAX_N), D (2 x 2)
+P_N_STATES = 0
+P_A = 1
+P_B = P_A + MAX_N * MAX_N
+P_C = P_B + 2 * MAX_N
+P_D = P_C + 2 * MAX_N
+P_SIZE = P_D + 4
+# state block: the observer's own speed estimate (kept for inspection), x, then scratch
+S_W_HAT = 0
+S_X = 1
+S_SIZE = S_X + 2 * MAX_N
 
-T_HAT, B_HAT = 4, 5  # the state slots every observer shares
-W_HAT = 3  # the observer's own speed estimate (kept for inspection)
-X0 = 6  # the state vector, then as much scratch space
-STATE_SIZE = X0 + 2 * MAX_N
 
-
-def pack(op: np.ndarray, A, B, C, D) -> None:
-    """Write a discrete system (n <= MAX_N states, 2 inputs, 2 outputs) into block ``op``."""
+def pack(params: np.ndarray, A, B, C, D) -> None:
+    """Write a discrete system (n <= MAX_N states, 2 inputs, 2 outputs) into block ``params``."""
     A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C, D))
     n = A.shape[0]
     if n > MAX_N or B.shape != (n, 2) or C.shape != (2, n) or D.shape != (2, 2):
         raise ValueError(f"observer system of order {n} with shapes {B.shape}, {C.shape}")
-    op[:SIZE] = 0.0
-    op[N_STATES] = n
+    params[:P_SIZE] = 0.0
+    params[P_N_STATES] = n
     for r in range(n):
-        op[A0 + r * MAX_N : A0 + r * MAX_N + n] = A[r]
-        op[B0 + 2 * r : B0 + 2 * r + 2] = B[r]
-    op[C0 : C0 + n] = C[0]
-    op[C0 + MAX_N : C0 + MAX_N + n] = C[1]
-    op[D0 : D0 + 4] = D.ravel()
+        params[P_A + r * MAX_N : P_A + r * MAX_N + n] = A[r]
+        params[P_B + 2 * r : P_B + 2 * r + 2] = B[r]
+    params[P_C : P_C + n] = C[0]
+    params[P_C + MAX_N : P_C + MAX_N + n] = C[1]
+    params[P_D : P_D + 4] = D.ravel()
 
 
 def steady_state(A, B, te0: float, theta0: float, omega0: float, h: float) -> np.ndarray:
@@ -54,29 +55,28 @@ def steady_state(A, B, te0: float, theta0: float, omega0: float, h: float) -> np
     return np.linalg.solve(m, B @ np.array([te0, theta0]) - b)
 
 
-def init_state(os: np.ndarray, x0: np.ndarray) -> None:
-    os[:] = 0.0
-    os[X0 : X0 + len(x0)] = x0
+def init_state(state: np.ndarray, x0: np.ndarray) -> None:
+    state[:S_SIZE] = 0.0
+    state[S_X : S_X + len(x0)] = x0
 
 
 @njit(cache=True, inline="always")
-def step(op, os, T_e: float, theta_m: float) -> float:
+def step(params, state, T_e: float, theta_m: float) -> float:
     """One sample: outputs from the current state, then x <- A x + B u. Returns T_hat."""
-    n = int(op[N_STATES])
-    y0 = op[D0] * T_e + op[D0 + 1] * theta_m
-    y1 = op[D0 + 2] * T_e + op[D0 + 3] * theta_m
+    n = int(params[P_N_STATES])
+    y0 = params[P_D] * T_e + params[P_D + 1] * theta_m
+    y1 = params[P_D + 2] * T_e + params[P_D + 3] * theta_m
     for c in range(n):
-        y0 += op[C0 + c] * os[X0 + c]
-        y1 += op[C0 + MAX_N + c] * os[X0 + c]
+        y0 += params[P_C + c] * state[S_X + c]
+        y1 += params[P_C + MAX_N + c] * state[S_X + c]
     for r in range(n):
-        acc = op[B0 + 2 * r] * T_e + op[B0 + 2 * r + 1] * theta_m
+        acc = params[P_B + 2 * r] * T_e + params[P_B + 2 * r + 1] * theta_m
         for c in range(n):
-            acc += op[A0 + r * MAX_N + c] * os[X0 + c]
-        os[X0 + MAX_N + r] = acc
+            acc += params[P_A + r * MAX_N + c] * state[S_X + c]
+        state[S_X + MAX_N + r] = acc
     for r in range(n):
-        os[X0 + r] = os[X0 + MAX_N + r]
-    os[T_HAT] = y0
-    os[W_HAT] = y1
+        state[S_X + r] = state[S_X + MAX_N + r]
+    state[S_W_HAT] = y1
     return y0
 
 
@@ -88,9 +88,11 @@ def spectral_radius(A) -> tuple[float, complex]:
 
 
 def zoh(A, B, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Zero-order-hold discretisation (python-control's sample_system)."""
-    import control
-
-    n = A.shape[0]
-    sysd = control.sample_system(control.ss(A, B, np.eye(n), np.zeros((n, B.shape[1]))), h, "zoh")
-    return np.asarray(sysd.A), np.asarray(sysd.B)
+    """Zero-order-hold discretisation: the exponential of the augmented matrix [[A, B], [0, 0]]
+    (what scipy's cont2discrete and python-control's sample_system compute)."""
+    n, m = A.shape[0], B.shape[1]
+    aug = np.zeros((n + m, n + m))
+    aug[:n, :n] = A
+    aug[:n, n:] = B
+    e = expm(h * aug)
+    return e[:n, :n], e[:n, n:]

@@ -11,7 +11,7 @@ import numpy as np
 
 from ..errors import DrillsenseError
 from ..result import SimulationResult
-from .scenario import to_toml
+from .toml_text import to_toml
 
 
 def prepare_out_dir(out: Path) -> Path:

@@ -1,0 +1,48 @@
+"""numba's cache, keyed by this package's own source.
+
+numba checks a cached function against the timestamp of its own file only: an edit to a helper
+that the kernel inlines from another module would leave the old compiled kernel in use. So the
+cache lives in a folder named by a hash of every source file of the package: a changed file
+is a new folder, and the same source always finds its own. A user's NUMBA_CACHE_DIR is kept.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+KEEP = 4  # cache folders of other source versions kept (the newest), for switching branches
+
+
+def source_key(root: Path) -> str:
+    """A hash of the package's Python sources (names and contents)."""
+    digest = hashlib.sha1()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def use_source_keyed_cache() -> None:
+    """Point numba at the cache folder of this source, unless the user chose one."""
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "drillsense"
+    here = base / source_key(Path(__file__).parent)
+    try:
+        fresh = not here.exists()
+        here.mkdir(parents=True, exist_ok=True)
+        if fresh:
+            _prune(base, here)
+    except OSError:
+        return  # an unwritable home: numba's own default applies
+    os.environ["NUMBA_CACHE_DIR"] = str(here)
+
+
+def _prune(base: Path, keep: Path) -> None:
+    others = sorted((p for p in base.iterdir() if p.is_dir() and p != keep),
+                    key=lambda p: p.stat().st_mtime, reverse=True)  # fmt: skip
+    for old in others[KEEP:]:
+        shutil.rmtree(old, ignore_errors=True)

@@ -1,0 +1,77 @@
+"""What every observer kind provides: one record, collected in :mod:`.registry`.
+
+A kind is run in the kernel by one of two compiled engines: the paper's PID observer has its
+own step, and every linear observer (DOB, ESO, Kalman filter) is a discrete state-space system
+run by :mod:`.statespace`. Adding a linear kind is one file that builds its record with
+:func:`state_space_kind`, one line in the registry and its keys in ``config.py``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import statespace
+from .estimates import nominal
+
+ENGINE_PID, ENGINE_STATE_SPACE = range(2)
+
+
+@dataclass(frozen=True)
+class ObserverKind:
+    """One observer kind: how the kernel runs it, how it is tuned and checked.
+
+    ``sc`` below is a :class:`~drillsense.scenario.Scenario` and ``h`` the sample period (s).
+    """
+
+    name: str
+    engine: int
+    """The compiled step that runs it (``ENGINE_PID`` or ``ENGINE_STATE_SPACE``)."""
+    settings: tuple[str, ...]
+    """Its keys in ``[observer]``, as reported by ``tune`` and the stability check."""
+    knob: str
+    """What tuning varies: one of its keys, or a derived quantity (the PID's pole, rad/s)."""
+    knob_range: tuple[float, float]
+    """The interval that tuning searches the knob in."""
+    with_knob: Callable[[Any, float], dict]
+    """(sc, knob) -> the ``[observer]`` settings that the knob's value gives."""
+    pack: Callable[[Any, np.ndarray, np.ndarray, float, float], None]
+    """(sc, parameter block, state block, h, omega0): the kind's blocks, steady at omega0."""
+    own_dynamics: Callable[[Any, float], np.ndarray]
+    """(sc, h) -> the matrix of its discrete dynamics with the inputs held at zero."""
+    loop_tf: Callable[[Any, float], Any]
+    """(sc, h) -> T_hat / T_d of its linear loop, a python-control system."""
+
+
+def state_space_kind(
+    name: str,
+    settings: tuple[str, ...],
+    knob: str,
+    knob_range: tuple[float, float],
+    system: Callable[[Any, float], tuple],
+    loop_tf: Callable[[Any, float], Any],
+) -> ObserverKind:
+    """The record of a linear observer from its discrete system (A, B, C, D), inputs (T_e,
+    theta_m), outputs (T_hat, omega_hat); its knob is one of its settings."""
+
+    def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> None:
+        A, B, C, D = system(sc, h)
+        statespace.pack(params, A, B, C, D)
+        # a steady start: T_e carries the nominal friction, the angle grows at omega0
+        te0 = nominal(sc)[1] * omega0
+        statespace.init_state(state, statespace.steady_state(A, B, te0, 0.0, omega0, h))
+
+    return ObserverKind(
+        name=name,
+        engine=ENGINE_STATE_SPACE,
+        settings=settings,
+        knob=knob,
+        knob_range=knob_range,
+        with_knob=lambda sc, x: {knob: x},
+        pack=pack,
+        own_dynamics=lambda sc, h: system(sc, h)[0],
+        loop_tf=loop_tf,
+    )

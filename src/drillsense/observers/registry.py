@@ -1,0 +1,38 @@
+"""Every observer kind, by name: the one table that packing, tuning and the checks use."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import dob, eso, kalman, pid
+from .config import KINDS as CONFIG_KINDS
+from .dispatch import P_KIND, S_KIND
+from .estimates import pack_head
+from .kind import ObserverKind
+
+KINDS: dict[str, ObserverKind] = {k.name: k for k in (pid.KIND, dob.KIND, eso.KIND, kalman.KIND)}
+assert tuple(KINDS) == CONFIG_KINDS, "observers/config.py lists the kinds of this table"
+
+
+def kind_of(sc) -> ObserverKind:
+    """The record of the scenario's observer."""
+    return KINDS[sc.observer.kind]
+
+
+def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> None:
+    """Write the observer's blocks (the shared head, then the kind's own) for sample period h,
+    steady at omega0 with nothing estimated."""
+    kind = kind_of(sc)
+    pack_head(sc, params, state, kind.engine, h, omega0)
+    kind.pack(sc, params[P_KIND:], state[S_KIND:], h, omega0)
+
+
+def loop_tf(sc, h: float | None = None):
+    """The analytic transfer function T_hat / T_d of the observer's linear loop: continuous
+    for pid, dob and eso, discrete at h (default: the control period) for the Kalman filter."""
+    return kind_of(sc).loop_tf(sc, sc.control_dt if h is None else h)
+
+
+def own_dynamics(sc, h: float) -> np.ndarray:
+    """The matrix of the observer's own discrete dynamics (inputs held at zero)."""
+    return kind_of(sc).own_dynamics(sc, h)
