@@ -4,6 +4,7 @@ import ast
 import importlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 PKG = Path(__file__).resolve().parents[1] / "src" / "drillsense"
@@ -99,38 +100,88 @@ def test_observers_init_only_reexports():
         assert doc or all_ or isinstance(node, ast.ImportFrom), ast.dump(node)[:80]
 
 
-OWNERS = ["motor", "drive", "inverter", "sensors", "detection", "tissue", "observers.pid",
-          "observers.statespace", "observers.estimates"]  # fmt: skip
+OWNERS = ["layout", "motor", "drive", "inverter", "sensors", "detection", "tissue",
+          "observers.pid", "observers.statespace", "observers.estimates",
+          "observers.dispatch"]  # fmt: skip
+
+
+def sizes(mod, kind: str) -> dict[str, int]:
+    """The block sizes a module declares: P_SIZE, P_HEAD (the observers' shared head), or
+    P_RUN_SIZE (the run's own block in layout.py)."""
+    names = (f"{kind}_SIZE", f"{kind}_RUN_SIZE", f"{kind}_HEAD")
+    return {n: getattr(mod, n) for n in names if isinstance(getattr(mod, n, None), int)}
+
+
+def slots_of(mod, kind: str) -> dict[str, int]:
+    """The P_* or S_* slots a module declares, without its sizes and (in layout.py) without
+    the blocks' offsets."""
+    not_slots = set(sizes(mod, kind))
+    if hasattr(mod, "PARAM_BLOCKS"):
+        blocks = mod.PARAM_BLOCKS if kind == "P" else mod.STATE_BLOCKS
+        not_slots |= {f"{kind}_{name.upper()}" for name in blocks}
+    return {k: v for k, v in vars(mod).items()
+            if k.startswith(f"{kind}_") and type(v) is int and k not in not_slots}  # fmt: skip
 
 
 @pytest.mark.parametrize("owner", OWNERS)
 def test_each_owners_slots_fit_its_block(owner):
     mod = importlib.import_module(f"drillsense.{owner}")
     for kind in ("P", "S"):
-        size = getattr(mod, f"{kind}_SIZE", None) or getattr(mod, f"{kind}_HEAD", None)
-        slots = {k: v for k, v in vars(mod).items() if k.startswith(f"{kind}_") and type(v) is int
-                 and k not in (f"{kind}_SIZE", f"{kind}_HEAD")}  # fmt: skip
-        if size is None:
-            assert slots == {}, f"{owner}: {kind} slots without a {kind}_SIZE"
+        size, slots = sizes(mod, kind), slots_of(mod, kind)
+        if not size:
+            assert slots == {}, f"{owner}: {kind} slots without a size"
             continue
-        assert all(0 <= v < size for v in slots.values()), (owner, kind, slots)
+        limit = next(iter(size.values()))  # P_SIZE before P_HEAD (dispatch imports both)
+        assert all(0 <= v < limit for v in slots.values()), (owner, kind, slots, limit)
+        if owner not in ("observers.statespace", "observers.dispatch"):  # ranges, offsets
+            assert len(set(slots.values())) == len(slots), f"{owner}: two {kind} slots coincide"
 
 
-def test_layout_places_every_block_once():
-    from drillsense import layout
+SCENARIOS = [
+    ("paper-torque", []),
+    ("paper-friction", []),
+    ("paper-torque", ["observer.kind=dob"]),
+    ("paper-torque", ["observer.kind=eso"]),
+    ("paper-torque", ["observer.kind=kalman"]),
+    ("paper-torque", ['drive.pwm="switching"', "sim.dt=1e-6", "drive.mode=voltage"]),
+]
 
-    for blocks, at, total in ((layout.PARAM_BLOCKS, layout.P_AT, layout.N_P),
-                              (layout.STATE_BLOCKS, layout.S_AT, layout.N_S)):  # fmt: skip
-        spans = sorted((at[name], at[name] + size) for name, size in blocks.items())
-        assert spans[0][0] == 0 and spans[-1][1] == total
-        assert all(a[1] == b[0] for a, b in zip(spans, spans[1:], strict=False)), "gap or overlap"
+
+@pytest.mark.parametrize("name,sets", SCENARIOS)
+def test_pack_writes_every_slot(name, sets):
+    """The vectors start as NaN: a slot that its owner declares and never writes stays NaN."""
+    from drillsense import load_scenario
+    from drillsense.layout import pack
+
+    ki = pack(load_scenario(name, sets))
+    assert np.all(np.isfinite(ki.p)) and np.all(np.isfinite(ki.s))
+
+
+def test_pack_check_can_fail(monkeypatch):
+    from drillsense import detection, load_scenario
+    from drillsense.layout import pack
+
+    monkeypatch.setattr(detection, "init_state", lambda block: None)
+    assert not np.all(np.isfinite(pack(load_scenario("paper-torque")).s))
+
+
+# the kernel's vectors and the views of their blocks, by the names the code gives them
+VECTORS = {"p", "s", "st", "mp", "dp", "ip", "sp", "detp", "obs_params", "obs_state",
+           "det_state", "ms", "vs", "ts", "ds", "r", "run", "os_head"}  # fmt: skip
 
 
 def test_no_literal_offsets_into_the_kernel_vectors():
-    """Slots are named: no p[3], s[12] or p[P_X + 8] outside the owners' own blocks."""
+    """Slots are named: no p[3], vs[2] or p[P_X + 8] in the kernel and the code around it."""
     for name in ("kernel.py", "simulation.py", "layout.py", "bench/scipy_reference.py"):
         for node in ast.walk(ast.parse((PKG / name).read_text())):
             if isinstance(node, ast.Subscript) and isinstance(node.value, ast.Name):
-                if node.value.id in ("p", "s", "st"):
+                if node.value.id in VECTORS:
                     lits = [n for n in ast.walk(node.slice) if isinstance(n, ast.Constant)]
                     assert lits == [], f"{name}: literal offset {ast.unparse(node)}"
+
+
+def test_log_columns_are_named_in_order():
+    from drillsense import kernel
+
+    for j, name in enumerate(kernel.COLUMNS):
+        assert getattr(kernel, "C_" + name.upper()) == j

@@ -9,14 +9,19 @@ import pytest
 
 from drillsense import load_scenario, simulate
 from drillsense.errors import ScenarioError
-from drillsense.observers import kalman, loop_tf, measurement_noise, nominal, pid, torque_noise
+from drillsense.observers import (
+    KINDS,
+    kalman,
+    loop_tf,
+    measurement_noise,
+    nominal,
+    pid,
+    torque_noise,
+)
 from drillsense.observers.loop_figures import step_figures
 from drillsense.observers.tuning import magnitude, tune
 
 from .helpers import STEP, nrms
-
-KINDS = ["pid", "dob", "eso", "kalman"]
-
 
 # --- the paper's PID observer ---------------------------------------------------------------
 

@@ -4,6 +4,7 @@ numba checks a cached function against the timestamp of its own file only: an ed
 that the kernel inlines from another module would leave the old compiled kernel in use. So the
 cache lives in a folder named by a hash of every source file of the package: a changed file
 is a new folder, and the same source always finds its own. A user's NUMBA_CACHE_DIR is kept.
+It must run before any function of the package is compiled (``drillsense/__init__.py``).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import os
 import shutil
+import sys
 from pathlib import Path
 
 KEEP = 4  # cache folders of other source versions kept (the newest), for switching branches
@@ -39,6 +41,12 @@ def use_source_keyed_cache() -> None:
     except OSError:
         return  # an unwritable home: numba's own default applies
     os.environ["NUMBA_CACHE_DIR"] = str(here)
+    if "numba" in sys.modules:
+        # imported before drillsense: numba read its configuration already, so read it again
+        # (its cache locators read it when each function is first compiled)
+        from numba.core import config
+
+        config.reload_config()
 
 
 def _prune(base: Path, keep: Path) -> None:

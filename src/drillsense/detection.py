@@ -66,6 +66,11 @@ def pack(dp, d: DetectorParams, h: float) -> None:
     dp[P_SIGNAL] = SIGNALS.index(d.signal)
 
 
+def init_state(block) -> None:
+    """Not started: the first sample sets the baseline."""
+    block[:] = 0.0
+
+
 @njit(cache=True, inline="always")
 def step(dp, ds, t: float, x: float) -> int:
     """One detector sample at time t with estimate x; returns an event code (0 = none)."""

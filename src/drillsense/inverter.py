@@ -42,8 +42,14 @@ S_SIZE = 6
 
 
 def pack(block, d: DriveParams) -> None:
-    """Write the bus voltage and the PWM kind and carrier."""
+    """Write the bus voltage and the PWM kind and carrier (their keys are in ``[drive]``)."""
     block[P_V_DC], block[P_PWM], block[P_F_PWM] = d.v_dc, PWM_KINDS.index(d.pwm), d.pwm_hz
+
+
+def init_state(block) -> None:
+    """No voltage applied yet, the rotor in the sector of angle zero."""
+    block[:] = 0.0
+    block[S_SECTOR] = 0
 
 
 @njit(cache=True, inline="always")
@@ -206,8 +212,8 @@ def step(inv, switching, i, v, sector, theta_e, u, t, h, E, dth, R, tau, alpha):
     ``inv`` is :func:`constants`; ``switching`` is a constant of the compiled kernel; E is the
     EMF amplitude (k_e/2) omega held over the step, dth the electrical angle the step turns.
     With switching PWM each piece applies the exact mean of the carrier over it. Returns
-    (sector at the end, whether it commutated, v_n, energy in, copper energy, time-integral of
-    T_e / (k_e/2), time-integral of the applied line voltage).
+    (sector at the end, v_n, energy in, copper energy, time-integral of T_e / (k_e/2),
+    time-integral of the applied line voltage).
     """
     vdc, f_pwm = inv
     half_vdc = 0.5 * vdc
@@ -216,7 +222,7 @@ def step(inv, switching, i, v, sector, theta_e, u, t, h, E, dth, R, tau, alpha):
         uu = bipolar_mean(vdc, f_pwm, u, t, h) if switching else u
         f_fl = ramp_shape(sector, theta_e + 0.5 * dth)
         vn, e_in, e_cu, q = electrical_step(i, v, sector, uu, E, f_fl, half_vdc, R, tau, alpha, h)
-        return sector, False, vn, e_in, e_cu, q, uu * h
+        return sector, vn, e_in, e_cu, q, uu * h
     h1 = r * h
     u1 = bipolar_mean(vdc, f_pwm, u, t, h1) if switching else u
     f_fl = ramp_shape(sector, theta_e + 0.5 * r * dth)
@@ -229,4 +235,4 @@ def step(inv, switching, i, v, sector, theta_e, u, t, h, E, dth, R, tau, alpha):
     vn, e_in2, e_cu2, q2 = electrical_step(
         i, v, nxt, u2, E, f_fl, half_vdc, R, tau, math.exp(-h2 / tau), h2
     )
-    return nxt, True, vn, e_in + e_in2, e_cu + e_cu2, q + q2, u1 * h1 + u2 * h2
+    return nxt, vn, e_in + e_in2, e_cu + e_cu2, q + q2, u1 * h1 + u2 * h2

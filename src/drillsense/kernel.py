@@ -28,7 +28,7 @@ from numba import njit
 from . import detection, drive, inverter, motor, sensors, tissue
 from . import layout as L
 from .motor import electrical_torque, emf_shapes
-from .observers import estimates
+from .observers import dispatch, estimates
 from .observers.dispatch import observe
 
 COLUMNS = (
@@ -36,16 +36,26 @@ COLUMNS = (
     "T_hat", "B_hat", "omega_ref", "u", "sector", "e_a", "e_b", "e_c", "u_applied",
 )  # fmt: skip
 N_COLS = len(COLUMNS)
+(C_T, C_OMEGA, C_THETA_M, C_I_A, C_I_B, C_I_C, C_V_A, C_V_B, C_V_C, C_T_E, C_T_L, C_B, C_T_HAT,
+ C_B_HAT, C_OMEGA_REF, C_U, C_SECTOR, C_E_A, C_E_B, C_E_C, C_U_APPLIED) = range(N_COLS)  # fmt: skip
 MAX_EVENTS = 256
 
 STATUS_OK, STATUS_NONFINITE = 0, 1
 
 
+@njit(cache=True, inline="always")
+def _block(v, at: int, size: int):
+    """The view of one block of a kernel vector (sized, so a slot past it fails the bounds)."""
+    return v[at : at + size]
+
+
 @njit(cache=True)
 def log_row(p, s, row, log):
-    """Write the state at the current instant into log[row]."""
-    ms, ts, obs_state = s[L.S_MOTOR :], s[L.S_LOAD :], s[L.S_OBSERVER :]
-    vs = s[L.S_INVERTER :]
+    """Write the state at the current instant into log[row] (the state must be stored)."""
+    ms = _block(s, L.S_MOTOR, motor.S_SIZE)
+    vs = _block(s, L.S_INVERTER, inverter.S_SIZE)
+    ts = _block(s, L.S_TISSUE, tissue.S_SIZE)
+    os_head = _block(s, L.S_OBSERVER, estimates.S_HEAD)
     ke = p[L.P_MOTOR + motor.P_KE]
     dt = p[L.P_RUN + L.P_DT]
     theta_e, w = ms[motor.S_THETA_E], ms[motor.S_OMEGA]
@@ -53,29 +63,26 @@ def log_row(p, s, row, log):
     ia, ib, ic = ms[motor.S_I_A], ms[motor.S_I_B], ms[motor.S_I_C]
     vn = vs[inverter.S_V_N]
     u = s[L.S_DRIVE + drive.S_U]
-    span = p[L.P_RUN + L.P_N_LOG] * dt
-    log[row, 0] = s[L.S_RUN + L.S_STEP] * dt
-    log[row, 1] = w
-    log[row, 2] = ms[motor.S_THETA_M]
-    log[row, 3] = ia
-    log[row, 4] = ib
-    log[row, 5] = ic
-    log[row, 6] = vs[inverter.S_V_A] - vn
-    log[row, 7] = vs[inverter.S_V_B] - vn
-    log[row, 8] = vs[inverter.S_V_C] - vn
-    log[row, 9] = electrical_torque(ke, fa, fb, fc, ia, ib, ic)
-    log[row, 10] = ts[tissue.S_T_L]
-    log[row, 11] = p[L.P_MOTOR + motor.P_B] + ts[tissue.S_B_BONE]
-    log[row, 12] = obs_state[estimates.S_T_HAT]
-    log[row, 13] = obs_state[estimates.S_B_HAT]
-    log[row, 14] = p[L.P_DRIVE + drive.P_OMEGA_REF]
-    log[row, 15] = u
-    log[row, 16] = vs[inverter.S_SECTOR]
-    log[row, 17] = 0.5 * ke * w * fa
-    log[row, 18] = 0.5 * ke * w * fb
-    log[row, 19] = 0.5 * ke * w * fc
+    out = log[row]
+    out[C_T] = s[L.S_RUN + L.S_STEP] * dt
+    out[C_OMEGA] = w
+    out[C_THETA_M] = ms[motor.S_THETA_M]
+    out[C_I_A], out[C_I_B], out[C_I_C] = ia, ib, ic
+    out[C_V_A] = vs[inverter.S_V_A] - vn
+    out[C_V_B] = vs[inverter.S_V_B] - vn
+    out[C_V_C] = vs[inverter.S_V_C] - vn
+    out[C_T_E] = electrical_torque(ke, fa, fb, fc, ia, ib, ic)
+    out[C_T_L] = ts[tissue.S_T_L]
+    out[C_B] = p[L.P_MOTOR + motor.P_B] + ts[tissue.S_B_BONE]
+    out[C_T_HAT] = os_head[estimates.S_T_HAT]
+    out[C_B_HAT] = os_head[estimates.S_B_HAT]
+    out[C_OMEGA_REF] = p[L.P_DRIVE + drive.P_OMEGA_REF]
+    out[C_U] = u
+    out[C_SECTOR] = vs[inverter.S_SECTOR]
+    out[C_E_A], out[C_E_B], out[C_E_C] = 0.5 * ke * w * fa, 0.5 * ke * w * fb, 0.5 * ke * w * fc
     # the mean line voltage applied since the previous row (the command itself at row 0)
-    log[row, 20] = vs[inverter.S_VOLT_S] / span if row > 0 else u
+    span = p[L.P_RUN + L.P_N_LOG] * dt
+    out[C_U_APPLIED] = vs[inverter.S_VOLT_S] / span if row > 0 else u
 
 
 @njit(cache=True, inline="always")
@@ -86,12 +93,14 @@ def _store(s, run, i, v, mech, ctrl, inv, load, energy):
     u, integ = ctrl
     sector, vn, volt_s = inv
     T_L, b_bone, idx_load, idx_friction = load
-    r, ms, vs, ts = s[L.S_RUN :], s[L.S_MOTOR :], s[L.S_INVERTER :], s[L.S_LOAD :]
+    r, ms = _block(s, L.S_RUN, L.S_RUN_SIZE), _block(s, L.S_MOTOR, motor.S_SIZE)
+    vs, ts = _block(s, L.S_INVERTER, inverter.S_SIZE), _block(s, L.S_TISSUE, tissue.S_SIZE)
     r[L.S_STEP], r[L.S_ROWS], r[L.S_EVENTS], r[L.S_STATUS] = k, rows, n_ev, status
     r[L.S_E_IN], r[L.S_E_COPPER], r[L.S_E_FRICTION], r[L.S_E_LOAD] = energy
     ms[motor.S_I_A], ms[motor.S_I_B], ms[motor.S_I_C] = i[0], i[1], i[2]
     ms[motor.S_OMEGA], ms[motor.S_THETA_M], ms[motor.S_THETA_E] = w, theta_m, theta_e
-    s[L.S_DRIVE + drive.S_U], s[L.S_DRIVE + drive.S_INTEGRAL] = u, integ
+    ds = _block(s, L.S_DRIVE, drive.S_SIZE)
+    ds[drive.S_U], ds[drive.S_INTEGRAL] = u, integ
     vs[inverter.S_V_A], vs[inverter.S_V_B], vs[inverter.S_V_C] = v[0], v[1], v[2]
     vs[inverter.S_V_N], vs[inverter.S_SECTOR], vs[inverter.S_VOLT_S] = vn, sector, volt_s
     ts[tissue.S_T_L], ts[tissue.S_B_BONE] = T_L, b_bone
@@ -101,12 +110,14 @@ def _store(s, run, i, v, mech, ctrl, inv, load, energy):
 @njit(cache=True, inline="always")
 def _load(s):
     """The kernel's locals from the state vector, grouped by owner as :func:`_store` takes."""
-    r, ms, vs, ts = s[L.S_RUN :], s[L.S_MOTOR :], s[L.S_INVERTER :], s[L.S_LOAD :]
+    r, ms = _block(s, L.S_RUN, L.S_RUN_SIZE), _block(s, L.S_MOTOR, motor.S_SIZE)
+    vs, ts = _block(s, L.S_INVERTER, inverter.S_SIZE), _block(s, L.S_TISSUE, tissue.S_SIZE)
     run = (int(r[L.S_STEP]), int(r[L.S_ROWS]), int(r[L.S_EVENTS]), STATUS_OK)
     i = np.array([ms[motor.S_I_A], ms[motor.S_I_B], ms[motor.S_I_C]])
     v = np.array([vs[inverter.S_V_A], vs[inverter.S_V_B], vs[inverter.S_V_C]])
     mech = (ms[motor.S_OMEGA], ms[motor.S_THETA_M], ms[motor.S_THETA_E])
-    ctrl = (s[L.S_DRIVE + drive.S_U], s[L.S_DRIVE + drive.S_INTEGRAL])
+    ds = _block(s, L.S_DRIVE, drive.S_SIZE)
+    ctrl = (ds[drive.S_U], ds[drive.S_INTEGRAL])
     inv = (int(vs[inverter.S_SECTOR]), vs[inverter.S_V_N], vs[inverter.S_VOLT_S])
     load = (ts[tissue.S_T_L], ts[tissue.S_B_BONE], int(ts[tissue.S_SEGMENT_LOAD]),
             int(ts[tissue.S_SEGMENT_FRICTION]))  # fmt: skip
@@ -116,13 +127,13 @@ def _load(s):
 
 @njit(cache=True, inline="always")
 def _finite(i, w, theta_m, t_hat) -> bool:
-    return (math.isfinite(w) and math.isfinite(i[0]) and math.isfinite(i[1])
-            and math.isfinite(t_hat) and math.isfinite(theta_m))  # fmt: skip
+    currents = math.isfinite(i[0]) and math.isfinite(i[1]) and math.isfinite(i[2])
+    return currents and math.isfinite(w) and math.isfinite(t_hat) and math.isfinite(theta_m)
 
 
 def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev) -> int:
     """Integrate n_steps steps from state s (updated in place); returns the status code."""
-    switching = inverter.switches(p[L.P_INVERTER : L.P_INVERTER + inverter.P_SIZE])
+    switching = inverter.switches(L.param_block(p, "inverter"))
     run = _advance_switching if switching else _advance_averaged
     return run(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev)
 
@@ -148,9 +159,12 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching):
         int(p[L.P_RUN + L.P_N_LOG]),
     )
     hc = h * n_ctrl
-    mp, dp, ip = p[L.P_MOTOR :], p[L.P_DRIVE :], p[L.P_INVERTER :]
-    sp, obs_params, detp = p[L.P_SENSORS :], p[L.P_OBSERVER :], p[L.P_DETECTOR :]
-    obs_state, det_state = s[L.S_OBSERVER :], s[L.S_DETECTOR :]
+    mp, dp = _block(p, L.P_MOTOR, motor.P_SIZE), _block(p, L.P_DRIVE, drive.P_SIZE)
+    ip, sp = _block(p, L.P_INVERTER, inverter.P_SIZE), _block(p, L.P_SENSORS, sensors.P_SIZE)
+    obs_params = _block(p, L.P_OBSERVER, dispatch.P_SIZE)
+    detp = _block(p, L.P_DETECTOR, detection.P_SIZE)
+    obs_state = _block(s, L.S_OBSERVER, dispatch.S_SIZE)
+    det_state = _block(s, L.S_DETECTOR, detection.S_SIZE)
     R, ke, Bm, pole_pairs = mp[motor.P_R], mp[motor.P_KE], mp[motor.P_B], mp[motor.P_POLE_PAIRS]
     tau = mp[motor.P_L] / R
     alpha = math.exp(-h / tau)
@@ -179,7 +193,7 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching):
             n_ev = detection.watch(detp, det_state, t, t_hat, b_hat, ev, n_ev)
         to_ctrl -= 1
         dth = pole_pairs * w * h
-        sec, _, vn, de_in, de_cu, q, dvs = inverter.step(
+        sec, vn, de_in, de_cu, q, dvs = inverter.step(
             bus, switching, i, v, sec, theta_e, u, t, h, 0.5 * ke * w, dth, R, tau, alpha
         )
         TL, bb, idx_l, idx_f = tissue.load_at(

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import detection, drive, inverter, motor, sensors, tissue
-from .observers import dispatch as observer
+from .observers import dispatch
 from .observers.registry import pack as pack_observer
 
 # the run's own slots: its step, the control and log periods in steps
@@ -42,7 +42,7 @@ PARAM_BLOCKS = {
     "drive": drive.P_SIZE,
     "inverter": inverter.P_SIZE,
     "sensors": sensors.P_SIZE,
-    "observer": observer.P_SIZE,
+    "observer": dispatch.P_SIZE,
     "detector": detection.P_SIZE,
 }
 STATE_BLOCKS = {
@@ -50,8 +50,8 @@ STATE_BLOCKS = {
     "motor": motor.S_SIZE,
     "drive": drive.S_SIZE,
     "inverter": inverter.S_SIZE,
-    "load": tissue.S_SIZE,
-    "observer": observer.S_SIZE,
+    "tissue": tissue.S_SIZE,
+    "observer": dispatch.S_SIZE,
     "detector": detection.S_SIZE,
 }
 P_AT, N_P = _offsets(PARAM_BLOCKS)
@@ -61,7 +61,7 @@ S_AT, N_S = _offsets(STATE_BLOCKS)
 P_RUN, P_MOTOR, P_DRIVE, P_INVERTER = P_AT["run"], P_AT["motor"], P_AT["drive"], P_AT["inverter"]
 P_SENSORS, P_OBSERVER, P_DETECTOR = P_AT["sensors"], P_AT["observer"], P_AT["detector"]
 S_RUN, S_MOTOR, S_DRIVE, S_INVERTER = S_AT["run"], S_AT["motor"], S_AT["drive"], S_AT["inverter"]
-S_LOAD, S_OBSERVER, S_DETECTOR = S_AT["load"], S_AT["observer"], S_AT["detector"]
+S_TISSUE, S_OBSERVER, S_DETECTOR = S_AT["tissue"], S_AT["observer"], S_AT["detector"]
 
 
 def param_block(p: np.ndarray, name: str) -> np.ndarray:
@@ -87,26 +87,29 @@ class KernelInputs:
 
 
 def pack(sc) -> KernelInputs:
-    """The scenario as the kernel's inputs, at its initial state."""
-    m, d, s = sc.motor, sc.drive, sc.sim
-    p = np.zeros(N_P)
+    """The scenario as the kernel's inputs, at its initial state.
+
+    The vectors start as NaN and every owner writes every slot of its blocks (tested), so a
+    slot declared and forgotten shows at once.
+    """
+    m, d, sim = sc.motor, sc.drive, sc.sim
+    p = np.full(N_P, np.nan)
     run = param_block(p, "run")
-    run[P_DT], run[P_N_CONTROL] = s.dt, sc.control_steps
-    run[P_N_LOG] = max(1, round(s.log_dt / s.dt))
+    run[P_DT], run[P_N_CONTROL], run[P_N_LOG] = sim.dt, sc.control_steps, sc.log_steps
     motor.pack(param_block(p, "motor"), m)
     drive.pack(param_block(p, "drive"), d)
     inverter.pack(param_block(p, "inverter"), d)
-    sensors.pack(param_block(p, "sensors"), sc.sensors, m.pole_pairs, s.seed)
+    sensors.pack(param_block(p, "sensors"), sc.sensors, m.pole_pairs, sim.seed)
     detection.pack(param_block(p, "detector"), sc.detector, sc.control_dt)
 
-    st = np.zeros(N_S)
-    omega0 = drive.initial_speed(d, m.k_e, s.start)
-    motor.init_state(state_block(st, "motor"), omega0)
-    drive.init_state(state_block(st, "drive"), d, m.k_e, omega0)
-    state_block(st, "inverter")[inverter.S_SECTOR] = drive.sector_of(0.0)
-    tissue.init_state(state_block(st, "load"), sc.load, sc.friction)
-    pack_observer(
-        sc, param_block(p, "observer"), state_block(st, "observer"), sc.control_dt, omega0
-    )
+    s = np.full(N_S, np.nan)
+    state_block(s, "run")[:] = 0.0
+    omega0 = drive.initial_speed(d, m.k_e, sim.start)
+    motor.init_state(state_block(s, "motor"), omega0)
+    drive.init_state(state_block(s, "drive"), d, m.k_e, omega0)
+    inverter.init_state(state_block(s, "inverter"))
+    tissue.init_state(state_block(s, "tissue"), sc.load, sc.friction)
+    pack_observer(sc, param_block(p, "observer"), state_block(s, "observer"), sc.control_dt, omega0)
+    detection.init_state(state_block(s, "detector"))
     profiles, segments = tissue.profile_arrays([sc.load, sc.friction])
-    return KernelInputs(p, st, profiles, segments)
+    return KernelInputs(p, s, profiles, segments)

@@ -81,6 +81,11 @@ class Scenario:
         return max(1, round(1.0 / (self.drive.control_hz * self.sim.dt)))
 
     @property
+    def log_steps(self) -> int:
+        """Integration steps per log row."""
+        return max(1, round(self.sim.log_dt / self.sim.dt))
+
+    @property
     def control_dt(self) -> float:
         """The control and observer sample period in s (a whole number of steps)."""
         return self.control_steps * self.sim.dt

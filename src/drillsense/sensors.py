@@ -81,6 +81,19 @@ def _splitmix(x):
     return z ^ (z >> np.uint64(31))
 
 
+def stream_seed(seed: int, stream: int) -> int:
+    """The seed of the independent stream ``stream`` of draws for ``seed`` (stream 0 is the
+    seed itself: the phase currents' noise, counter 3 * sample + phase). A new kind of draw
+    takes a stream of its own, so it changes no existing draw."""
+    if stream == 0:
+        return seed
+    mask = (1 << 64) - 1
+    z = (seed + stream * 0x9E3779B97F4A7C15) & mask
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & mask
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+    return (z ^ (z >> 31)) >> 11  # 53 bits: a float64 slot holds it exactly
+
+
 @njit(cache=True, inline="always")
 def uniform(seed: int, counter: int) -> float:
     """A uniform draw in (0, 1) for (seed, counter)."""

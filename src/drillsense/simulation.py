@@ -41,8 +41,8 @@ def n_steps_of(sc: Scenario) -> int:
 def _stored_energy(sc: Scenario, s: np.ndarray) -> tuple[float, float]:
     """Magnetic and kinetic energy held by the motor in state s (J)."""
     ms = state_block(s, "motor")
-    currents = ms[motor.S_I_A : motor.S_I_C + 1]
-    return 0.5 * sc.motor.L * float(np.sum(currents**2)), 0.5 * sc.motor.J * ms[motor.S_OMEGA] ** 2
+    i2 = ms[motor.S_I_A] ** 2 + ms[motor.S_I_B] ** 2 + ms[motor.S_I_C] ** 2
+    return 0.5 * sc.motor.L * float(i2), 0.5 * sc.motor.J * ms[motor.S_OMEGA] ** 2
 
 
 def simulate(
@@ -51,7 +51,7 @@ def simulate(
     """Simulate a scenario; returns the logged time series, events, energy and metrics."""
     ki = pack(sc)
     n_total = n_steps_of(sc)
-    n_log = max(1, round(sc.sim.log_dt / sc.sim.dt))
+    n_log = sc.log_steps
     log = np.full((n_total // n_log + 1, kernel.N_COLS), np.nan)
     ev = np.zeros((kernel.MAX_EVENTS, 3))
     run = state_block(ki.s, "run")

@@ -16,8 +16,8 @@ import math
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .. import detection
-from ..drive import COMMUTATION, SECTOR_WIDTH, initial_speed, pi_speed_step, sector_of
+from .. import detection, drive
+from ..drive import COMMUTATION, SECTOR_WIDTH, sector_of
 from ..motor import SHIFT_B, SHIFT_C, TWO_PI, trapezoidal
 from ..observers import dispatch, nominal
 from ..observers.pid import error_gain
@@ -40,10 +40,13 @@ def _trap(theta_e: float) -> float:
     return -1.0 + SIX_PI * (x - FIVE_PI_3)
 
 
-def _start(sc: Scenario) -> tuple[float, float]:
-    """The initial speed and PI integrator (the kernel's steady start)."""
-    w0 = initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
-    return w0, (sc.motor.k_e * w0 if sc.drive.mode == "speed" else 0.0)
+def _start(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
+    """The initial speed and the drive's parameter and state blocks (the kernel's start)."""
+    w0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
+    dp, ds = np.zeros(drive.P_SIZE), np.zeros(drive.S_SIZE)
+    drive.pack(dp, sc.drive)
+    drive.init_state(ds, sc.drive, sc.motor.k_e, w0)
+    return w0, dp, ds
 
 
 def _phase_derivatives(z, u, hi, lo, fl, diode, rail, R, L, ke):
@@ -110,14 +113,12 @@ def simulate_scipy(
 
     atol defaults to rtol times the signals' scales (1 A for currents, 1 rad/s, 1 rad).
     """
-    m, d = sc.motor, sc.drive
+    m = sc.motor
     R, L, ke, J, Bm, pole_pairs = m.R, m.L, m.k_e, m.J, m.B, m.pole_pairs
-    vdc = d.v_dc
-    half = 0.5 * vdc
-    wref, kp, ki = d.speed_ref, d.kp, d.ki
-    v_open = min(max(d.v_open, -vdc), vdc)
+    half = 0.5 * sc.drive.v_dc
     hc = sc.control_dt
-    w0, integ = _start(sc)
+    w0, drive_params, drive_state = _start(sc)
+    integ, u = drive_state[drive.S_INTEGRAL], drive_state[drive.S_U]
     # the compiled observer and detector, as the kernel runs them
     obs_params, obs_state = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
     pack_observer(sc, obs_params, obs_state, hc, w0)
@@ -127,7 +128,6 @@ def simulate_scipy(
 
     # plant state: i_a, i_b, i_c, omega, theta_m, theta_e (unwrapped)
     y = np.array([0.0, 0.0, 0.0, w0, 0.0, 0.0])
-    u = integ
     t_hat = b_hat = 0.0
     n_samples = int(round(sc.sim.t_end / hc))
     log_every = max(1, round(sc.sim.log_dt / hc))
@@ -153,10 +153,7 @@ def simulate_scipy(
         fa, fb, fc = trapezoidal(y[5]), trapezoidal(y[5] - SHIFT_B), trapezoidal(y[5] - SHIFT_C)
         f = (fa, fb, fc)
         te_meas = 0.5 * ke * (f[0] * y[0] + f[1] * y[1] + f[2] * y[2])
-        if d.mode == "speed":
-            integ, u = pi_speed_step(kp, ki, vdc, integ, wref - y[3], hc)
-        else:
-            u = v_open
+        integ, u = drive.command(drive_params, integ, y[3], hc)
         t_hat, b_hat = dispatch.observe(obs_params, obs_state, te_meas, y[4], hc)
         x = t_hat if sc.detector.signal == "torque" else b_hat
         code = detection.step(dp, ds, t0, x)
@@ -210,9 +207,9 @@ def simulate_scipy_continuous(
     jn, bn = nominal(sc)
     wmin = o.omega_min_rpm * math.pi / 30.0
     atol = rtol if atol is None else atol
-    w0, integ0 = _start(sc)
+    w0, _, drive_state = _start(sc)
     # i_a, i_b, i_c, omega, theta_m, theta_e, PI integral, theta_n, omega_n, xi, xd
-    y = np.array([0.0, 0.0, 0.0, w0, 0.0, 0.0, integ0, 0.0, w0, 0.0, 0.0])
+    y = np.array([0.0, 0.0, 0.0, w0, 0.0, 0.0, drive_state[drive.S_INTEGRAL], 0.0, w0, 0.0, 0.0])
     t_log = np.arange(0.0, sc.sim.t_end + 0.5 * sc.sim.log_dt, sc.sim.log_dt)
     logged = np.zeros((len(t_log), len(y)))
     nfev = 0

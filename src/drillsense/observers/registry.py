@@ -5,18 +5,19 @@ from __future__ import annotations
 import numpy as np
 
 from . import dob, eso, kalman, pid
-from .config import KINDS as CONFIG_KINDS
+from .config import KINDS
 from .dispatch import P_KIND, S_KIND
 from .estimates import pack_head
 from .kind import ObserverKind
 
-KINDS: dict[str, ObserverKind] = {k.name: k for k in (pid.KIND, dob.KIND, eso.KIND, kalman.KIND)}
-assert tuple(KINDS) == CONFIG_KINDS, "observers/config.py lists the kinds of this table"
+# the records by name; config.KINDS (the names a scenario may give) lists them in this order
+BY_NAME: dict[str, ObserverKind] = {k.name: k for k in (pid.KIND, dob.KIND, eso.KIND, kalman.KIND)}
+assert tuple(BY_NAME) == KINDS, "observers/config.py lists the kinds of this table, in order"
 
 
 def kind_of(sc) -> ObserverKind:
     """The record of the scenario's observer."""
-    return KINDS[sc.observer.kind]
+    return BY_NAME[sc.observer.kind]
 
 
 def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> None:
@@ -24,6 +25,8 @@ def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> 
     steady at omega0 with nothing estimated."""
     kind = kind_of(sc)
     pack_head(sc, params, state, kind.engine, h, omega0)
+    params[P_KIND:] = 0.0  # the kind's block is sized for the largest engine
+    state[S_KIND:] = 0.0
     kind.pack(sc, params[P_KIND:], state[S_KIND:], h, omega0)
 
 

@@ -20,10 +20,9 @@ P_B = P_A + MAX_N * MAX_N
 P_C = P_B + 2 * MAX_N
 P_D = P_C + 2 * MAX_N
 P_SIZE = P_D + 4
-# state block: the observer's own speed estimate (kept for inspection), x, then scratch
-S_W_HAT = 0
-S_X = 1
-S_SIZE = S_X + 2 * MAX_N
+# state block: x, then as much scratch space
+S_X = 0
+S_SIZE = 2 * MAX_N
 
 
 def pack(params: np.ndarray, A, B, C, D) -> None:
@@ -62,13 +61,11 @@ def init_state(state: np.ndarray, x0: np.ndarray) -> None:
 
 @njit(cache=True, inline="always")
 def step(params, state, T_e: float, theta_m: float) -> float:
-    """One sample: outputs from the current state, then x <- A x + B u. Returns T_hat."""
+    """One sample: T_hat from the current state (the first output), then x <- A x + B u."""
     n = int(params[P_N_STATES])
     y0 = params[P_D] * T_e + params[P_D + 1] * theta_m
-    y1 = params[P_D + 2] * T_e + params[P_D + 3] * theta_m
     for c in range(n):
         y0 += params[P_C + c] * state[S_X + c]
-        y1 += params[P_C + MAX_N + c] * state[S_X + c]
     for r in range(n):
         acc = params[P_B + 2 * r] * T_e + params[P_B + 2 * r + 1] * theta_m
         for c in range(n):
@@ -76,7 +73,6 @@ def step(params, state, T_e: float, theta_m: float) -> float:
         state[S_X + MAX_N + r] = acc
     for r in range(n):
         state[S_X + r] = state[S_X + MAX_N + r]
-    state[S_W_HAT] = y1
     return y0
 
 

@@ -18,13 +18,13 @@ from scipy.optimize import brentq
 
 from ..errors import ScenarioError
 from .loop_figures import step_figures
-from .registry import KINDS, loop_tf, own_dynamics
+from .registry import BY_NAME, loop_tf, own_dynamics
 
 
 def with_knob(sc, kind: str, knob: float):
     """The scenario with the observer of ``kind`` set by its knob."""
     sc = replace(sc, observer=replace(sc.observer, kind=kind))
-    return replace(sc, observer=replace(sc.observer, **KINDS[kind].with_knob(sc, knob)))
+    return replace(sc, observer=replace(sc.observer, **BY_NAME[kind].with_knob(sc, knob)))
 
 
 def magnitude(tf, f_hz: np.ndarray | float) -> np.ndarray:
@@ -62,7 +62,7 @@ class Tuning:
 
     def gains(self) -> dict:
         o = self.scenario.observer
-        return {k: getattr(o, k) for k in KINDS[self.kind].settings}
+        return {k: getattr(o, k) for k in BY_NAME[self.kind].settings}
 
 
 def describe(sc) -> Tuning:
@@ -93,7 +93,7 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
         rise = rise if math.isfinite(rise) else 1e12  # too slow to rise within the window
         return math.log(min(rise, 1e12) / rise_ms)
 
-    lo, hi = (math.log(x) for x in KINDS[kind].knob_range)
+    lo, hi = (math.log(x) for x in BY_NAME[kind].knob_range)
     f_lo, f_hi = sign * miss(lo), sign * miss(hi)
     if f_lo > 0 or f_hi < 0:
         what = f"--bandwidth {bandwidth:g}" if bandwidth is not None else f"--rise-ms {rise_ms:g}"

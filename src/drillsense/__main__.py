@@ -1,0 +1,5 @@
+"""``python -m drillsense``: the command line."""
+
+from .cli import main
+
+main()
