@@ -11,7 +11,7 @@ PKG = Path(__file__).resolve().parents[1] / "src" / "drillsense"
 
 # lowest first: a module may import from its own layer or below, never from above
 LAYERS = [
-    ["errors", "params", "_cache"],
+    ["errors", "params", "_cache", "background"],
     ["motor", "drive", "inverter", "sensors", "tissue", "detection", "observers"],
     ["scenario"],
     ["layout"],
@@ -20,7 +20,7 @@ LAYERS = [
     ["metrics"],
     ["simulation"],
     ["io"],
-    ["reproduce", "compare", "bench"],
+    ["reproduce", "linear_column", "compare", "bench"],
     ["cli", "__main__", "__init__"],
 ]
 RANK = {name: k for k, layer in enumerate(LAYERS) for name in layer}

@@ -163,6 +163,29 @@ def test_compare_and_tune(tmp_path):
     assert sc.observer.kind == "eso" and sc.observer.bandwidth_hz == pytest.approx(19.65, rel=0.01)
 
 
+def test_compare_sweep_reports_spreads(tmp_path):
+    out = tmp_path / "sweep"
+    r = cli("compare", "paper-torque", "--noise", "0.02,0.1", "--seeds", "0-1", "--set",
+            "sim.t_end=2.5", "--out", str(out))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((out / "compare.json").read_text())["sweep"]
+    assert [(x["observer"], x["current_noise_std"]) for x in rows] == [
+        (k, n) for n in (0.02, 0.1) for k in ("pid", "dob", "eso", "kalman")
+    ]
+    for x in rows:
+        assert x["seeds"] == [0, 1] and x["noise_std"]["n"] == 2
+        assert x["noise_std"]["min"] <= x["noise_std"]["mean"] <= x["noise_std"]["max"]
+    # more current noise, more estimate noise, for every observer
+    by = {(x["observer"], x["current_noise_std"]): x["noise_std"]["mean"] for x in rows}
+    assert all(by[(k, 0.1)] > by[(k, 0.02)] for k in ("pid", "dob", "eso", "kalman"))
+    assert (out / "compare.png").stat().st_size > 0
+    for bad in (["--seeds", "a-b"], ["--noise", "x"], ["--noise", "-1"]):
+        r = cli("compare", "paper-torque", *bad, "--out", str(tmp_path / "no"))
+        assert r.returncode == 2 and "Traceback" not in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "no").exists()
+
+
 def test_tune_and_stability_refusals(tmp_path):
     r = cli("tune", "pid")
     assert r.returncode == 2 and "exactly one of" in r.stderr
@@ -181,8 +204,12 @@ def test_bench_quick_runs_and_reports_every_figure(tmp_path):
     r = cli("bench", "--quick", "--json", str(out))
     assert r.returncode == 0, r.stderr
     data = json.loads(out.read_text())
-    for key in ("kernel_steps_per_s_dt1us", "kernel_steps_per_s_dt10us", "ratio_vs_scipy",
-                "ratio_vs_scipy_discrete", "batch_scaling", "peak_mem_mb", "steps_per_s_t25s",
-                "bytes_per_logged_sample", "reproduce_cold_s", "reproduce_warm_s"):  # fmt: skip
+    for key in ("kernel_steps_per_s_1us", "kernel_ns_per_step_1us", "kernel_steps_per_s_default",
+                "step_order_min", "ratio_discrete_overhead", "batch_scaling", "peak_mem_mb",
+                "cli_help_s", "cli_run_s", "cli_reproduce_s", "library_run_s"):  # fmt: skip
         assert data[key] > 0, key
-    assert "kernel vs solve_ivp" in r.stdout
+    assert "ratio_scipy_matched" in data and "scipy_matched" in data
+    cont = data["continuous"]
+    assert {r["method"] for r in cont["scipy"]} == {"RK45", "DOP853", "LSODA"}
+    assert cont["reference"] == {"method": "DOP853", "rtol": 1e-10}
+    assert "accuracy against DOP853" in r.stdout

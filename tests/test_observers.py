@@ -26,33 +26,6 @@ from .helpers import STEP, nrms
 # --- the paper's PID observer ---------------------------------------------------------------
 
 
-@pytest.mark.parametrize(
-    "gains",
-    [
-        ["observer.error_angle=electrical"],
-        ["observer.error_angle=mechanical"],
-        ["observer.kp=0.05", "observer.ki=0.02", "observer.kd=0.01", "observer.N=200"],
-        ["observer.kp=0.02", "observer.ki=0.0", "observer.kd=0.008", "motor.poles=8"],
-    ],
-)
-def test_t_hat_matches_linear_loop(gains):
-    res = simulate(load_scenario("paper-torque", STEP + gains))
-    sc = res.scenario
-    m, o = sc.motor, sc.observer
-    g = m.pole_pairs if o.error_angle == "electrical" else 1.0
-    tf = pid.closed_loop(m.J, m.B, o.kp, o.ki, o.kd, o.N, g)
-    expected = control.forced_response(tf, res["t"], res["T_L"]).outputs
-    assert nrms(res["T_hat"], expected) < 0.02
-
-
-def test_pid_loop_check_can_fail():
-    """Must-differ: the mechanical-radian loop does not fit the electrical-radian run."""
-    res = simulate(load_scenario("paper-torque", STEP))
-    tf = pid.closed_loop(0.8e-3, 1e-4, 0.0081, 0.0014, 0.0044, 100.0, 1.0)
-    expected = control.forced_response(tf, res["t"], res["T_L"]).outputs
-    assert nrms(res["T_hat"], expected) > 0.05
-
-
 def test_friction_estimate_converges_to_friction():
     sets = [
         "sim.t_end=6.0",
@@ -84,41 +57,97 @@ def test_paper_reading_reproduces_paper_figures(paper_torque):
 # --- every kind ------------------------------------------------------------------------------
 
 
-def linear_response(sc, res):
-    """python-control's response of the analytic loop T_hat/T_d to the run's true load."""
+def step_oracle(sc, t, t0=0.2, amp=1.5):
+    """python-control's exact response of the analytic loop T_hat/T_d to STEP's load step of
+    amp at t0, at the log instants t: the step response itself, shifted and scaled (a forced
+    response on the log grid would ramp the step over a log interval)."""
     tf = loop_tf(sc)
-    if not tf.dt:
-        return control.forced_response(
-            tf, np.arange(len(res["t"])) * sc.sim.log_dt, res["T_L"]
-        ).outputs
-    # discrete loop: drive it on its own sample grid, then read it at the log instants
-    h = tf.dt
-    t = np.arange(0.0, sc.sim.t_end + h / 2, h)
-    y = np.squeeze(control.forced_response(tf, t, sc.load(t)).outputs)
-    return np.interp(res["t"], t, y)
+    if tf.dt:  # a discrete loop: at a log instant, the estimate of the last sample before it
+        tt = np.arange(0.0, t[-1] + tf.dt / 2, tf.dt)
+        y = np.squeeze(control.step_response(tf, tt)[1])
+        k = np.floor((t - t0) / tf.dt + 1e-9).astype(int)
+        return np.where(k >= 0, amp * y[np.clip(k, 0, len(y) - 1)], 0.0)
+    tt = np.linspace(0.0, t[-1], 200001)
+    y = np.squeeze(control.step_response(tf, tt)[1])
+    return np.where(t >= t0, amp * np.interp(t - t0, tt, y), 0.0)
+
+
+OTHER = {
+    "pid": ["observer.kp=0.03", "observer.ki=0.05", "observer.kd=0.006", "observer.N=60"],
+    "dob": ["observer.q_order=3", "observer.cutoff_hz=15"],
+    "eso": ["observer.bandwidth_hz=20"],
+    "kalman": ["observer.process_noise=1e-3"],
+}
+# discrete control (the default): T_hat against the continuous loop differs by the 20 kHz
+# sampling itself, 2e-4 to 2.4e-3 (the Kalman filter against its own discrete loop: 4-5e-4,
+# the plant's torque ripple within a sample); the limits are a few times that
+DISCRETE_LIMIT = {"pid": 1e-3, "dob": 8e-3, "eso": 1e-3, "kalman": 1.5e-3}
+# continuous control: the observer's sampled continuous system against its analytic loop
+# reaches 4e-9 to 5e-8 at the default step (the fastest loop, the PID with N = 200, the worst)
+CONTINUOUS_LIMIT = 2e-7
 
 
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("setting", ["default", "other"])
 def test_linear_loop_matches_analytic(kind, setting):
-    other = {
-        "pid": ["observer.kp=0.03", "observer.ki=0.05", "observer.kd=0.006", "observer.N=60"],
-        "dob": ["observer.q_order=3", "observer.cutoff_hz=15"],
-        "eso": ["observer.bandwidth_hz=20"],
-        "kalman": ["observer.process_noise=1e-3"],
-    }[kind]
-    sets = STEP + [f"observer.kind={kind}"] + (other if setting == "other" else [])
+    sets = STEP + [f"observer.kind={kind}"] + (OTHER[kind] if setting == "other" else [])
     sc = load_scenario("paper-torque", sets)
     res = simulate(sc)
-    assert nrms(res["T_hat"], linear_response(sc, res)) < 0.02
+    assert nrms(res["T_hat"], step_oracle(sc, res["t"])) < DISCRETE_LIMIT[kind]
 
 
-def test_linear_loop_check_can_fail():
-    """Must-differ: the ESO's run does not fit the DOB's loop."""
-    sc = load_scenario("paper-torque", STEP + ["observer.kind=eso"])
+@pytest.mark.parametrize("kind", ["pid", "dob", "eso"])
+@pytest.mark.parametrize("setting", ["default", "other"])
+def test_continuous_loop_matches_analytic(kind, setting):
+    sets = STEP + [f"observer.kind={kind}", "drive.control=continuous"]
+    sc = load_scenario("paper-torque", sets + (OTHER[kind] if setting == "other" else []))
     res = simulate(sc)
-    wrong = sc.replace(observer__bandwidth_hz=2 * sc.observer.bandwidth_hz)
-    assert nrms(res["T_hat"], linear_response(wrong, res)) > 0.05
+    assert nrms(res["T_hat"], step_oracle(sc, res["t"])) < CONTINUOUS_LIMIT
+
+
+PID_GAINS = [
+    ["observer.error_angle=electrical"],
+    ["observer.error_angle=mechanical"],
+    ["observer.kp=0.05", "observer.ki=0.02", "observer.kd=0.01", "observer.N=200"],
+    ["observer.kp=0.02", "observer.ki=0.0", "observer.kd=0.008", "motor.poles=8"],
+]
+
+
+@pytest.mark.parametrize("gains", PID_GAINS)
+@pytest.mark.parametrize("control", ["discrete", "continuous"])
+def test_pid_loop_matches_analytic(gains, control):
+    """The paper's observer for both readings of its position error, other gains, no
+    integral action, another pole count (REFERENCE section 3's loop, docs/PHYSICS.md)."""
+    sc = load_scenario("paper-torque", STEP + gains + [f"drive.control={control}"])
+    res = simulate(sc)
+    limit = DISCRETE_LIMIT["pid"] if control == "discrete" else CONTINUOUS_LIMIT
+    assert nrms(res["T_hat"], step_oracle(sc, res["t"])) < limit
+
+
+# must-differ: a run with one setting 5 % off no longer fits the loop of the settings asked
+FIVE_PERCENT = [("pid", k) for k in ("kp", "ki", "kd", "N", "J_nominal")] + [
+    ("dob", "cutoff_hz"),
+    ("dob", "J_nominal"),
+    ("eso", "bandwidth_hz"),
+    ("eso", "J_nominal"),
+]
+
+
+@pytest.mark.parametrize("kind,key", FIVE_PERCENT)
+def test_continuous_loop_check_catches_five_percent(kind, key):
+    sc = load_scenario("paper-torque", STEP + [f"observer.kind={kind}", "drive.control=continuous"])
+    value = sc.motor.J if key == "J_nominal" else getattr(sc.observer, key)
+    off = simulate(sc.replace(**{f"observer__{key}": 1.05 * value}))
+    assert nrms(off["T_hat"], step_oracle(sc, off["t"])) > 20 * CONTINUOUS_LIMIT
+
+
+def test_kalman_loop_check_catches_five_percent_of_bandwidth():
+    """The Kalman filter runs in discrete time only: its bandwidth grows as the sixth root of
+    the process noise, so 1.05^6 of it is 5 % of bandwidth. (A 5 % error of J_nominal moves
+    T_hat by 5-9e-4, no more than the sampling residual: this oracle cannot see it.)"""
+    sc = load_scenario("paper-torque", STEP + ["observer.kind=kalman"])
+    off = simulate(sc.replace(observer__process_noise=1.05**6 * sc.observer.process_noise))
+    assert nrms(off["T_hat"], step_oracle(sc, off["t"])) > 2 * DISCRETE_LIMIT["kalman"]
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -151,16 +180,38 @@ def test_tune_rise_time():
     assert result.figures["rise_ms"] == pytest.approx(50.0, rel=0.05)
 
 
-def test_kalman_gain_equals_dlqe():
-    sc = load_scenario("paper-torque", ["observer.kind=kalman", "sensors.current_noise_std=0.05",
-                                        "sensors.encoder_counts=4096"])  # fmt: skip
-    h = 1.0 / sc.drive.control_hz
+def riccati_gain(A, C, Q, R, limit=200):
+    """The steady predictor gain from the Riccati recursion P <- A P A' + Q -
+    A P C' (C P C' + R)^-1 C P A' iterated to convergence, in its doubling form (each pass
+    doubles the steps taken: the filter's poles sit near z = 1, where the plain recursion
+    would take millions of steps), independently of scipy's solver."""
+    n = A.shape[0]
+    Ak, Gk, Hk = A.T, C.T @ np.linalg.inv(R) @ C, Q
+    for _ in range(limit):
+        W = np.linalg.inv(np.eye(n) + Gk @ Hk)
+        Ak, Gk, H_next = Ak @ W @ Ak, Gk + Ak @ W @ Gk @ Ak.T, Hk + Ak.T @ Hk @ W @ Ak
+        if np.max(np.abs(H_next - Hk)) <= 1e-15 * np.max(np.abs(H_next)):
+            P = H_next
+            return A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+        Hk = H_next
+    raise AssertionError("the Riccati recursion did not converge")
+
+
+@pytest.mark.parametrize("sets", [
+    ["sensors.current_noise_std=0.05", "sensors.encoder_counts=4096"],
+    ["observer.process_noise=1e-3", "sensors.position=hall"],
+])  # fmt: skip
+def test_kalman_gain_equals_the_riccati_recursion(sets):
+    sc = load_scenario("paper-torque", ["observer.kind=kalman"] + sets)
+    h = sc.control_dt
     J_n, B_n = nominal(sc)
     q, r, tn = sc.observer.process_noise, measurement_noise(sc), torque_noise(sc)
-    L = kalman.gain(J_n, B_n, h, q, r, tn)
     A, _, G, C = kalman.model(J_n, B_n, h)
-    L_ref, _, _ = control.dlqe(A, G, C, np.diag([tn**2, q * h]), np.array([[r]]))
-    assert np.allclose(L, np.asarray(L_ref).reshape(3, 1), rtol=1e-6, atol=0)
+    Q = G @ np.diag([tn**2, q * h]) @ G.T
+    expected = riccati_gain(A, C, Q, np.array([[r]]))
+    assert np.allclose(kalman.gain(J_n, B_n, h, q, r, tn), expected, rtol=1e-7, atol=0)
+    # must-differ: 5 % more process noise gives another gain
+    assert not np.allclose(kalman.gain(J_n, B_n, h, 1.05 * q, r, tn), expected, rtol=1e-7)
 
 
 def test_unstable_observer_is_refused():
@@ -182,6 +233,36 @@ def test_sensor_noise_is_seeded():
     assert not np.array_equal(a["T_hat"], ideal["T_hat"])
     # the plant is the same whatever the sensors: only what the observer sees changes
     assert np.array_equal(a["omega"], ideal["omega"])
+
+
+def test_noise_reference_keeps_the_kalman_gains():
+    """The noise figure's reference (ideal sensors) runs the very filter of the noisy run: a
+    Kalman filter retuned for ideal sensors would be another filter."""
+    from drillsense.compare import ideal_sensors
+
+    sc = load_scenario("paper-torque", ["observer.kind=kalman", "sensors.current_noise_std=0.05",
+                                        "sensors.encoder_counts=4096"])  # fmt: skip
+    ref = ideal_sensors(sc)
+    assert ref.sensors.current_noise_std == 0.0 and ref.sensors.encoder_counts == 0
+    assert np.array_equal(kalman.scenario_gain(ref, sc.control_dt),
+                          kalman.scenario_gain(sc, sc.control_dt))  # fmt: skip
+    assert not np.array_equal(
+        kalman.scenario_gain(sc.replace(sensors__current_noise_std=0.0), sc.control_dt),
+        kalman.scenario_gain(sc, sc.control_dt),
+    )
+
+
+def test_kalman_noise_model_counts_the_open_phase():
+    """The measured torque's noise: (k_e/2) sigma sqrt(sum of the squared shapes), averaged
+    over the sector (the open phase's ramp), against a direct draw of eq 14's noise."""
+    from drillsense.motor import emf_shapes
+
+    sc = load_scenario("paper-torque", ["observer.kind=kalman", "sensors.current_noise_std=0.05"])
+    rng = np.random.default_rng(0)
+    angles = rng.uniform(0, 2 * math.pi, 200_000)
+    f = np.array([emf_shapes(a) for a in angles[:2000]])
+    noise = 0.5 * sc.motor.k_e * np.sum(f * rng.normal(0, 0.05, size=f.shape), axis=1)
+    assert torque_noise(sc) == pytest.approx(np.std(noise), rel=0.04)
 
 
 def test_hall_position_is_coarser_than_encoder():

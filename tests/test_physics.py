@@ -11,20 +11,23 @@ from drillsense.drive import COMMUTATION
 from .helpers import nrms
 
 
+# the balance closes to 5e-5 at the default 50 us step (the energy terms are second order, like
+# the step) and to 1e-6 at 1 us; the limits are a few times that
 @pytest.mark.parametrize(
-    "name,sets",
+    "name,sets,limit",
     [
-        ("paper-torque", []),
-        ("paper-friction", []),
-        ("paper-torque", ["drive.mode=voltage", "sim.start=rest", "sim.t_end=1.5"]),
-        ("paper-torque", ['drive.pwm="switching"', "sim.dt=1e-6", "sim.t_end=1.2"]),
+        ("paper-torque", [], 2e-4),
+        ("paper-friction", [], 2e-4),
+        ("paper-torque", ["drive.mode=voltage", "sim.start=rest", "sim.t_end=1.5"], 2e-4),
+        ("paper-torque", ["drive.control=continuous"], 2e-4),
+        ("paper-torque", ['drive.pwm="switching"', "sim.dt=1e-6", "sim.t_end=1.2"], 5e-6),
     ],
 )
-def test_energy_balance_closes(name, sets):
+def test_energy_balance_closes(name, sets, limit):
     """Electrical energy in = copper + friction + load work + change of magnetic and kinetic."""
     res = simulate(load_scenario(name, sets))
     assert res.energy["electrical_in_J"] > 1.0
-    assert abs(res.energy_residual()) < 0.01
+    assert abs(res.energy_residual()) < limit
 
 
 def test_energy_balance_can_fail():
@@ -35,11 +38,15 @@ def test_energy_balance_can_fail():
         e["copper_loss_J"] + e["friction_loss_J"] + e["magnetic_change_J"] + e["kinetic_change_J"]
     )
     assert abs(e["electrical_in_J"] - partial) / e["electrical_in_J"] > 0.1
+    # and a copper loss counted with R 1 % off leaves more than the test's limit
+    off = e["electrical_in_J"] - (partial + e["load_work_J"] + 0.01 * e["copper_loss_J"])
+    assert abs(off) / e["electrical_in_J"] > 2e-4
 
 
 def test_open_phase_carries_no_current_after_its_diode_stops():
     res = simulate(
-        load_scenario("paper-torque", ["sim.t_end=1.3", "sim.log_dt=1e-5"]), metrics=False
+        load_scenario("paper-torque", ["sim.t_end=1.3", "sim.dt=1e-5", "sim.log_dt=1e-5"]),
+        metrics=False,
     )
     sector = res["sector"].astype(int)
     currents = np.column_stack([res["i_a"], res["i_b"], res["i_c"]])
@@ -123,17 +130,19 @@ STEP_0_3 = ["sim.t_end=0.3", "load.t=[0.0, 0.1, 0.1]", "load.value=[0.0, 0.0, 2.
             "tissue.kind=[]"]  # fmt: skip
 
 
+# tolerances a few times what the kernel reaches at its default 50 us step against solve_ivp at
+# rtol 1e-8 (omega 4e-7, currents 2e-5; T_hat 8e-6 discrete, 3e-8 continuous)
 @pytest.mark.parametrize(
     "variant,sets,tol",
     [
-        # the same model, the same discrete 20 kHz control
-        ("discrete", [], 1e-3),
-        # control at every step approaches the continuous-control reference
-        ("continuous", ["sim.dt=5e-6", "drive.control_hz=200000"], 2e-3),
+        ("discrete", [], {"omega": 2e-6, "currents": 1e-4, "T_hat": 4e-5}),
+        ("continuous", ["drive.control=continuous"], {"omega": 2e-6, "currents": 1e-4,
+                                                      "T_hat": 2e-7}),
     ],
-)
+)  # fmt: skip
 def test_kernel_matches_scipy_reference(variant, sets, tol):
-    """The kernel against solve_ivp (restarted at every event) at a tight tolerance."""
+    """The kernel against solve_ivp (restarted at every event) at a tight tolerance: the same
+    model, in discrete 20 kHz control and in continuous control."""
     from drillsense.bench import scipy_reference
 
     fn = {"discrete": scipy_reference.simulate_scipy,
@@ -141,8 +150,45 @@ def test_kernel_matches_scipy_reference(variant, sets, tol):
     sc = load_scenario("paper-torque", STEP_0_3 + sets)
     ker = simulate(sc, metrics=False)
     ref = fn(sc, rtol=1e-8)
+    assert nrms(ker["omega"], ref["omega"]) < tol["omega"]
+    for name in ("i_a", "i_b", "i_c"):
+        assert nrms(ker[name], ref[name]) < tol["currents"], name
+    assert nrms(ker["T_hat"], ref["T_hat"]) < tol["T_hat"]
+
+
+def self_convergence_order(sets: list[str], hs: tuple[float, ...]) -> dict[str, float]:
+    """log2 of |y_h - y_h/2| / |y_h/2 - y_h/4| (Richardson): 2 for a second-order step."""
+    runs = [simulate(load_scenario("paper-torque", ["sim.t_end=1.5", f"sim.dt={h}"] + sets),
+                     metrics=False) for h in hs]  # fmt: skip
+    out = {}
     for name in ("omega", "i_a", "i_b", "i_c", "T_hat"):
-        assert nrms(ker[name], ref[name]) < tol, name
+        d1 = nrms(runs[0][name], runs[1][name])
+        d2 = nrms(runs[1][name], runs[2][name])
+        out[name] = float(np.log2(d1 / d2))
+    return out
+
+
+@pytest.mark.parametrize(
+    "sets,hs",
+    [([], (5e-5, 2.5e-5, 1.25e-5)), (["drive.control=continuous"], (4e-5, 2e-5, 1e-5))],
+)
+def test_the_step_is_second_order(sets, hs):
+    """Halving the step divides the error by about 4 on omega, the phase currents and T_hat
+    (through the load step at 1 s, commutations and diode turn-offs included)."""
+    order = self_convergence_order(sets, hs)
+    assert min(order.values()) >= 1.8, order
+
+
+def test_the_order_check_can_fail():
+    """Must-differ: the sampled PI and observer run at every step converge to continuous
+    control at first order only, and the check sees it."""
+    hs = (4e-5, 2e-5, 1e-5)
+    sets = [[f"drive.control_hz={1 / h:.10g}"] for h in hs]
+    runs = [simulate(load_scenario("paper-torque", ["sim.t_end=1.5", f"sim.dt={h}"] + s),
+                     metrics=False) for h, s in zip(hs, sets, strict=True)]  # fmt: skip
+    d1 = nrms(runs[0]["omega"], runs[1]["omega"])
+    d2 = nrms(runs[1]["omega"], runs[2]["omega"])
+    assert np.log2(d1 / d2) < 1.3
 
 
 @pytest.mark.parametrize("dt", [2.5e-6, 1e-6])

@@ -2,9 +2,10 @@
 
 numba checks a cached function against the timestamp of its own file only: an edit to a helper
 that the kernel inlines from another module would leave the old compiled kernel in use. So the
-cache lives in a folder named by a hash of every source file of the package: a changed file
-is a new folder, and the same source always finds its own. A user's NUMBA_CACHE_DIR is kept.
-It must run before any function of the package is compiled (``drillsense/__init__.py``).
+cache lives in a folder named by a hash of every source file's name, size and modification
+time: a changed file is a new folder, and the same source finds its own. A user's
+NUMBA_CACHE_DIR is kept. It must run before any function of the package is compiled
+(``drillsense/__init__.py``).
 """
 
 from __future__ import annotations
@@ -19,11 +20,12 @@ KEEP = 4  # cache folders of other source versions kept (the newest), for switch
 
 
 def source_key(root: Path) -> str:
-    """A hash of the package's Python sources (names and contents)."""
+    """A hash of the package's Python sources: names, sizes and modification times (a tenth
+    of the cost of hashing their contents, at every start; an edit changes the time)."""
     digest = hashlib.sha1()
     for path in sorted(root.rglob("*.py")):
-        digest.update(str(path.relative_to(root)).encode())
-        digest.update(path.read_bytes())
+        st = path.stat()
+        digest.update(f"{path.relative_to(root)}:{st.st_size}:{st.st_mtime_ns};".encode())
     return digest.hexdigest()[:16]
 
 
@@ -54,3 +56,14 @@ def _prune(base: Path, keep: Path) -> None:
                     key=lambda p: p.stat().st_mtime, reverse=True)  # fmt: skip
     for old in others[KEEP:]:
         shutil.rmtree(old, ignore_errors=True)
+
+
+def folder() -> Path:
+    """This source's cache folder (numba's, unless the user chose another): also where
+    results that only this source's inputs determine are kept."""
+    use_source_keyed_cache()
+    return (
+        Path(os.environ["NUMBA_CACHE_DIR"])
+        if "NUMBA_CACHE_DIR" in os.environ
+        else (Path.home() / ".cache" / "drillsense" / "default")
+    )

@@ -10,8 +10,6 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-from rich.table import Table
 
 from .errors import DrillsenseError
 
@@ -19,6 +17,8 @@ app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # plain help and usage errors: rich's help formatting costs a third of the start-up
+    rich_markup_mode=None,
     help="Sensorless tissue sensing for orthopedic drills: simulate, observe, detect.",
 )
 # a log or a pipe gets a table wide enough to read; a terminal keeps its own width
@@ -28,6 +28,9 @@ err_console = Console(stderr=True)
 SetOpt = Annotated[
     list[str] | None,
     typer.Option("--set", help="Override one value: section.key=value (repeatable)."),
+]
+NoFigureOpt = Annotated[
+    bool, typer.Option("--no-figure", help="Write no figure (and do not load matplotlib).")
 ]
 
 
@@ -43,7 +46,9 @@ def _guard(fn: Callable[[], Any]) -> Any:
         _fail(str(exc))
 
 
-def _progress() -> Progress:
+def _progress():
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     return Progress(
         TextColumn("{task.description}"),
         BarColumn(),
@@ -54,7 +59,7 @@ def _progress() -> Progress:
     )
 
 
-def _run_with_progress(sc, bar: Progress):
+def _run_with_progress(sc, bar):
     from .simulation import simulate
 
     task = bar.add_task(f"{sc.name}", total=sc.sim.t_end, sim=0.0)
@@ -63,6 +68,15 @@ def _run_with_progress(sc, bar: Progress):
         bar.update(task, completed=t, sim=t)
 
     return simulate(sc, progress=tick)
+
+
+def _table(title: str, columns: tuple[str, ...], right: tuple[str, ...] = ()):
+    from rich.table import Table  # the commands' output only
+
+    t = Table(title=title)
+    for col in columns:
+        t.add_column(col, justify="right" if col in right else "left")
+    return t
 
 
 def _fmt(x: Any, digits: int = 1) -> str:
@@ -75,26 +89,49 @@ def _fmt(x: Any, digits: int = 1) -> str:
     return str(x)
 
 
+def _import_figures() -> None:
+    """The drawing process's start, while it waits for the runs: matplotlib, and one tiny
+    figure drawn, which loads the fonts and the renderer (a first figure costs double)."""
+    import io
+
+    from drillsense.io.figures import warm_up
+
+    warm_up(io.BytesIO())
+
+
 @app.command()
 def reproduce(
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
+    no_figure: NoFigureOpt = False,
 ) -> None:
     """Run the paper's scenarios; write Figs 4-5, metrics.json, time series; print the table."""
+    from .background import Background
+
+    # first: a process that imports matplotlib while this one imports numba and simulates
+    draw = None if no_figure else Background(preload=_import_figures)
+
     from .io.toml_text import load_scenario
     from .reproduce import reproduce as run_reproduce
 
     def job():
-        with _progress() as bar:
-            return run_reproduce(
-                out, run=lambda name, sets: _run_with_progress(load_scenario(name, sets), bar)
-            )
+        try:
+            with _progress() as bar:
+                return run_reproduce(
+                    out,
+                    run=lambda name, sets: _run_with_progress(load_scenario(name, sets), bar),
+                    figures=not no_figure,
+                    draw=draw,
+                )
+        finally:
+            if draw is not None:
+                draw.close()
 
     table, files = _guard(job)
-    t = Table(title="The paper's figures beside drillsense")
-    for col in ("figure", "quantity", "paper", "drillsense", "linear loop", "reading"):
-        t.add_column(
-            col, justify="right" if col in ("paper", "drillsense", "linear loop") else "left"
-        )
+    t = _table(
+        "The paper's figures beside drillsense",
+        ("figure", "quantity", "paper", "drillsense", "linear loop", "reading"),
+        right=("paper", "drillsense", "linear loop"),
+    )
     for r in table:
         t.add_row(
             r["figure"],
@@ -113,6 +150,7 @@ def run(
     scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a TOML file.")],
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results/run"),
     set_: SetOpt = None,
+    no_figure: NoFigureOpt = False,
 ) -> None:
     """Simulate one scenario; write timeseries.csv, metrics.json, events.json and a figure."""
     from .io.output import write_run
@@ -122,21 +160,20 @@ def run(
         sc = load_scenario(scenario, set_ or [])
         with _progress() as bar:
             res = _run_with_progress(sc, bar)
-        return res, write_run(out, res)
+        return res, write_run(out, res, figure=not no_figure)
 
     res, files = _guard(job)
     s = res.metrics["summary"]
-    t = Table(title=f"{res.scenario.name}: events")
-    for col in ("true t (s)", "kind", "detected t (s)", "latency (ms)", "path (mm)"):
-        t.add_column(col)
+    t = _table(
+        f"{res.scenario.name}: events",
+        ("true t (s)", "kind", "detected t (s)", "latency (ms)", "path (mm)"),
+    )
     for r in res.metrics["detection"]["transitions"]:
         t_ev = "-" if r["t_event"] is None else f"{r['t_event']:.4f}"
         path = "-" if r["path_mm"] is None else f"{r['path_mm']:.3f}"
         t.add_row(f"{r['t_true']:.3f}", r["kind"], t_ev, _fmt(r["latency_ms"]), path)
     out_console.print(t)
-    m = Table(title="metrics")
-    m.add_column("metric")
-    m.add_column("value", justify="right")
+    m = _table("metrics", ("metric", "value"), right=("value",))
     for key, value in s.items():
         m.add_row(key, _fmt(value))
     m.add_row("energy balance residual", f"{res.metrics['energy']['residual_rel']:.2e}")
@@ -157,42 +194,42 @@ def bench(
 
     with err_console.status("benchmarking") as status:
         res = run_bench(quick, say=lambda msg: status.update(f"benchmarking: {msg}"))
-    t = Table(title=f"drillsense bench ({res['machine']})")
-    for col in ("figure", "value", "unit", "target", "met"):
-        t.add_column(col, justify="right" if col in ("value", "target") else "left")
+    t = _table(f"drillsense bench ({res['machine']})", ("figure", "value", "unit", "target",
+               "met"), right=("value", "target"))  # fmt: skip
     for key, label, unit, scale, target, ok in TARGETS:
         value = res.get(key)
         shown = "-" if value is None else f"{value * scale:.3g}"
         met = "" if ok is None or value is None else ("yes" if ok(value) else "NO")
         t.add_row(label, shown, unit, target, met)
     out_console.print(t)
-    for name in ("continuous", "discrete"):
-        d = res[f"scipy_{name}"]
-        v = Table(
-            title=f"kernel vs solve_ivp, {name} control, paper-torque {res['scipy_t_end_s']:g} s"
+    heads = ("solver", "step / rtol", "wall (s)", "err omega", "err omega (of its swing)",
+             "err currents", "err T_hat")  # fmt: skip
+    v = _table(
+        f"accuracy against DOP853 at rtol 1e-10, continuous control, paper-torque "
+        f"{res['scipy_t_end_s']:g} s (normalised RMS errors)",
+        heads,
+        right=heads[1:],
+    )
+
+    def row(name: str, setting: str, wall: float, e: dict) -> None:
+        cells = [e[k] for k in ("omega", "omega_vs_deviation", "currents", "T_hat")]
+        v.add_row(name, setting, f"{wall:.4f}", *(f"{x:.2g}" for x in cells))
+
+    for x in res["continuous"]["scipy"]:
+        row(f"solve_ivp {x['method']}", f"{x['rtol']:g}", x["wall_s"], x["errors"])
+    for k in res["continuous"]["kernels"]:
+        row("kernel", f"{k['dt'] * 1e6:g} us", k["wall_s"], k["errors"])
+    out_console.print(v)
+    for key, what in (("scipy_matched", "scipy's fastest"), ("rk45_matched", "RK45")):
+        m = res.get(key)
+        if m is None:
+            out_console.print(f"no kernel step is as accurate as {what} at rtol 1e-6")
+            continue
+        out_console.print(
+            f"as accurate as {what} ({m['scipy_method']} at rtol {m['scipy_rtol']:g}, "
+            f"{m['scipy_wall_s']:.2f} s): the kernel at {m['kernel_dt_s'] * 1e6:g} us, "
+            f"{m['kernel_wall_s'] * 1e3:.1f} ms, {m['ratio']:.0f} times faster"
         )
-        for col in (
-            "solver",
-            "step / rtol",
-            "wall (s)",
-            "err omega",
-            "err currents",
-            "err T_hat",
-            "ratio",
-        ):
-            v.add_column(col, justify="left" if col == "solver" else "right")
-        for c in d["kernels"]:
-            e = c["errors"]
-            ratio = (
-                "-" if c["ratio"] is None else f"{c['ratio']:.0f} (scipy rtol {c['scipy_rtol']:g})"
-            )
-            v.add_row("kernel", f"{c['dt'] * 1e6:g} us", f"{c['wall_s']:.4f}", f"{e['omega']:.2g}",
-                      f"{e['currents']:.2g}", f"{e['T_hat']:.2g}", ratio)  # fmt: skip
-        for x in d["tried"]:
-            e = x["errors"]
-            v.add_row("solve_ivp RK45", f"{x['rtol']:g}", f"{x['wall_s']:.2f}", f"{e['omega']:.2g}",
-                      f"{e['currents']:.2g}", f"{e['T_hat']:.2g}", "")  # fmt: skip
-        out_console.print(v)
     if json_file is not None:
         write_json(json_file, res)
         out_console.print(f"wrote {json_file}")
@@ -229,11 +266,8 @@ def tune(
         return result
 
     result = _guard(job)
-    t = Table(
-        title=f"{kind} tuned for " + (f"{bandwidth:g} Hz" if bandwidth else f"{rise_ms:g} ms rise")
-    )
-    t.add_column("key")
-    t.add_column("value", justify="right")
+    target = f"{bandwidth:g} Hz" if bandwidth else f"{rise_ms:g} ms rise"
+    t = _table(f"{kind} tuned for {target}", ("key", "value"), right=("value",))
     for key, value in result.gains().items():
         t.add_row(f"observer.{key}", f"{value:.6g}" if isinstance(value, float) else str(value))
     t.add_row("loop bandwidth (Hz)", f"{result.bandwidth_hz:.4g}")
@@ -253,36 +287,79 @@ def compare(
     ] = "paper-torque",
     set_: SetOpt = None,
     out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results/compare"),
+    noise: Annotated[
+        str | None, typer.Option(help="Sweep the current noise (A), e.g. 0.02,0.05,0.1.")
+    ] = None,
+    seeds: Annotated[str | None, typer.Option(help="Seeds of the sweep, e.g. 0-9.")] = None,
+    no_figure: NoFigureOpt = False,
 ) -> None:
-    """Run every observer on the same scenario and noise draw; table, compare.json/.csv/.png."""
+    """Run every observer on the same scenario and noise draw; or sweep the current noise and
+    the seeds (--noise, --seeds) and report each figure with its spread."""
     from .compare import compare as run_compare
-    from .compare import write_compare
+    from .compare import parse_noises, parse_seeds, sweep, write_compare, write_sweep
     from .io.toml_text import load_scenario
 
     def job():
         sc = load_scenario(scenario, set_ or [])
-        with err_console.status("running every observer"):
-            rows, runs = run_compare(sc)
-        return sc, rows, write_compare(out, sc, rows, runs)
+        if noise is None and seeds is None:
+            with err_console.status("running every observer"):
+                rows, runs = run_compare(sc)
+            return sc, rows, write_compare(out, sc, rows, runs, figure=not no_figure)
+        levels = parse_noises(noise) if noise else [sc.sensors.current_noise_std]
+        seed_list = parse_seeds(seeds) if seeds else [sc.sim.seed]
+        with _progress() as bar:
+            task = bar.add_task("sweep", total=1.0, sim=0.0)
+
+            def tick(k: int, n: int) -> None:
+                bar.update(task, completed=k / n, sim=k / n)
+
+            rows = sweep(sc, levels, seed_list, done=tick)
+        return sc, rows, write_sweep(out, sc, rows, figure=not no_figure)
 
     sc, rows, files = _guard(job)
     s = sc.sensors
-    t = Table(
-        title=f"{sc.name}: observers compared (current noise {s.current_noise_std:g} A, "
-        f"position {s.position} {s.counts(sc.motor.pole_pairs) or 'ideal'}, seed {sc.sim.seed})"
-    )
-    heads = ("observer", "rise (ms)", "delay (ms)", "first 98 % (ms)", "friction lag (ms)",
-             "RMS error (N*m)", "noise std (N*m)", "latency each (ms)", "false")  # fmt: skip
-    for col in heads:
-        t.add_column(col, justify="left" if col == "observer" else "right")
-    for r in rows:
-        lat = " ".join("-" if x is None else f"{x:.1f}" for x in r["latency_ms"])
-        t.add_row(r["observer"], _fmt(r["rise_ms"]), _fmt(r["delay_ms"]), _fmt(r["first_98_ms"]),
-                  _fmt(r["friction_lag_ms"]), f"{r['rms_error']:.3g}",
-                  "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}", lat,
-                  str(r["false_events"]))  # fmt: skip
-    out_console.print(t)
+    if "seeds" in rows[0]:
+        _print_sweep(sc, rows)
+    else:
+        heads = ("observer", "rise (ms)", "delay (ms)", "first 98 % (ms)", "friction lag (ms)",
+                 "RMS error (N*m)", "noise std (N*m)", "latency each (ms)", "false")  # fmt: skip
+        t = _table(
+            f"{sc.name}: observers compared (current noise {s.current_noise_std:g} A, position "
+            f"{s.position} {s.counts(sc.motor.pole_pairs) or 'ideal'}, seed {sc.sim.seed})",
+            heads,
+            right=heads[1:],
+        )
+        for r in rows:
+            lat = " ".join("-" if x is None else f"{x:.1f}" for x in r["latency_ms"])
+            t.add_row(r["observer"], _fmt(r["rise_ms"]), _fmt(r["delay_ms"]),
+                      _fmt(r["first_98_ms"]), _fmt(r["friction_lag_ms"]), f"{r['rms_error']:.3g}",
+                      "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}", lat,
+                      str(r["false_events"]))  # fmt: skip
+        out_console.print(t)
     out_console.print(f"wrote {', '.join(str(f) for f in files)}")
+
+
+def _spread(x: dict, fmt: str = ".1f") -> str:
+    if x["mean"] is None:
+        return "-"
+    return f"{x['mean']:{fmt}} ± {x['std']:{fmt}}"
+
+
+def _print_sweep(sc, rows: list[dict]) -> None:
+    s = sc.sensors
+    heads = ("observer", "current noise (A)", "delay (ms)", "noise std (N*m)",
+             "worst latency (ms)", "missed", "false")  # fmt: skip
+    t = _table(
+        f"{sc.name}: observers over {len(rows[0]['seeds'])} seeds (mean ± std; position "
+        f"{s.position} {s.counts(sc.motor.pole_pairs) or 'ideal'})",
+        heads,
+        right=heads[1:],
+    )
+    for r in rows:
+        t.add_row(r["observer"], f"{r['current_noise_std']:g}", _spread(r["delay_ms"]),
+                  _spread(r["noise_std"], ".2g"), _spread(r["max_latency_ms"]),
+                  f"{r['missed']['max']:g}", f"{r['false_events']['max']:g}")  # fmt: skip
+    out_console.print(t)
 
 
 @app.command()
@@ -290,9 +367,7 @@ def scenarios() -> None:
     """List the built-in scenarios."""
     from .io.toml_text import builtin_names, load_scenario
 
-    t = Table(title="built-in scenarios")
-    t.add_column("name")
-    t.add_column("description")
+    t = _table("built-in scenarios", ("name", "description"))
     for name in builtin_names():
         t.add_row(name, load_scenario(name).description)
     out_console.print(t)

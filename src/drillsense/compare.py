@@ -8,12 +8,15 @@ the noise draw is the same for all.
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from .errors import ScenarioError
 from .io.output import prepare_out_dir, write_json
+from .observers import measurement_noise
 from .observers.config import KINDS
 from .result import SimulationResult
 from .scenario import Scenario
@@ -75,7 +78,16 @@ def row_of(kind: str, res: SimulationResult, ideal: SimulationResult) -> dict:
 
 
 def ideal_sensors(sc: Scenario) -> Scenario:
-    return replace(sc, sensors=SensorsParams())
+    """The scenario with ideal sensors and the same observer gains: the Kalman filter keeps
+    the noise it was told to expect (else it would be another filter, tuned for none)."""
+    obs = sc.observer
+    if obs.kind == "kalman":
+        obs = replace(
+            obs,
+            measurement_noise=measurement_noise(sc),
+            current_noise=obs.current_noise or sc.sensors.current_noise_std or 1e-3,
+        )
+    return replace(sc, sensors=SensorsParams(), observer=obs)
 
 
 def run_pair(sc: Scenario) -> tuple[SimulationResult, SimulationResult]:
@@ -97,10 +109,10 @@ def compare(
 
 
 def write_compare(
-    out: Path, sc: Scenario, rows: list[dict], runs: list[SimulationResult]
+    out: Path, sc: Scenario, rows: list[dict], runs: list[SimulationResult], figure: bool = True
 ) -> list[Path]:
     out = prepare_out_dir(out)
-    files = [out / "compare.json", out / "compare.csv", out / "compare.png"]
+    files = [out / "compare.json", out / "compare.csv"]
     settings = {
         "scenario": sc.name,
         "sensors": {
@@ -120,7 +132,91 @@ def write_compare(
             w.writerow(
                 [r[h] for h in head] + list(r["latency_ms"]) + [""] * (n - len(r["latency_ms"]))
             )
-    from .io.figures import compare_figure
+    if figure:
+        from .io.figures import compare_figure  # matplotlib only to draw
 
-    compare_figure(runs, [r["observer"] for r in rows], files[2])
+        files.append(compare_figure(runs, [r["observer"] for r in rows], out / "compare.png"))
+    return files
+
+
+def parse_seeds(text: str) -> list[int]:
+    """Seeds from "0-9" or "0,3,7" (ranges inclusive)."""
+    out: list[int] = []
+    for part in text.split(","):
+        a, dash, b = part.strip().partition("-")
+        if not a.isdigit() or (dash and not b.isdigit()):
+            raise ScenarioError(f"--seeds '{text}': expected seeds like 0-9 or 0,3,7")
+        out += list(range(int(a), int(b) + 1)) if dash else [int(a)]
+    return out
+
+
+def parse_noises(text: str) -> list[float]:
+    """Current-noise levels (A) from "0.02,0.05,0.1"."""
+    try:
+        out = [float(x) for x in text.split(",")]
+    except ValueError:
+        out = []
+    if not out or not all(x >= 0 and np.isfinite(x) for x in out):
+        raise ScenarioError(f"--noise '{text}': expected current noise levels in A, e.g. 0.02,0.05")
+    return out
+
+
+SWEPT = ("delay_ms", "noise_std", "max_latency_ms", "missed", "false_events")
+
+
+def sweep(
+    sc: Scenario, noises: list[float], seeds: list[int], kinds: tuple[str, ...] = KINDS,
+    done: Callable[[int, int], None] | None = None,
+) -> list[dict]:  # fmt: skip
+    """Every observer at each current-noise level over the seeds: each figure's mean, spread
+    (standard deviation), least and largest, per observer and level."""
+    rows = []
+    total = len(noises) * len(kinds) * (len(seeds) + 1)
+    for n_done, noise in enumerate(noises):
+        at = replace(sc, sensors=replace(sc.sensors, current_noise_std=noise))
+        runs, refs = [], []
+        for kind in kinds:
+            base = replace(at, observer=replace(at.observer, kind=kind))
+            refs.append(ideal_sensors(base))
+            runs += [replace(base, sim=replace(base.sim, seed=s)) for s in seeds]
+        step = n_done * len(kinds) * (len(seeds) + 1)
+        results = simulate_many(
+            runs + refs, done=None if done is None else (lambda k, _n, s=step: done(s + k, total))
+        )
+        for j, kind in enumerate(kinds):
+            ref = results[len(runs) + j]
+            per_seed = [
+                row_of(kind, r, ref) for r in results[j * len(seeds) : (j + 1) * len(seeds)]
+            ]
+            rows.append({"observer": kind, "current_noise_std": noise, "seeds": seeds,
+                         **{k: _spread([r[k] for r in per_seed]) for k in SWEPT}})  # fmt: skip
+    return rows
+
+
+def _spread(values: list) -> dict:
+    v = np.array([np.nan if x is None else float(x) for x in values])
+    ok = v[np.isfinite(v)]
+    if len(ok) == 0:
+        return {"mean": None, "std": None, "min": None, "max": None, "n": 0}
+    return {"mean": float(ok.mean()), "std": float(ok.std()), "min": float(ok.min()),
+            "max": float(ok.max()), "n": int(len(ok))}  # fmt: skip
+
+
+def write_sweep(out: Path, sc: Scenario, rows: list[dict], figure: bool = True) -> list[Path]:
+    out = prepare_out_dir(out)
+    files = [out / "compare.json", out / "compare.csv"]
+    settings = {"scenario": sc.name, "sensors": vars(sc.sensors), "observer": vars(sc.observer)}
+    write_json(files[0], {"settings": settings, "sweep": rows})
+    with open(files[1], "w", newline="") as fh:
+        w = csv.writer(fh)
+        stats = ("mean", "std", "min", "max")
+        w.writerow(["observer", "current_noise_std", "seeds"]
+                   + [f"{k}_{s}" for k in SWEPT for s in stats])  # fmt: skip
+        for r in rows:
+            w.writerow([r["observer"], r["current_noise_std"], len(r["seeds"])]
+                       + [r[k][s] for k in SWEPT for s in stats])  # fmt: skip
+    if figure:
+        from .io.figures import sweep_figure  # matplotlib only to draw
+
+        files.append(sweep_figure(rows, out / "compare.png"))
     return files

@@ -34,6 +34,7 @@ COMMUTATION = np.array(
 MODES = ("speed", "voltage")
 MODE_SPEED, MODE_VOLTAGE = range(2)
 PWM_KINDS = ("averaged", "switching")
+CONTROLS = ("discrete", "continuous")
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,16 @@ class DriveParams:
     )
     ki: float = param(50.0, "V/rad", "PI integral gain", nonnegative)
     v_open: float = param(90.0, "V", "line voltage applied in voltage mode", None)
-    control_hz: float = param(20000.0, "Hz", "control and observer sample rate", positive)
+    control_hz: float = param(
+        20000.0, "Hz", "control and observer sample rate (discrete control)", positive
+    )
+    control: str = param(
+        "discrete",
+        "-",
+        "discrete: speed loop and observer sampled at control_hz (a digital drive); continuous: "
+        "both in continuous time, integrated with the plant at every step (the paper's Simulink)",
+        one_of(*CONTROLS),
+    )
     pwm: str = param(
         "averaged", "-", "averaged: duty-cycle mean; switching: bipolar PWM", one_of(*PWM_KINDS)
     )
@@ -134,3 +144,29 @@ def command(dp, integ: float, omega: float, h: float) -> tuple[float, float]:
     if dp[P_MODE] == MODE_SPEED:
         return pi_speed_step(dp[P_KP], dp[P_KI], dp[P_V_MAX], integ, dp[P_OMEGA_REF] - omega, h)
     return integ, dp[P_V_OPEN]
+
+
+@njit(cache=True, inline="always")
+def command_mid(dp, integ: float, omega: float, omega_mid: float, h: float) -> float:
+    """Continuous control: the PI's output at the middle of the coming step, which the inverter
+    holds over the step (the midpoint rule, second order); the open-loop voltage otherwise."""
+    if dp[P_MODE] != MODE_SPEED:
+        return dp[P_V_OPEN]
+    integ_mid = integ + 0.5 * h * dp[P_KI] * (dp[P_OMEGA_REF] - omega)
+    u = dp[P_KP] * (dp[P_OMEGA_REF] - omega_mid) + integ_mid
+    v_max = dp[P_V_MAX]
+    return v_max if u > v_max else (-v_max if u < -v_max else u)
+
+
+@njit(cache=True, inline="always")
+def integrate_mid(dp, integ: float, omega: float, omega_mid: float, h: float) -> float:
+    """Continuous control: the PI integrator after a step, from the error at mid-step, with
+    the anti-windup of :func:`pi_speed_step` (no integration that drives a saturated output
+    further out)."""
+    if dp[P_MODE] != MODE_SPEED:
+        return integ
+    error = dp[P_OMEGA_REF] - omega_mid
+    u = dp[P_KP] * error + integ + 0.5 * h * dp[P_KI] * (dp[P_OMEGA_REF] - omega)
+    if (u > dp[P_V_MAX] and error > 0.0) or (u < -dp[P_V_MAX] and error < 0.0):
+        return integ
+    return integ + h * dp[P_KI] * error

@@ -98,7 +98,7 @@ def keep_in_sector(sector: int, theta_e: float) -> float:
 
 
 @njit(cache=True, inline="always")
-def electrical_step(i, v, sector, uu, E, f_fl, half_vdc, R, tau, alpha, h):
+def electrical_step(i, v, sector, uu, E, f_fl, half_vdc, R, inv_R, tau, alpha, h):
     """Advance the phase currents i over h at line voltage uu with the EMF held; set the
     terminal voltages v (from the bus midpoint).
 
@@ -125,11 +125,13 @@ def electrical_step(i, v, sector, uu, E, f_fl, half_vdc, R, tau, alpha, h):
     else:
         v[fl] = e_f  # floating: terminal at v_n + e_f with v_n = 0 (e_hi + e_lo = 0)
         three = False
-    inf2 = (uu - 2.0 * E) / (2.0 * R)
+    # written for a short dependent chain through E (the speed): products by reciprocals, each
+    # link one multiply-add (the kernel is compiled with fused multiply-add)
+    inf2 = uu * (0.5 * inv_R) - E * inv_R
     if three:
-        vn = (v[fl] - e_f) / 3.0
-        inf_h = (v[hi] - vn - E) / R
-        inf_l = (v[lo] - vn + E) / R
+        vn = (v[fl] - e_f) * (1.0 / 3.0)
+        inf_h = (v[hi] - vn - E) * inv_R
+        inf_l = (v[lo] - vn + E) * inv_R
         inf_f = -(inf_h + inf_l)
         i_f1 = inf_f + (i_f0 - inf_f) * alpha
         if i_f0 != 0.0 and i_f1 * i_f0 <= 0.0:
@@ -165,13 +167,13 @@ def electrical_step(i, v, sector, uu, E, f_fl, half_vdc, R, tau, alpha, h):
         i[fl] = i_f1
         return vn, 0.5 * h * (p0 + p1), e_cu, q
     # two phases on (i_lo = -i_hi), the third floating with no current
-    i_h1 = inf2 + (i_h0 - inf2) * alpha
+    i_h1 = alpha * i_h0 + (1.0 - alpha) * inf2
     e_in = 0.5 * h * uu * (i_h0 + i_h1)
     e_cu = h * R * (i_h0 * i_h0 + i_h1 * i_h1)
     i[hi] = i_h1
     i[lo] = -i_h1
     i[fl] = 0.0
-    return 0.0, e_in, e_cu, h * (i_h0 + i_h1)
+    return 0.0, e_in, e_cu, h * i_h0 + h * i_h1
 
 
 def switches(block) -> bool:
@@ -206,7 +208,7 @@ def bipolar_mean(vdc: float, f_pwm: float, u: float, t: float, d: float) -> floa
 
 
 @njit(cache=True, inline="always")
-def step(inv, switching, i, v, sector, theta_e, u, t, h, E, dth, R, tau, alpha):
+def step(inv, switching, i, v, sector, theta_e, u, t, h, E, dth, R, inv_R, tau, alpha):
     """The phase currents over one step [t, t + h] at line-voltage command u.
 
     ``inv`` is :func:`constants`; ``switching`` is a constant of the compiled kernel; E is the
@@ -221,18 +223,20 @@ def step(inv, switching, i, v, sector, theta_e, u, t, h, E, dth, R, tau, alpha):
     if r >= 1.0:
         uu = bipolar_mean(vdc, f_pwm, u, t, h) if switching else u
         f_fl = ramp_shape(sector, theta_e + 0.5 * dth)
-        vn, e_in, e_cu, q = electrical_step(i, v, sector, uu, E, f_fl, half_vdc, R, tau, alpha, h)
+        vn, e_in, e_cu, q = electrical_step(
+            i, v, sector, uu, E, f_fl, half_vdc, R, inv_R, tau, alpha, h
+        )
         return sector, vn, e_in, e_cu, q, uu * h
     h1 = r * h
     u1 = bipolar_mean(vdc, f_pwm, u, t, h1) if switching else u
     f_fl = ramp_shape(sector, theta_e + 0.5 * r * dth)
     vn, e_in, e_cu, q = electrical_step(
-        i, v, sector, u1, E, f_fl, half_vdc, R, tau, math.exp(-h1 / tau), h1
+        i, v, sector, u1, E, f_fl, half_vdc, R, inv_R, tau, math.exp(-h1 / tau), h1
     )
     h2 = h - h1
     u2 = bipolar_mean(vdc, f_pwm, u, t + h1, h2) if switching else u
     f_fl = ramp_shape(nxt, edge + 0.5 * (1.0 - r) * dth)
     vn, e_in2, e_cu2, q2 = electrical_step(
-        i, v, nxt, u2, E, f_fl, half_vdc, R, tau, math.exp(-h2 / tau), h2
+        i, v, nxt, u2, E, f_fl, half_vdc, R, inv_R, tau, math.exp(-h2 / tau), h2
     )
     return nxt, vn, e_in + e_in2, e_cu + e_cu2, q + q2, u1 * h1 + u2 * h2

@@ -28,8 +28,9 @@ from numba import njit
 from . import detection, drive, inverter, motor, sensors, tissue
 from . import layout as L
 from .motor import electrical_torque, emf_shapes
-from .observers import dispatch, estimates
+from .observers import dispatch, estimates, statespace
 from .observers.dispatch import observe
+from .observers.estimates import friction_step
 
 COLUMNS = (
     "t", "omega", "theta_m", "i_a", "i_b", "i_c", "v_a", "v_b", "v_c", "T_e", "T_L", "B",
@@ -89,7 +90,7 @@ def log_row(p, s, row, log):
 def _store(s, run, i, v, mech, ctrl, inv, load, energy):
     """Write the kernel's locals back into the state vector (tuples grouped by owner)."""
     k, rows, n_ev, status = run
-    w, theta_m, theta_e = mech
+    w, theta_m, theta_e, w_prev = mech
     u, integ = ctrl
     sector, vn, volt_s = inv
     T_L, b_bone, idx_load, idx_friction = load
@@ -99,6 +100,7 @@ def _store(s, run, i, v, mech, ctrl, inv, load, energy):
     r[L.S_E_IN], r[L.S_E_COPPER], r[L.S_E_FRICTION], r[L.S_E_LOAD] = energy
     ms[motor.S_I_A], ms[motor.S_I_B], ms[motor.S_I_C] = i[0], i[1], i[2]
     ms[motor.S_OMEGA], ms[motor.S_THETA_M], ms[motor.S_THETA_E] = w, theta_m, theta_e
+    ms[motor.S_OMEGA_PREV] = w_prev
     ds = _block(s, L.S_DRIVE, drive.S_SIZE)
     ds[drive.S_U], ds[drive.S_INTEGRAL] = u, integ
     vs[inverter.S_V_A], vs[inverter.S_V_B], vs[inverter.S_V_C] = v[0], v[1], v[2]
@@ -115,7 +117,7 @@ def _load(s):
     run = (int(r[L.S_STEP]), int(r[L.S_ROWS]), int(r[L.S_EVENTS]), STATUS_OK)
     i = np.array([ms[motor.S_I_A], ms[motor.S_I_B], ms[motor.S_I_C]])
     v = np.array([vs[inverter.S_V_A], vs[inverter.S_V_B], vs[inverter.S_V_C]])
-    mech = (ms[motor.S_OMEGA], ms[motor.S_THETA_M], ms[motor.S_THETA_E])
+    mech = (ms[motor.S_OMEGA], ms[motor.S_THETA_M], ms[motor.S_THETA_E], ms[motor.S_OMEGA_PREV])
     ds = _block(s, L.S_DRIVE, drive.S_SIZE)
     ctrl = (ds[drive.S_U], ds[drive.S_INTEGRAL])
     inv = (int(vs[inverter.S_SECTOR]), vs[inverter.S_V_N], vs[inverter.S_VOLT_S])
@@ -134,24 +136,44 @@ def _finite(i, w, theta_m, t_hat) -> bool:
 def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev) -> int:
     """Integrate n_steps steps from state s (updated in place); returns the status code."""
     switching = inverter.switches(L.param_block(p, "inverter"))
-    run = _advance_switching if switching else _advance_averaged
+    continuous = bool(p[L.P_RUN + L.P_CONTINUOUS])
+    run = KERNELS[switching, continuous]
     return run(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev)
 
 
-# a kernel for each PWM kind, with the kind a constant: switching code in the averaged kernel,
-# even on a branch never taken, made its step 27 % slower (numba 0.68)
-@njit(cache=True, nogil=True)
-def _advance_averaged(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
-    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, False)
+# a kernel for each PWM kind and each kind of control, both constants of the compiled code:
+# switching code in the averaged kernel, even on a branch never taken, made its step 27 %
+# slower (numba 0.68). Each is compiled when first used.
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def _averaged_discrete(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
+    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, False, False)
 
 
-@njit(cache=True, nogil=True)
-def _advance_switching(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
-    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, True)
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def _switching_discrete(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
+    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, True, False)
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def _averaged_continuous(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
+    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, False, True)
+
+
+@njit(cache=True, nogil=True, fastmath={"contract"})
+def _switching_continuous(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
+    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, True, True)
+
+
+KERNELS = {
+    (False, False): _averaged_discrete,
+    (True, False): _switching_discrete,
+    (False, True): _averaged_continuous,
+    (True, True): _switching_continuous,
+}
 
 
 @njit(cache=True, inline="always")
-def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching):
+def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching, continuous):
     """The kernel's loop (see :func:`advance`)."""
     h, n_ctrl, n_log = (
         p[L.P_RUN + L.P_DT],
@@ -168,12 +190,15 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching):
     R, ke, Bm, pole_pairs = mp[motor.P_R], mp[motor.P_KE], mp[motor.P_B], mp[motor.P_POLE_PAIRS]
     tau = mp[motor.P_L] / R
     alpha = math.exp(-h / tau)
+    inv_R, inv_h = 1.0 / R, 1.0 / h
     inv_j = 1.0 / mp[motor.P_J]
     bus = inverter.constants(ip)
     n_load, n_friction = int(prof_n[0]), int(prof_n[1])
     run, i, v, mech, ctrl, inv, load, energy = _load(s)
+    mats = statespace.matrices(obs_params[dispatch.P_KIND :])
+    x_obs = statespace.load_local(dispatch.kind_state(obs_state))
     k, row, n_ev, status = run
-    w, theta_m, theta_e = mech
+    w, theta_m, theta_e, w_prev = mech
     u, integ = ctrl
     sec, vn, volt_s = inv
     TL, bb, idx_l, idx_f = load
@@ -183,38 +208,51 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching):
 
     for _ in range(n_steps):
         t = k * h
-        if to_ctrl == 0:
-            to_ctrl = n_ctrl
-            te_meas, th_m = sensors.measure(
-                sp, i, theta_m, theta_e, sec, ke, pole_pairs, k // n_ctrl
-            )
-            integ, u = drive.command(dp, integ, w, hc)
-            t_hat, b_hat = observe(obs_params, obs_state, te_meas, th_m, hc)
-            n_ev = detection.watch(detp, det_state, t, t_hat, b_hat, ev, n_ev)
-        to_ctrl -= 1
-        dth = pole_pairs * w * h
+        w_mid = motor.mid_speed(w, w_prev)
+        if continuous:
+            u = drive.command_mid(dp, integ, w, w_mid, h)
+        else:
+            if to_ctrl == 0:
+                # a control sample: what the drive and the observer measure, then act on
+                to_ctrl = n_ctrl
+                te_meas, th_m = sensors.measure(sp, i, theta_m, theta_e, sec, ke, pole_pairs,
+                                                k // n_ctrl)  # fmt: skip
+                integ, u = drive.command(dp, integ, w, hc)
+                t_hat, b_hat = observe(obs_params, obs_state, te_meas, th_m, hc)
+                n_ev = detection.watch(detp, det_state, t, t_hat, b_hat, ev, n_ev)
+            to_ctrl -= 1
+        # the EMF and the angle the step turns, at the mid-step speed (a second-order step)
         sec, vn, de_in, de_cu, q, dvs = inverter.step(
-            bus, switching, i, v, sec, theta_e, u, t, h, 0.5 * ke * w, dth, R, tau, alpha
-        )
+            bus, switching, i, v, sec, theta_e, u, t, h, motor.mid_emf(ke, w, w_prev),
+            pole_pairs * w_mid * h, R, inv_R, tau, alpha,
+        )  # fmt: skip
         TL, bb, idx_l, idx_f = tissue.load_at(
             prof_t, prof_v, prof_s, n_load, n_friction, idx_l, idx_f, t + 0.5 * h
         )
         Btot = Bm + bb
-        w_new = motor.mechanical_step(w, motor.mean_torque(ke, q, h), TL, Btot, inv_j, h)
+        T_e = motor.mean_torque(ke, q, inv_h)
+        w_new = motor.mechanical_step(w, T_e, TL, Btot, inv_j, h)
         w_avg = 0.5 * (w + w_new)
         theta_m += h * w_avg
         theta_e = inverter.keep_in_sector(sec, theta_e + pole_pairs * h * w_avg)
+        if continuous:
+            # the speed loop's integral and the observer over the step just taken
+            integ = drive.integrate_mid(dp, integ, w, w_avg, h)
+            x_obs, t_hat = statespace.advance_local(mats, x_obs, T_e, theta_m - h * w_avg, theta_m)
+            b_hat = friction_step(obs_params, obs_state, t_hat, theta_m, h)
+            n_ev = detection.watch(detp, det_state, t + h, t_hat, b_hat, ev, n_ev)
         e_in += de_in
         e_cu += de_cu
         e_fr += 0.5 * h * Btot * (w * w + w_new * w_new)
         e_ld += h * TL * w_avg
         volt_s += dvs
+        w_prev = w
         w = w_new
         k += 1
         to_log -= 1
         if to_log == 0:
             to_log = n_log
-            _store(s, (k, row, n_ev, status), i, v, (w, theta_m, theta_e), (u, integ),
+            _store(s, (k, row, n_ev, status), i, v, (w, theta_m, theta_e, w_prev), (u, integ),
                    (sec, vn, volt_s), (TL, bb, idx_l, idx_f), (e_in, e_cu, e_fr, e_ld))  # fmt: skip
             if row < log.shape[0]:
                 log_row(p, s, row, log)
@@ -224,6 +262,8 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching):
                 status = STATUS_NONFINITE
                 s[L.S_RUN + L.S_T_FAIL] = k * h
                 break
-    _store(s, (k, row, n_ev, status), i, v, (w, theta_m, theta_e), (u, integ), (sec, vn, volt_s),
-           (TL, bb, idx_l, idx_f), (e_in, e_cu, e_fr, e_ld))  # fmt: skip
+    _store(s, (k, row, n_ev, status), i, v, (w, theta_m, theta_e, w_prev), (u, integ),
+           (sec, vn, volt_s), (TL, bb, idx_l, idx_f), (e_in, e_cu, e_fr, e_ld))  # fmt: skip
+    if continuous:
+        statespace.store_local(dispatch.kind_state(obs_state), x_obs)
     return status

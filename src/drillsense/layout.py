@@ -20,9 +20,9 @@ from . import detection, drive, inverter, motor, sensors, tissue
 from .observers import dispatch
 from .observers.registry import pack as pack_observer
 
-# the run's own slots: its step, the control and log periods in steps
-P_DT, P_N_CONTROL, P_N_LOG = range(3)
-P_RUN_SIZE = 3
+# the run's own slots: its step, the control and log periods in steps, continuous control
+P_DT, P_N_CONTROL, P_N_LOG, P_CONTINUOUS = range(4)
+P_RUN_SIZE = 4
 # the step counter, rows logged, events found, status, the time of a failure, energy terms (J)
 S_STEP, S_ROWS, S_EVENTS, S_STATUS, S_T_FAIL, S_E_IN, S_E_COPPER, S_E_FRICTION, S_E_LOAD = range(9)
 S_RUN_SIZE = 9
@@ -96,6 +96,7 @@ def pack(sc) -> KernelInputs:
     p = np.full(N_P, np.nan)
     run = param_block(p, "run")
     run[P_DT], run[P_N_CONTROL], run[P_N_LOG] = sim.dt, sc.control_steps, sc.log_steps
+    run[P_CONTINUOUS] = sc.continuous
     motor.pack(param_block(p, "motor"), m)
     drive.pack(param_block(p, "drive"), d)
     inverter.pack(param_block(p, "inverter"), d)

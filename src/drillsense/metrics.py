@@ -5,7 +5,8 @@ Definitions (all times in ms from the true transition):
 * rise: 10 % to 90 % of the jump; delay: to 50 %; first_98: first time at 98 % (the reading
   that matches the paper's "settling time"); settling: 2 % band, entered for good before the
   next transition (None if the estimate has not settled by then); overshoot in % of the jump,
-  from python-control's ``step_info``. Crossing times are interpolated between log samples.
+  as python-control's ``step_info`` defines them. Crossing times are interpolated between log
+  samples.
 * lag: the time shift tau that best aligns estimate and truth in least squares,
   x_hat(t) ~ x(t - tau), searched over 0-500 ms (refined by a parabola through the minimum).
 * detection latency: event time minus true transition time, for the first event of the right
@@ -53,42 +54,52 @@ def step_metrics(
     out["rise_ms"] = None if c10 is None or c90 is None else 1e3 * (c90 - c10)
     out["delay_ms"] = None if c50 is None else 1e3 * c50
     out["first_98_ms"] = None if c98 is None else 1e3 * c98
-    import control  # imported here: a plain simulation does not need it
-
-    info = control.step_info(y, tt, yfinal=1.0)
-    out["overshoot_pct"] = float(info["Overshoot"])
-    outside = np.nonzero(np.abs(y - 1.0) > 0.02)[0]
+    # python-control's step_info definitions (the tests check them against it), in numpy
+    out["overshoot_pct"] = max(0.0, 100.0 * (float(np.max(y)) - 1.0))
+    outside = np.nonzero(np.abs(y - 1.0) >= 0.02)[0]
     if len(outside) == 0:
         out["settling_ms"] = 0.0
     elif outside[-1] >= len(y) - 1:
-        out["settling_ms"] = None
+        out["settling_ms"] = None  # not settled within the segment
     else:
-        out["settling_ms"] = 1e3 * float(info["SettlingTime"])
+        out["settling_ms"] = 1e3 * float(tt[outside[-1] + 1])
     return out
 
 
 def best_lag(
     t: np.ndarray, x: np.ndarray, truth: Profile | np.ndarray, t_from: float
 ) -> float | None:
-    """Shift tau (s) minimising the mean square of x(t) - truth(t - tau) for t >= t_from."""
+    """Shift tau (s) minimising the mean square of x(t) - truth(t - tau) for t >= t_from.
+
+    The costs of every whole-sample shift up to LAG_MAX_S come from one cross-correlation by
+    FFT (O(n log n) in the log's length), the three around the least are computed directly,
+    and a parabola through them places the minimum between samples.
+    """
     dt = float(t[1] - t[0])
-    taus = np.arange(0.0, LAG_MAX_S + dt / 2, dt)
-    sel = t >= t_from
-    if sel.sum() < 10:
+    i0 = int(np.searchsorted(t, t_from - 0.5 * dt))
+    xs = np.asarray(x[i0:], float)
+    n = len(xs)
+    if n < 10:
         return None
-    ts, xs = t[sel], x[sel]
-    if isinstance(truth, Profile):
-        cost = np.array([np.mean((xs - truth(ts - tau)) ** 2) for tau in taus])
-    else:
-        tr = np.asarray(truth)
-        cost = np.array([np.mean((xs - np.interp(ts - tau, t, tr)) ** 2) for tau in taus])
-    k = int(np.argmin(cost))
-    if 0 < k < len(taus) - 1:
-        c0, c1, c2 = cost[k - 1], cost[k], cost[k + 1]
+    y = truth(t) if isinstance(truth, Profile) else np.asarray(truth, float)
+    m = min(int(round(LAG_MAX_S / dt)), i0)  # shifts j = 0..m samples
+    seg = y[i0 - m :]  # y[i0 + k - j] = seg[k + m - j]
+
+    def cost(j: int) -> float:  # direct, for the few shifts that decide
+        return float(np.mean((xs - seg[m - j : m - j + n]) ** 2))
+
+    nfft = 1 << int(np.ceil(np.log2(len(seg) + n)))
+    corr = np.fft.irfft(np.fft.rfft(seg, nfft) * np.conj(np.fft.rfft(xs, nfft)), nfft)
+    sq = np.concatenate([[0.0], np.cumsum(seg**2)])
+    j = np.arange(m + 1)
+    costs = (np.dot(xs, xs) - 2.0 * corr[m - j] + sq[m - j + n] - sq[m - j]) / n
+    k = int(np.argmin(costs))
+    if 0 < k < m:
+        c0, c1, c2 = cost(k - 1), cost(k), cost(k + 1)
         den = c0 - 2 * c1 + c2
         shift = 0.5 * (c0 - c2) / den if den > 0 else 0.0
-        return float(taus[k] + shift * dt)
-    return float(taus[k])
+        return (k + shift) * dt
+    return k * dt
 
 
 def _next_times(prof: Profile, t_end: float) -> list[float]:

@@ -27,8 +27,9 @@ SHIFT_C = 4.0 * math.pi / 3.0
 # the motor's slots in the kernel's parameter and state vectors (layout.py places the blocks)
 P_R, P_L, P_KE, P_J, P_B, P_POLE_PAIRS = range(6)
 P_SIZE = 6
-S_I_A, S_I_B, S_I_C, S_OMEGA, S_THETA_M, S_THETA_E = range(6)
-S_SIZE = 6
+# S_OMEGA_PREV: the speed one step earlier, for the mid-step speed of the next step
+S_I_A, S_I_B, S_I_C, S_OMEGA, S_THETA_M, S_THETA_E, S_OMEGA_PREV = range(7)
+S_SIZE = 7
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ def pack(block, m: MotorParams) -> None:
 def init_state(block, omega: float) -> None:
     """No current, rotor at angle zero, spinning at omega (rad/s)."""
     block[:] = 0.0
-    block[S_OMEGA] = omega
+    block[S_OMEGA] = block[S_OMEGA_PREV] = omega
 
 
 @njit(cache=True, inline="always")
@@ -107,10 +108,24 @@ def electrical_torque(
 
 
 @njit(cache=True, inline="always")
-def mean_torque(k_e: float, q: float, h: float) -> float:
+def mid_speed(omega: float, omega_prev: float) -> float:
+    """The speed at the middle of the coming step, extrapolated from the last two step ends:
+    omega + (omega - omega_prev) / 2, second order (its error is O(h^2))."""
+    return 1.5 * omega - 0.5 * omega_prev
+
+
+@njit(cache=True, inline="always")
+def mid_emf(k_e: float, omega: float, omega_prev: float) -> float:
+    """The EMF amplitude (k_e/2) omega at the middle of the coming step (eq 10 at
+    :func:`mid_speed`), written as one multiply-add from omega."""
+    return (0.75 * k_e) * omega - (0.25 * k_e) * omega_prev
+
+
+@njit(cache=True, inline="always")
+def mean_torque(k_e: float, q: float, inv_h: float) -> float:
     """Eq 14 averaged over a step of length h: (k_e/2) q / h, q the step's time-integral of
-    sum_x Trapezoidal_x i_x."""
-    return 0.5 * k_e * q / h
+    sum_x Trapezoidal_x i_x (inv_h = 1/h: no division on the step's chain)."""
+    return 0.5 * k_e * inv_h * q
 
 
 @njit(cache=True, inline="always")
@@ -123,4 +138,7 @@ def mechanical_step(
     electrical torque over the step and T_L, B taken at mid-step.
     """
     c = 0.5 * h * B * inv_J
-    return (omega * (1.0 - c) + h * (T_e - T_L) * inv_J) / (1.0 + c)
+    inv_den = 1.0 / (1.0 + c)  # a and b depend on B only: off the chain through omega
+    a = (1.0 - c) * inv_den
+    b = h * inv_J * inv_den
+    return (a * omega - b * T_L) + b * T_e  # T_e last: one multiply-add on the chain

@@ -4,16 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-import control
-import numpy as np
-
-from .io.figures import disturbance_figure
+from . import linear_column
+from .background import Background
 from .io.output import prepare_out_dir, write_json, write_timeseries
 from .io.toml_text import load_scenario
-from .metrics import LAG_MAX_S, best_lag
-from .observers import loop_tf
-from .observers.loop_figures import step_figures
 from .result import SimulationResult
 from .simulation import simulate
 
@@ -29,21 +25,14 @@ PAPER = {
 RunFn = Callable[[str, list[str]], SimulationResult]
 
 
-def _linear(res: SimulationResult) -> dict:
-    return step_figures(loop_tf(res.scenario))
-
-
-def _linear_friction_lag(res: SimulationResult) -> float | None:
-    """The lag the linear loop alone gives on the run's own disturbance, T_d = (B - B_n) omega."""
-    sc = res.scenario
-    m = sc.motor
-    tf = loop_tf(sc)
-    t, w = res["t"], res["omega"]
-    # an exactly uniform grid keeps python-control on its fast (single expm) path
-    grid = np.arange(len(t)) * sc.sim.log_dt
-    t_hat = control.forced_response(tf, grid, (res["B"] - m.B) * w).outputs
-    lag = best_lag(t, m.B + t_hat / w, res["B"], LAG_MAX_S)
-    return None if lag is None else 1e3 * lag
+def linear_jobs(runs: dict[str, SimulationResult]) -> linear_column.Jobs:
+    """What the linear-loop column needs of each run."""
+    jobs: linear_column.Jobs = {}
+    for key, res in runs.items():
+        jobs[key] = {"scenario": res.scenario}
+        if key.startswith("friction"):
+            jobs[key].update(t=res["t"], omega=res["omega"], B=res["B"])
+    return jobs
 
 
 def reading_of(res: SimulationResult) -> str:
@@ -51,13 +40,13 @@ def reading_of(res: SimulationResult) -> str:
     return f"{sc.observer.error_angle} rad, P = {sc.motor.poles}"
 
 
-def build_table(runs: dict[str, SimulationResult]) -> list[dict]:
+def build_table(runs: dict[str, SimulationResult], linear: dict[str, Any]) -> list[dict]:
     """Rows: figure, quantity, paper, drillsense, linear loop (python-control), reading."""
     rows = []
     for key in ("torque", "torque_mech"):
         res = runs[key]
         first = res.metrics["torque_transitions"][0]
-        lin = _linear(res)
+        lin = linear[key]
         for q, label in (
             ("rise_ms", "rise 10-90 % (ms)"),
             ("delay_ms", "delay to 50 % (ms)"),
@@ -102,7 +91,7 @@ def build_table(runs: dict[str, SimulationResult]) -> list[dict]:
                 "quantity": "friction lag (ms)",
                 "paper": PAPER["friction_lag_ms"],
                 "drillsense": res.metrics["friction_lag_ms"],
-                "linear_loop": _linear_friction_lag(res),
+                "linear_loop": linear[key],
                 "reading": reading_of(res) + ", best-alignment shift",
             }
         )
@@ -131,38 +120,53 @@ def build_table(runs: dict[str, SimulationResult]) -> list[dict]:
     return rows
 
 
+# the two cases with a figure first, so that drawing starts early
 CASES = {
     "torque": ("paper-torque", []),
-    "torque_mech": ("paper-torque", ["observer.error_angle=mechanical"]),
     "friction": ("paper-friction", []),
+    "torque_mech": ("paper-torque", ["observer.error_angle=mechanical"]),
     "friction_mech": ("paper-friction", ["observer.error_angle=mechanical"]),
 }
 
 
-def reproduce(out: Path, run: RunFn | None = None) -> tuple[list[dict], list[Path]]:
-    """Run the paper's scenarios under both readings; write figures, metrics and time series."""
+def reproduce(
+    out: Path, run: RunFn | None = None, figures: bool = True, draw: Background | None = None
+) -> tuple[list[dict], list[Path]]:
+    """Run the paper's scenarios under both readings; write figures, metrics and time series.
+
+    The figures are drawn by ``draw`` (a :class:`.background.Background` that has imported
+    matplotlib while the runs went on) or here. The linear-loop column is python-control's,
+    kept in the cache folder (:func:`.linear_column.cached_figures`).
+    """
     out = prepare_out_dir(out)
     run = run or (lambda name, sets: simulate(load_scenario(name, sets)))
-    runs = {key: run(name, sets) for key, (name, sets) in CASES.items()}
-    table = build_table(runs)
-    files = [
-        disturbance_figure(
-            runs["torque"],
-            out / "fig4_load_torque.png",
-            "torque",
-            "Fig 4: applied vs observed load torque (error in " + reading_of(runs["torque"]) + ")",
-        ),
-        disturbance_figure(
-            runs["friction"],
-            out / "fig5_friction.png",
-            "friction",
-            "Fig 5: applied vs observed friction (error in " + reading_of(runs["friction"]) + ")",
-        ),
-    ]
+    draw = draw or Background(preload=lambda: None) if figures else None
+    runs = {}
+    for key, (name, sets) in CASES.items():
+        runs[key] = res = run(name, sets)
+        # each figure goes to be drawn as soon as its run is done, beside the next runs
+        for fig_key, path, quantity, label in FIGURES:
+            if draw is not None and fig_key == key:
+                title = f"{label} (error in {reading_of(res)})"
+                draw.submit(_draw, res, out / path, quantity, title)
+    table = build_table(runs, linear_column.cached_figures(linear_jobs(runs)))
+    files = []
     for key, res in runs.items():
         path = out / f"timeseries_{key}.csv"
         write_timeseries(path, res)
         files.append(path)
     write_json(out / "metrics.json", {"table": table, **{k: r.metrics for k, r in runs.items()}})
     files.append(out / "metrics.json")
-    return table, files
+    return table, (draw.results() if draw is not None else []) + files
+
+
+def _draw(res: SimulationResult, path: Path, quantity: str, title: str) -> Path:
+    from .io.figures import disturbance_figure  # matplotlib, in the process that draws
+
+    return disturbance_figure(res, path, quantity, title)
+
+
+FIGURES = (
+    ("torque", "fig4_load_torque.png", "torque", "Fig 4: applied vs observed load torque"),
+    ("friction", "fig5_friction.png", "friction", "Fig 5: applied vs observed friction"),
+)

@@ -32,7 +32,13 @@ class SimParams:
     """Run length, steps and path."""
 
     t_end: float = param(5.0, "s", "simulated time", positive)
-    dt: float = param(1e-5, "s", "integration step (at most L/R/20)", positive)
+    dt: float = param(
+        5e-5,
+        "s",
+        "integration step (second order; at most L/R/20; the control period at 20 kHz keeps "
+        "the paper's figures within 0.2 % of a 1 us step)",
+        positive,
+    )
     log_dt: float = param(1e-3, "s", "log step (a multiple of dt)", positive)
     feed_mm_s: float = param(1.0, "mm/s", "feed rate of the bit along the path", positive)
     seed: int = param(0, "-", "seed of every random draw", nonnegative_int)
@@ -76,8 +82,15 @@ class Scenario:
     sim: SimParams = field(default_factory=SimParams)
 
     @property
+    def continuous(self) -> bool:
+        """Whether the speed loop and the observer run in continuous time."""
+        return self.drive.control == "continuous"
+
+    @property
     def control_steps(self) -> int:
-        """Integration steps per control (and observer) sample."""
+        """Integration steps per control (and observer) sample: 1 in continuous control."""
+        if self.continuous:
+            return 1
         return max(1, round(1.0 / (self.drive.control_hz * self.sim.dt)))
 
     @property
@@ -199,7 +212,10 @@ def validate(sc: Scenario, origin: str) -> None:
             f"allowed: dt <= 1/(20 pwm_hz) = {1.0 / (20.0 * d.pwm_hz):.3g} s"
         )
     _multiple(origin, "sim.log_dt", s.log_dt, s.dt)
-    _multiple(origin, "drive.control_hz", 1.0 / d.control_hz, s.dt, shown=d.control_hz)
+    if sc.continuous:
+        _continuous_allowed(sc, origin)
+    else:
+        _multiple(origin, "drive.control_hz", 1.0 / d.control_hz, s.dt, shown=d.control_hz)
     if s.t_end < s.log_dt:
         raise ScenarioError(
             f"{origin}: sim.t_end = {s.t_end:g} s is shorter than sim.log_dt = {s.log_dt:g} s"
@@ -210,6 +226,23 @@ def validate(sc: Scenario, origin: str) -> None:
             f"{origin}: sim.t_end/sim.dt = {steps:.3g} steps; allowed: at most 2e10"
         )
     check_stable(sc, sc.control_dt, origin)
+
+
+def _continuous_allowed(sc: Scenario, origin: str) -> None:
+    """Continuous control has no samples: its observer sees the true torque and angle, and a
+    discrete filter has no continuous form."""
+    s = sc.sensors
+    if s.current_noise_std or s.encoder_counts or s.position != "encoder":
+        raise ScenarioError(
+            f'{origin}: drive.control = "continuous" runs the observer in continuous time, '
+            "with ideal sensors; allowed: sensors.current_noise_std = 0, encoder_counts = 0, "
+            'position = "encoder" (or drive.control = "discrete")'
+        )
+    if sc.observer.kind == "kalman":
+        raise ScenarioError(
+            f'{origin}: observer.kind = "kalman" is a discrete filter, with no continuous form '
+            'for drive.control = "continuous"; allowed: pid, dob, eso'
+        )
 
 
 def _multiple(origin: str, name: str, period: float, dt: float, shown: float | None = None) -> None:

@@ -1,12 +1,16 @@
 """The benchmark behind ``drillsense bench``: every figure measured side by side in one run.
 
-Speeds are ratios taken in the same process (the machines are noisy); each timing is the best
-of a few repeats after the JIT warm-up.
+Accuracy is scored against an independent reference, the scipy model integrated by DOP853 at
+rtol 1e-10, never against the kernel itself. Speeds are the best of a few repeats after the
+JIT warm-up (the machines are noisy: the best is the run least disturbed); the command line's
+own costs are medians of five, as a user meets them.
 """
 
 from __future__ import annotations
 
 import os
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -22,8 +26,11 @@ from ..scenario import Scenario
 from ..simulation import n_steps_of, simulate, simulate_many
 from .scipy_reference import simulate_scipy, simulate_scipy_continuous
 
-TOLERANCES = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8)
 Say = Callable[[str], None]
+SIGNALS = ("omega", "currents", "T_hat")
+SCIPY_METHODS = ("RK45", "DOP853", "LSODA")
+KERNEL_STEPS = (1e-6, 2e-6, 5e-6, 1e-5, 2e-5, 2.5e-5, 4e-5, 5e-5)
+REFERENCE = {"method": "DOP853", "rtol": 1e-10}
 
 
 def _best(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
@@ -35,98 +42,137 @@ def _best(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
     return best, out
 
 
-def _errors(run: dict, ref: dict) -> dict[str, float]:
-    """Normalised RMS error against the fine reference on omega, the currents and T_hat."""
+def errors(run: dict, ref: dict) -> dict[str, float]:
+    """Normalised RMS errors against the reference on the log: omega, the worst phase current
+    and T_hat, each over its own RMS, and omega's also over its deviation from its mean."""
 
-    def nrms(name: str) -> float:
+    def nrms(name: str, centred: bool = False) -> float:
         a, b = np.asarray(run[name]), np.asarray(ref[name])
         n = min(len(a), len(b))
-        return float(np.sqrt(np.mean((a[:n] - b[:n]) ** 2)) / np.sqrt(np.mean(b[:n] ** 2)))
+        scale = b[:n] - (np.mean(b[:n]) if centred else 0.0)
+        return float(np.sqrt(np.mean((a[:n] - b[:n]) ** 2)) / np.sqrt(np.mean(scale**2)))
 
     return {
         "omega": nrms("omega"),
+        "omega_vs_deviation": nrms("omega", centred=True),
         "currents": max(nrms("i_a"), nrms("i_b"), nrms("i_c")),
         "T_hat": nrms("T_hat"),
     }
 
 
-def _as_accurate(err: dict, target: dict) -> bool:
-    return all(err[k] <= target[k] for k in target)
+def _no_worse(err: dict, than: dict) -> bool:
+    return all(err[k] <= than[k] for k in SIGNALS)
 
 
-def kernel_speed(repeat: int, say: Say) -> dict:
+def kernel_speed(t_end: float, repeat: int, say: Say) -> dict:
+    """The full model (observer, detector, logging) on paper-torque at 1 us and at the default
+    step: ns per step, steps/s and the real-time factor."""
     out = {}
-    for dt, tag in ((1e-5, "10us"), (1e-6, "1us")):
-        sc = load_scenario("paper-torque", [f"sim.dt={dt}"])
+    default_dt = load_scenario("paper-torque").sim.dt
+    for dt, tag in ((1e-6, "1us"), (default_dt, "default")):
+        sc = load_scenario("paper-torque", [f"sim.dt={dt}", f"sim.t_end={t_end}"])
         simulate(sc, metrics=False)
         wall, _ = _best(lambda sc=sc: simulate(sc, metrics=False), repeat)
-        out[f"kernel_steps_per_s_dt{tag}"] = n_steps_of(sc) / wall
-        out[f"kernel_wall_s_dt{tag}"] = wall
-        out[f"kernel_realtime_factor_dt{tag}"] = sc.sim.t_end / wall
-        say(f"kernel dt={dt:g}: {wall:.3f} s for {sc.sim.t_end:g} s")
+        n = n_steps_of(sc)
+        out[f"kernel_ns_per_step_{tag}"] = 1e9 * wall / n
+        out[f"kernel_steps_per_s_{tag}"] = n / wall
+        out[f"kernel_realtime_factor_{tag}"] = t_end / wall
+        say(f"kernel at {dt * 1e6:g} us: {1e9 * wall / n:.1f} ns/step")
+    out["default_dt_s"] = default_dt
     return out
 
 
-KERNEL_STEPS = (1e-5, 2.5e-5, 5e-5)
+def step_order(say: Say) -> dict:
+    """The observed order of the step on paper-torque (1.5 s, 20 kHz control): the error
+    between steps h and h/2 against that between h/2 and h/4, for h = 50 us."""
+    hs = (5e-5, 2.5e-5, 1.25e-5)
+    runs = [
+        simulate(load_scenario("paper-torque", ["sim.t_end=1.5", f"sim.dt={h}"]), metrics=False)
+        for h in hs
+    ]
+    e1, e2 = errors(runs[0].data, runs[1].data), errors(runs[1].data, runs[2].data)
+    order = {k: float(np.log2(e1[k] / e2[k])) for k in SIGNALS}
+    say(f"order of the step: {order}")
+    return {"step_order": order, "step_order_min": min(order.values())}
 
 
-def versus_scipy(t_end: float, repeat: int, say: Say) -> dict:
-    """Kernel against solve_ivp at matched accuracy, for continuous and discrete control.
+def _kernel_ladder(base: list[str], ref: dict, repeat: int, say: Say, tag: str) -> list[dict]:
+    rows = []
+    for dt in KERNEL_STEPS:
+        sc = load_scenario("paper-torque", base + [f"sim.dt={dt}"])
+        simulate(sc, metrics=False)
+        wall, res = _best(lambda sc=sc: simulate(sc, metrics=False), repeat)
+        rows.append({"dt": dt, "wall_s": wall, "errors": errors(res.data, ref)})
+        say(f"{tag}: kernel at {dt * 1e6:g} us, {wall:.4f} s")
+    return rows
 
-    Both are measured against a fine reference (the kernel at 1 us). For each kernel step in
-    KERNEL_STEPS, scipy's tolerance is the loosest that is at least as accurate on omega, the
-    phase currents and T_hat; the headline ratio is the best over those steps.
-    """
-    out: dict = {"scipy_t_end_s": t_end}
-    variants = {
-        "continuous": (
-            lambda dt: [f"sim.dt={dt}", f"drive.control_hz={1 / dt:g}"],
-            simulate_scipy_continuous,
-        ),
-        "discrete": (lambda dt: [f"sim.dt={dt}"], simulate_scipy),
+
+def _matched(kernels: list[dict], target: dict) -> dict | None:
+    """The kernel at the largest step that is no less accurate than ``target`` on all three
+    signals, with its speed ratio over the target's wall time."""
+    ok = [k for k in kernels if _no_worse(k["errors"], target["errors"])]
+    if not ok:
+        return None
+    k = max(ok, key=lambda r: r["dt"])
+    return {
+        "kernel_dt_s": k["dt"],
+        "kernel_wall_s": k["wall_s"],
+        "kernel_errors": k["errors"],
+        "scipy_method": target["method"],
+        "scipy_rtol": target["rtol"],
+        "scipy_wall_s": target["wall_s"],
+        "scipy_errors": target["errors"],
+        "ratio": target["wall_s"] / k["wall_s"],
     }
-    base = ["sim.t_end=" + repr(t_end)]
-    for name, (sets, scipy_fn) in variants.items():
-        ref = simulate(load_scenario("paper-torque", base + sets(1e-6)), metrics=False).data
-        kernels = []
-        for dt in KERNEL_STEPS:
-            sc = load_scenario("paper-torque", base + sets(dt))
-            simulate(sc, metrics=False)
-            wall, res = _best(lambda sc=sc: simulate(sc, metrics=False), repeat)
-            kernels.append({"dt": dt, "wall_s": wall, "errors": _errors(res.data, ref)})
-            say(f"{name}: kernel dt={dt:g} {wall:.4f} s, errors {kernels[-1]['errors']}")
-        tightest = {k: min(c["errors"][k] for c in kernels) for k in kernels[0]["errors"]}
-        sc = load_scenario("paper-torque", base + sets(KERNEL_STEPS[0]))
-        tried = []
-        for rtol in TOLERANCES:
-            t0 = time.perf_counter()
-            res_s = scipy_fn(sc, rtol)
-            wall_s = time.perf_counter() - t0
-            tried.append(
-                {
-                    "rtol": rtol,
-                    "wall_s": wall_s,
-                    "errors": _errors(res_s, ref),
-                    "nfev": res_s["nfev"],
-                }
-            )
-            say(f"{name}: scipy rtol={rtol:g} {wall_s:.2f} s, errors {tried[-1]['errors']}")
-            if _as_accurate(tried[-1]["errors"], tightest):
-                break
-        for c in kernels:
-            match = next((x for x in tried if _as_accurate(x["errors"], c["errors"])), None)
-            c["scipy_rtol"] = None if match is None else match["rtol"]
-            c["ratio"] = None if match is None else match["wall_s"] / c["wall_s"]
-        best = max(
-            (c for c in kernels if c["ratio"] is not None), key=lambda c: c["ratio"], default=None
-        )
-        out[f"scipy_{name}"] = {"kernels": kernels, "tried": tried}
-        if best is not None:
-            out[f"ratio_vs_scipy_{name}"] = best["ratio"]
-            out[f"scipy_{name}_rtol"] = best["scipy_rtol"]
-            out[f"scipy_{name}_kernel_dt_s"] = best["dt"]
-    out["ratio_vs_scipy"] = out.get("ratio_vs_scipy_continuous")
-    return out
+
+
+def versus_scipy_continuous(t_end: float, repeat: int, say: Say) -> dict:
+    """The kernel (continuous control) against solve_ivp on the same model, both scored
+    against DOP853 at rtol 1e-10; the headline is the kernel at the largest step that is as
+    accurate as scipy's fastest method at rtol 1e-6, on all three signals."""
+    base = [f"sim.t_end={t_end}", "drive.control=continuous"]
+    sc = load_scenario("paper-torque", base)
+    t0 = time.perf_counter()
+    ref = simulate_scipy_continuous(sc, REFERENCE["rtol"], method=REFERENCE["method"])
+    say(f"reference (DOP853 rtol 1e-10): {time.perf_counter() - t0:.1f} s")
+    scipy_rows = []
+    for method, rtol in [(m, 1e-6) for m in SCIPY_METHODS] + [("RK45", 1e-4), ("RK45", 1e-8)]:
+        wall, res = _best(lambda m=method, r=rtol: simulate_scipy_continuous(sc, r, method=m), 1)
+        scipy_rows.append({"method": method, "rtol": rtol, "wall_s": wall, "nfev": res["nfev"],
+                           "errors": errors(res, ref)})  # fmt: skip
+        say(f"solve_ivp {method} rtol {rtol:g}: {wall:.2f} s")
+    kernels = _kernel_ladder(base, ref, repeat, say, "continuous")
+    at_1e6 = [r for r in scipy_rows if r["rtol"] == 1e-6]
+    fastest = min(at_1e6, key=lambda r: r["wall_s"])
+    rk45 = next(r for r in at_1e6 if r["method"] == "RK45")
+    matched = _matched(kernels, fastest)
+    return {
+        "scipy_t_end_s": t_end,
+        "continuous": {"reference": REFERENCE, "scipy": scipy_rows, "kernels": kernels},
+        "scipy_matched": matched,
+        "ratio_scipy_matched": None if matched is None else matched["ratio"],
+        "rk45_matched": _matched(kernels, rk45),
+    }
+
+
+def versus_scipy_discrete(t_end: float, repeat: int, say: Say) -> dict:
+    """The built-in 20 kHz discrete control: scipy must restart at every control sample, so
+    its time is its per-call overhead, whatever the tolerance."""
+    base = [f"sim.t_end={t_end}"]
+    sc = load_scenario("paper-torque", base)
+    ref = simulate_scipy(sc, REFERENCE["rtol"], method=REFERENCE["method"])
+    wall, res = _best(lambda: simulate_scipy(sc, 1e-6), 1)
+    scipy_row = {"method": "RK45", "rtol": 1e-6, "wall_s": wall, "errors": errors(res, ref)}
+    say(f"discrete: solve_ivp RK45 rtol 1e-6 {wall:.2f} s")
+    kernels = []
+    for dt in (5e-5, 1e-5, 1e-6):
+        ks = load_scenario("paper-torque", base + [f"sim.dt={dt}"])
+        simulate(ks, metrics=False)
+        kw, kr = _best(lambda ks=ks: simulate(ks, metrics=False), repeat)
+        kernels.append({"dt": dt, "wall_s": kw, "errors": errors(kr.data, ref),
+                        "ratio": wall / kw})  # fmt: skip
+    return {"discrete": {"t_end_s": t_end, "scipy": scipy_row, "kernels": kernels},
+            "ratio_discrete_overhead": kernels[0]["ratio"]}  # fmt: skip
 
 
 def batch(n: int, t_end: float, say: Say) -> dict:
@@ -151,7 +197,6 @@ def batch(n: int, t_end: float, say: Say) -> dict:
         "batch_runs": n,
         "batch_cores": cores,
         "batch_steps_per_s": steps / tn,
-        "batch_steps_per_s_one_core": steps / t1,
         "batch_scaling": t1 / tn,
     }
 
@@ -175,7 +220,6 @@ def memory(say: Say) -> dict:
         out = subprocess.run(cmd, capture_output=True, text=True, check=True)
         return float(out.stdout.strip().splitlines()[-1])
 
-    rss(["sim.t_end=0.01"])  # fills the JIT cache, so compilation is not counted
     peak = rss(["sim.dt=1e-6"])
     idle = rss(["sim.t_end=0.01"])
     sc = load_scenario("paper-torque", ["sim.dt=1e-6"])
@@ -184,64 +228,78 @@ def memory(say: Say) -> dict:
     simulate(sc, metrics=False)
     traced = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
-    say(
-        f"memory: peak RSS {peak:.0f} MB (imports and JIT alone {idle:.0f} MB), run {traced:.1f} MB"
-    )
+    say(f"memory: {peak:.0f} MB for 5 s at 1 us ({idle:.0f} MB for 0.01 s)")
     return {"peak_mem_mb": peak, "peak_mem_imports_mb": idle, "run_alloc_mb": traced}
 
 
 def growth(repeat: int, say: Say) -> dict:
-    out = {}
-    rates = []
-    mem = []
+    """Steps/s from 1 to 25 s of simulated time (at 10 us): the cost per step stays flat."""
+    rates = {}
     for t_end in (1, 5, 25):
-        sc = load_scenario("paper-torque", [f"sim.t_end={t_end}"])
+        sc = load_scenario("paper-torque", [f"sim.t_end={t_end}", "sim.dt=1e-5"])
         simulate(sc, metrics=False)
-        wall, res = _best(lambda sc=sc: simulate(sc, metrics=False), repeat)
-        rate = n_steps_of(sc) / wall
-        rates.append(rate)
-        out[f"steps_per_s_t{t_end}s"] = rate
-        tracemalloc.start()
-        simulate(sc, metrics=False)
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-        mem.append((len(res["t"]), peak))
-        out[f"run_alloc_mb_t{t_end}s"] = peak / 2**20
-    out["growth_spread_pct"] = 100.0 * (max(rates) / min(rates) - 1.0)
-    (n1, m1), (n3, m3) = mem[0], mem[-1]
-    out["bytes_per_logged_sample"] = (m3 - m1) / (n3 - n1)
-    say(
-        f"growth: {[f'{r / 1e6:.1f}' for r in rates]} M steps/s, "
-        f"{out['bytes_per_logged_sample']:.0f} B/sample"
-    )
+        wall, _ = _best(lambda sc=sc: simulate(sc, metrics=False), repeat)
+        rates[t_end] = n_steps_of(sc) / wall
+    spread = 100.0 * (max(rates.values()) / min(rates.values()) - 1.0)
+    say(f"growth: spread {spread:.1f} %")
+    return {**{f"steps_per_s_t{k}s": v for k, v in rates.items()}, "growth_spread_pct": spread}
+
+
+def _timed(cmd: list[str], env: dict) -> tuple[float, float | None]:
+    """Wall time and peak RSS (MB) of a command. The peak comes from GNU time, whose own small
+    process forks the command: ru_maxrss from this large one would carry its own peak over."""
+    gnu_time = shutil.which("time") or ("/usr/bin/time" if Path("/usr/bin/time").exists() else None)
+    with tempfile.NamedTemporaryFile("r") as rep:
+        full = [gnu_time, "-f", "%M", "-o", rep.name, *cmd] if gnu_time else cmd
+        t0 = time.perf_counter()
+        subprocess.run(full, env=env, check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        text = rep.read().strip().splitlines() if gnu_time else []
+    return wall, (float(text[-1]) / 1024.0 if text else None)
+
+
+def command_line(say: Say, n: int = 5, cold: bool = True) -> dict:
+    """The command line as a user meets it, warm (numba's cache filled): medians of n."""
+    exe = str(Path(sys.executable).with_name("drillsense"))
+    env = dict(os.environ)
+    out: dict = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = {
+            "help": [exe, "--help"],
+            "run": [exe, "run", "paper-torque", "--no-figure", "--out", f"{tmp}/run"],
+            "reproduce": [exe, "reproduce", "--out", f"{tmp}/rep"],
+        }
+        for name, cmd in cases.items():
+            subprocess.run(cmd, env=env, check=True, capture_output=True)  # warm
+            samples = [_timed(cmd, env) for _ in range(n)]
+            out[f"cli_{name}_s"] = statistics.median(s[0] for s in samples)
+            peaks = [s[1] for s in samples if s[1] is not None]
+            out[f"cli_{name}_peak_mb"] = statistics.median(peaks) if peaks else None
+            say(f"drillsense {name}: {out[f'cli_{name}_s']:.2f} s")
+        if cold:  # an empty numba cache: every kernel compiled
+            with tempfile.TemporaryDirectory() as cache:
+                cold_env = dict(env, NUMBA_CACHE_DIR=cache)
+                out["cli_reproduce_cold_s"] = _timed(cases["reproduce"], cold_env)[0]
+    # the library path beside it: the same run in this warm process
+    sc = load_scenario("paper-torque")
+    simulate(sc)
+    out["library_run_s"], _ = _best(lambda: simulate(sc), 5)
     return out
 
 
-def startup(say: Say) -> dict:
-    exe = Path(sys.executable).with_name("drillsense")
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as out:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        walls = []
-        for _ in range(2):
-            t0 = time.perf_counter()
-            subprocess.run(
-                [str(exe), "reproduce", "--out", out], env=env, check=True, capture_output=True
-            )
-            walls.append(time.perf_counter() - t0)
-    say(f"reproduce: cold {walls[0]:.1f} s, warm {walls[1]:.1f} s")
-    return {"reproduce_cold_s": walls[0], "reproduce_warm_s": walls[1]}
-
-
 def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
-    """All figures of the benchmark; ``quick`` shortens the scipy runs and the batch."""
-    repeat = 2 if quick else 3
+    """All figures of the benchmark; ``quick`` shortens the runs (for the tests)."""
+    repeat = 2 if quick else 5
     results: dict = {"quick": quick, "machine": machine()}
-    results.update(kernel_speed(repeat, say))
-    results.update(versus_scipy(1.5 if quick else 5.0, repeat, say))
-    results.update(batch(4 if quick else 8, 2.0 if quick else 5.0, say))  # at 1 us
+    results.update(kernel_speed(1.0 if quick else 5.0, repeat, say))
+    results.update(step_order(say))
+    # at least 1.5 s: the first load step, where T_hat moves, comes at 1 s
+    results.update(versus_scipy_continuous(1.5 if quick else 5.0, repeat, say))
+    results.update(versus_scipy_discrete(0.1 if quick else 1.0, repeat, say))
+    results.update(batch(4 if quick else 8, 1.0 if quick else 5.0, say))
     results.update(memory(say))
-    results.update(growth(repeat, say))
-    results.update(startup(say))
+    results.update(growth(repeat, say) if not quick else {})
+    results.update(command_line(say, n=2 if quick else 5, cold=not quick))
     return results
 
 
@@ -257,50 +315,32 @@ def machine() -> str:
     return f"{name}, {os.cpu_count()} cores"
 
 
+def _ratio(res: dict) -> float | None:
+    return res.get("ratio_scipy_matched")
+
+
+# (key, label, unit, scale, target text, check)
 TARGETS = [
-    (
-        "kernel_steps_per_s_dt1us",
-        "kernel, paper-torque 5 s at 1 us",
-        "M steps/s",
-        1e-6,
-        ">= 10",
-        lambda v: v >= 10e6,
-    ),
-    ("kernel_steps_per_s_dt10us", "kernel, paper-torque 5 s at 10 us", "M steps/s", 1e-6, "", None),
-    ("kernel_realtime_factor_dt1us", "real-time factor at 1 us", "x", 1.0, "", None),
-    ("kernel_realtime_factor_dt10us", "real-time factor at 10 us", "x", 1.0, "", None),
-    (
-        "ratio_vs_scipy_continuous",
-        "vs solve_ivp, continuous control",
-        "x faster",
-        1.0,
-        ">= 100",
-        lambda v: v >= 100,
-    ),
-    (
-        "ratio_vs_scipy_discrete",
-        "vs solve_ivp, 20 kHz control",
-        "x faster",
-        1.0,
-        ">= 100",
-        lambda v: v >= 100,
-    ),
+    ("kernel_steps_per_s_1us", "kernel, full model, at 1 us", "M steps/s", 1e-6, ">= 55",
+     lambda v: v >= 55e6),
+    ("kernel_ns_per_step_1us", "  per step", "ns", 1.0, "", None),
+    ("kernel_steps_per_s_default", "kernel at the default step (50 us)", "M steps/s", 1e-6, "",
+     None),
+    ("kernel_realtime_factor_default", "  real-time factor", "x", 1.0, "", None),
+    ("step_order_min", "order of the step (worst of omega, currents, T_hat)", "", 1.0, ">= 1.8",
+     lambda v: v >= 1.8),
+    ("ratio_scipy_matched", "vs solve_ivp's fastest at rtol 1e-6, as accurate", "x faster", 1.0,
+     ">= 100", lambda v: v >= 100),
+    ("ratio_discrete_overhead", "vs solve_ivp, 20 kHz control (its per-call overhead)", "x", 1.0,
+     "", None),
     ("batch_scaling", "batch scaling over one core", "x", 1.0, ">= 1.8", lambda v: v >= 1.8),
-    ("batch_steps_per_s", "batch, aggregate", "M steps/s", 1e-6, "", None),
-    (
-        "peak_mem_mb",
-        "peak memory, 5 s at 1 us (process RSS)",
-        "MB",
-        1.0,
-        "< 200",
-        lambda v: v < 200,
-    ),
-    ("run_alloc_mb", "allocated by that run", "MB", 1.0, "", None),
-    ("steps_per_s_t1s", "t_end = 1 s (10 us)", "M steps/s", 1e-6, "", None),
-    ("steps_per_s_t5s", "t_end = 5 s (10 us)", "M steps/s", 1e-6, "", None),
-    ("steps_per_s_t25s", "t_end = 25 s (10 us)", "M steps/s", 1e-6, "", None),
+    ("peak_mem_mb", "peak memory, library, 5 s at 1 us", "MB", 1.0, "< 200", lambda v: v < 200),
     ("growth_spread_pct", "spread of steps/s, 1-25 s", "%", 1.0, "<= 10", lambda v: v <= 10),
-    ("bytes_per_logged_sample", "memory per logged sample", "B", 1.0, "", None),
-    ("reproduce_cold_s", "drillsense reproduce, empty cache", "s", 1.0, "< 20", lambda v: v < 20),
-    ("reproduce_warm_s", "drillsense reproduce, filled cache", "s", 1.0, "< 3", lambda v: v < 3),
-]
+    ("cli_help_s", "drillsense --help", "s", 1.0, "<= 0.15", lambda v: v <= 0.15),
+    ("cli_run_s", "drillsense run paper-torque --no-figure", "s", 1.0, "<= 1.0",
+     lambda v: v <= 1.0),
+    ("cli_run_peak_mb", "  its peak memory", "MB", 1.0, "<= 170", lambda v: v <= 170),
+    ("library_run_s", "  the same run from Python, warm", "s", 1.0, "", None),
+    ("cli_reproduce_s", "drillsense reproduce", "s", 1.0, "<= 1.5", lambda v: v <= 1.5),
+    ("cli_reproduce_cold_s", "drillsense reproduce, empty numba cache", "s", 1.0, "", None),
+]  # fmt: skip

@@ -40,6 +40,14 @@ def _trap(theta_e: float) -> float:
     return -1.0 + SIX_PI * (x - FIVE_PI_3)
 
 
+def _linear_at(prof, t_mid: float) -> tuple[float, float, float]:
+    """The segment of a profile that holds t_mid: (t0, value at t0, slope), so that the
+    right-hand side evaluates the profile exactly at any t inside it."""
+    tt, vv, ss = prof.segments()
+    k = int(np.searchsorted(tt, t_mid, side="right")) - 1
+    return float(tt[k]), float(vv[k]), float(ss[k])
+
+
 def _start(sc: Scenario) -> tuple[float, np.ndarray, np.ndarray]:
     """The initial speed and the drive's parameter and state blocks (the kernel's start)."""
     w0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
@@ -195,14 +203,15 @@ def simulate_scipy_continuous(
     The variant a scipy user would write to avoid restarting at every control sample: the PI
     integrator and the observer's states (nominal angle and speed, PID integral, derivative
     filter) are ODE states, so the integration restarts only at commutations and diode
-    turn-offs. Its kernel counterpart runs control and observer at every step
-    (``drive.control_hz = 1/sim.dt``). The detector runs on the logged estimate.
+    turn-offs. Its kernel counterpart is ``drive.control = "continuous"``. The detector runs
+    on the logged estimate.
     """
     m, d, o = sc.motor, sc.drive, sc.observer
     R, L, ke, J, Bm, pole_pairs = m.R, m.L, m.k_e, m.J, m.B, m.pole_pairs
     vdc = d.v_dc
     half = 0.5 * vdc
     wref, kp, ki = d.speed_ref, d.kp, d.ki
+    speed_mode, v_open = d.mode == "speed", min(max(d.v_open, -d.v_dc), d.v_dc)
     okp, oki, okd, on, og = o.kp, o.ki, o.kd, o.N, error_gain(sc)
     jn, bn = nominal(sc)
     wmin = o.omega_min_rpm * math.pi / 30.0
@@ -224,16 +233,19 @@ def simulate_scipy_continuous(
         diode = y[fl] != 0.0
         t1 = float(breaks[np.searchsorted(breaks, t, side="right")])
         tm = 0.5 * (t + t1)
-        TL = float(sc.load(tm))
-        Bt = Bm + float(sc.friction(tm))
+        l0, lv, ls = _linear_at(sc.load, tm)  # the segments between breakpoints are linear
+        f0, fv, fs = _linear_at(sc.friction, tm)
         # the conducting diode (and so the rail) is fixed for the segment; the segment ends
         # when its current reaches zero
         rail = -half if y[fl] > 0 else half
 
-        def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, TL=TL, Bt=Bt, rail=rail):
+        def rhs(_t, z, hi=hi, lo=lo, fl=fl, diode=diode, rail=rail, load=(l0, lv, ls),
+                friction=(f0, fv, fs)):  # fmt: skip
+            TL = load[1] + load[2] * (_t - load[0])
+            Bt = Bm + friction[1] + friction[2] * (_t - friction[0])
             err = wref - z[3]
-            u = kp * err + z[6]
-            d_int = ki * err
+            u = kp * err + z[6] if speed_mode else v_open
+            d_int = ki * err if speed_mode else 0.0
             if u > vdc:
                 u = vdc
                 d_int = min(d_int, 0.0)

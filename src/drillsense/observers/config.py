@@ -53,15 +53,22 @@ class ObserverParams:
         7.9, "Hz", "eso: bandwidth w_o/(2 pi), all poles at -w_o (7.9: a 4 Hz loop)", positive
     )
     process_noise: float = param(
-        1.2e-5,
+        1.4e-5,
         "(N*m)^2/s",
-        "kalman: intensity of the disturbance random walk (1.2e-5: a 3.1 Hz loop at 0.05 A noise)",
+        "kalman: intensity of the disturbance random walk (1.4e-5: a 3.1 Hz loop at 0.05 A "
+        "noise and 4096 counts)",
         positive,
     )
     measurement_noise: float = param(
-        1e-8,
+        0.0,
         "rad^2",
         "kalman: angle variance it assumes; 0 = the quantisation variance (2 pi/counts)^2/12",
+        nonnegative,
+    )
+    current_noise: float = param(
+        0.0,
+        "A",
+        "kalman: current-sensor noise std it assumes; 0 = sensors.current_noise_std (1 mA if 0)",
         nonnegative,
     )
     J_nominal: Any = param("motor", "kg*m^2", "inertia of the nominal model", number_or_motor)

@@ -26,3 +26,9 @@ def observe(params, state, T_e: float, theta_m: float, h: float) -> tuple[float,
     else:
         t_hat = statespace.step(params[P_KIND:], state[S_KIND:], T_e, theta_m)
     return t_hat, friction_step(params, state, t_hat, theta_m, h)
+
+
+@njit(cache=True, inline="always")
+def kind_state(state):
+    """The kind's own state block (continuous control keeps it in locals during a call)."""
+    return state[S_KIND:]

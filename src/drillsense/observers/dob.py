@@ -19,7 +19,6 @@ import numpy as np
 
 from .estimates import nominal
 from .kind import state_space_kind
-from .statespace import zoh
 
 
 def continuous(J_n: float, B_n: float, order: int, cutoff_hz: float):
@@ -73,12 +72,10 @@ def q_filter(order: int, cutoff_hz: float):
     return control.tf([w**order], np.poly([-w] * order).tolist())
 
 
-def system(sc, h: float):
-    """The DOB sampled at h (zero-order hold)."""
+def system(sc):
+    """The scenario's DOB, continuous."""
     J_n, B_n = nominal(sc)
-    A, B, C, D = continuous(J_n, B_n, sc.observer.q_order, sc.observer.cutoff_hz)
-    Ad, Bd = zoh(A, B, h)
-    return Ad, Bd, C, D
+    return continuous(J_n, B_n, sc.observer.q_order, sc.observer.cutoff_hz)
 
 
 KIND = state_space_kind(
@@ -86,7 +83,7 @@ KIND = state_space_kind(
     ("q_order", "cutoff_hz"),
     "cutoff_hz",
     (0.05, 2e3),
-    system,
     # with a nominal model equal to the plant, T_hat / T_d = Q(s) exactly
     lambda sc, h: q_filter(sc.observer.q_order, sc.observer.cutoff_hz),
+    continuous=system,
 )

@@ -21,7 +21,6 @@ import numpy as np
 
 from .estimates import nominal
 from .kind import state_space_kind
-from .statespace import zoh
 
 
 def gains(J_n: float, B_n: float, bandwidth_hz: float) -> tuple[float, float, float]:
@@ -50,12 +49,10 @@ def closed_loop(bandwidth_hz: float):
     return control.tf([w**3], np.poly([-w] * 3).tolist())
 
 
-def system(sc, h: float):
-    """The ESO sampled at h (zero-order hold)."""
+def system(sc):
+    """The scenario's ESO, continuous."""
     J_n, B_n = nominal(sc)
-    A, B, C, D = continuous(J_n, B_n, sc.observer.bandwidth_hz)
-    Ad, Bd = zoh(A, B, h)
-    return Ad, Bd, C, D
+    return continuous(J_n, B_n, sc.observer.bandwidth_hz)
 
 
 KIND = state_space_kind(
@@ -63,6 +60,6 @@ KIND = state_space_kind(
     ("bandwidth_hz",),
     "bandwidth_hz",
     (0.05, 2e3),
-    system,
     lambda sc, h: closed_loop(sc.observer.bandwidth_hz),
+    continuous=system,
 )

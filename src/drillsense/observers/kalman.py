@@ -3,9 +3,10 @@
 Model, sampled with a zero-order hold at the observer's rate h: x = (theta, omega, T_d),
 theta' = omega, J_n omega' = T_e - B_n omega - T_d, T_d' = white noise of intensity q
 ((N*m)^2/s, ``process_noise``). The measured T_e carries the current sensors' white error
-(std k_e/sqrt(2) * current_noise_std per sample, a nominal 1 mA when the sensors are ideal),
-which the filter treats as process noise on omega; measurement theta_m with variance r (rad^2,
-``measurement_noise``; by default the encoder's quantisation variance (2 pi / counts)^2 / 12).
+(std (k_e/2) sqrt(7/3) current_noise_std per sample: both driven phases and the open one's
+ramp; a nominal 1 mA when the sensors are ideal), which the filter treats as process noise on
+omega; measurement theta_m with variance r (rad^2, ``measurement_noise``; by default the
+encoder's quantisation variance (2 pi / counts)^2 / 12, a nominal 4096 counts if ideal).
 The steady-state predictor gain L comes from the discrete algebraic Riccati equation (scipy);
 the filter is x[k+1] = A x + B T_e + L (theta_m - C x), T_hat = x3, omega_hat = x2.
 """
@@ -15,7 +16,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import solve_discrete_are
 
 from .estimates import nominal
 from .kind import state_space_kind
@@ -43,6 +43,8 @@ def process_covariance(G: np.ndarray, h: float, q: float, torque_noise: float) -
 
 def gain(J_n: float, B_n: float, h: float, q: float, r: float, torque_noise: float) -> np.ndarray:
     """Steady-state predictor gain L (3 x 1) from the discrete algebraic Riccati equation."""
+    from scipy.linalg import solve_discrete_are  # here: only the Kalman filter needs it
+
     A, _, G, C = model(J_n, B_n, h)
     Q = process_covariance(G, h, q, torque_noise)
     R = np.array([[r]])
@@ -67,10 +69,12 @@ def measurement_noise(sc) -> float:
 
 
 def torque_noise(sc) -> float:
-    """Std of the measured T_e's error per sample (N*m) that the filter assumes: two phases of
-    current noise through eq 14, (k_e/2) sqrt(2) sigma_i (1 mA if ideal)."""
-    sigma = sc.sensors.current_noise_std or 1e-3
-    return sc.motor.k_e * sigma / math.sqrt(2.0)
+    """Std of the measured T_e's error per sample (N*m) that the filter assumes: each phase's
+    current noise through eq 14, (k_e/2) sigma_i sqrt(f_a^2 + f_b^2 + f_c^2), the driven
+    phases at +-1 and the open one's ramp with a mean square of 1/3: (k_e/2) sigma_i
+    sqrt(7/3). sigma_i is ``observer.current_noise``, else the sensors' (1 mA if ideal)."""
+    sigma = sc.observer.current_noise or sc.sensors.current_noise_std or 1e-3
+    return 0.5 * sc.motor.k_e * sigma * math.sqrt(7.0 / 3.0)
 
 
 def scenario_gain(sc, h: float) -> np.ndarray:
@@ -102,9 +106,9 @@ def loop_tf(sc, h: float):
 
 KIND = state_space_kind(
     "kalman",
-    ("process_noise", "measurement_noise"),
+    ("process_noise", "measurement_noise", "current_noise"),
     "process_noise",
     (1e-14, 1e9),
-    system,
     loop_tf,
+    discrete=system,
 )

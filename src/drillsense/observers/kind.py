@@ -44,6 +44,9 @@ class ObserverKind:
     """(sc, h) -> the matrix of its discrete dynamics with the inputs held at zero."""
     loop_tf: Callable[[Any, float], Any]
     """(sc, h) -> T_hat / T_d of its linear loop, a python-control system."""
+    continuous: Callable[[Any], tuple] | None
+    """sc -> its continuous (A, B, C, D) from (T_e, theta_m) to (T_hat, omega_hat), for
+    continuous control; None for a filter designed in discrete time."""
 
 
 def state_space_kind(
@@ -51,11 +54,18 @@ def state_space_kind(
     settings: tuple[str, ...],
     knob: str,
     knob_range: tuple[float, float],
-    system: Callable[[Any, float], tuple],
     loop_tf: Callable[[Any, float], Any],
+    continuous: Callable[[Any], tuple] | None = None,
+    discrete: Callable[[Any, float], tuple] | None = None,
 ) -> ObserverKind:
-    """The record of a linear observer from its discrete system (A, B, C, D), inputs (T_e,
-    theta_m), outputs (T_hat, omega_hat); its knob is one of its settings."""
+    """The record of a linear observer from its continuous system (A, B, C, D), sampled with a
+    zero-order hold, or from a discrete one designed at the sample period; inputs (T_e,
+    theta_m), outputs (T_hat, omega_hat). Its knob is one of its settings."""
+
+    def system(sc, h: float) -> tuple:
+        if discrete is not None:
+            return discrete(sc, h)
+        return sampled(continuous(sc), h)
 
     def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> None:
         A, B, C, D = system(sc, h)
@@ -74,4 +84,12 @@ def state_space_kind(
         pack=pack,
         own_dynamics=lambda sc, h: system(sc, h)[0],
         loop_tf=loop_tf,
+        continuous=continuous,
     )
+
+
+def sampled(system: tuple, h: float) -> tuple:
+    """A continuous (A, B, C, D) sampled at h with a zero-order hold."""
+    A, B, C, D = system
+    Ad, Bd = statespace.zoh(A, B, h)
+    return Ad, Bd, C, D

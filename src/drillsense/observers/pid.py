@@ -100,6 +100,33 @@ def own_dynamics(sc, h: float) -> np.ndarray:
     return A
 
 
+def continuous(sc) -> tuple:
+    """The observer in continuous time, (A, B, C, D) from (T_e, theta_m) to (T_hat, omega_n),
+    states (theta_n, omega_n, xi, xd) (without xi when K_i = 0: it would feed nothing back):
+
+        e = g (theta_n - theta_m),  T_hat = K_p e + K_i xi + K_d N (e - xd)
+        theta_n' = omega_n,  J_n omega_n' = T_e - B_n omega_n - T_hat,  xi' = e,
+        xd' = N (e - xd)
+    """
+    o = sc.observer
+    J, B = nominal(sc)
+    g, n, kd_n = error_gain(sc), o.N, o.kd * o.N
+    k = o.kp + kd_n  # T_hat per unit of e
+    A = np.array([
+        [0.0, 1.0, 0.0, 0.0],
+        [-k * g / J, -B / J, -o.ki / J, kd_n / J],
+        [g, 0.0, 0.0, 0.0],
+        [n * g, 0.0, 0.0, -n],
+    ])  # fmt: skip
+    Bm = np.array([[0.0, 0.0], [1.0 / J, k * g / J], [0.0, -g], [0.0, -n * g]])
+    C = np.array([[k * g, 0.0, o.ki, -kd_n], [0.0, 1.0, 0.0, 0.0]])
+    D = np.array([[0.0, -k * g], [0.0, 0.0]])
+    if o.ki == 0.0:
+        keep = [0, 1, 3]
+        return A[np.ix_(keep, keep)], Bm[keep], C[:, keep], D
+    return A, Bm, C, D
+
+
 def closed_loop(J: float, B: float, kp: float, ki: float, kd: float, n: float, gain: float):
     """T_hat / T_d of the loop for a nominal model J, B, as a python-control TransferFunction."""
     import control  # the analysis tools need it, a simulation does not
@@ -146,4 +173,5 @@ KIND = ObserverKind(
     pack=pack,
     own_dynamics=own_dynamics,
     loop_tf=loop_tf,
+    continuous=continuous,
 )

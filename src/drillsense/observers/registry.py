@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import dob, eso, kalman, pid
+from . import dob, eso, kalman, pid, statespace
 from .config import KINDS
 from .dispatch import P_KIND, S_KIND
-from .estimates import pack_head
-from .kind import ObserverKind
+from .estimates import nominal, pack_head
+from .kind import ENGINE_STATE_SPACE, ObserverKind, sampled
 
 # the records by name; config.KINDS (the names a scenario may give) lists them in this order
 BY_NAME: dict[str, ObserverKind] = {k.name: k for k in (pid.KIND, dob.KIND, eso.KIND, kalman.KIND)}
@@ -24,9 +24,23 @@ def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> 
     """Write the observer's blocks (the shared head, then the kind's own) for sample period h,
     steady at omega0 with nothing estimated."""
     kind = kind_of(sc)
-    pack_head(sc, params, state, kind.engine, h, omega0)
     params[P_KIND:] = 0.0  # the kind's block is sized for the largest engine
     state[S_KIND:] = 0.0
+    if sc.continuous:
+        # every kind as its continuous system, sampled at the kernel's step, driven by the
+        # step's mean torque and angle (so the angle of a steady start is offset by h/2)
+        pack_head(sc, params, state, ENGINE_STATE_SPACE, h, omega0)
+        Ac, Bc, C, D = kind.continuous(sc)
+        A, B_zoh, _ = sampled((Ac, Bc, C, D), h)[:3]
+        _, B0, B1 = statespace.foh(Ac, Bc, h)
+        # the torque held at the step's mean (zero-order hold), the angle linear over the step
+        B = np.column_stack([B_zoh[:, 0], B0[:, 1]])
+        statespace.pack(params[P_KIND:], A, B, C, D, b_end=B1[:, 1])
+        te0 = nominal(sc)[1] * omega0
+        x0 = statespace.steady_state_foh(A, B, B1[:, 1], te0, omega0, h)
+        statespace.init_state(state[S_KIND:], x0)
+        return
+    pack_head(sc, params, state, kind.engine, h, omega0)
     kind.pack(sc, params[P_KIND:], state[S_KIND:], h, omega0)
 
 
@@ -37,5 +51,8 @@ def loop_tf(sc, h: float | None = None):
 
 
 def own_dynamics(sc, h: float) -> np.ndarray:
-    """The matrix of the observer's own discrete dynamics (inputs held at zero)."""
+    """The matrix of the observer's own discrete dynamics (inputs held at zero), as the kernel
+    runs it: the kind's own update, or its continuous system sampled (continuous control)."""
+    if sc.continuous:
+        return sampled(kind_of(sc).continuous(sc), h)[0]
     return kind_of(sc).own_dynamics(sc, h)
