@@ -1,6 +1,8 @@
 """The command line through subprocess, as a user runs it; bad input included."""
 
 import json
+import subprocess
+import sys
 import tomllib
 
 import pytest
@@ -213,3 +215,36 @@ def test_bench_quick_runs_and_reports_every_figure(tmp_path):
     assert {r["method"] for r in cont["scipy"]} == {"RK45", "DOP853", "LSODA"}
     assert cont["reference"] == {"method": "DOP853", "rtol": 1e-10}
     assert "accuracy against DOP853" in r.stdout
+
+
+HEAVY = ("numba", "scipy", "matplotlib", "control")
+_IMPORTS = """
+import sys
+from drillsense.cli import app
+try:
+    app(sys.argv[1:])
+except SystemExit:
+    pass
+print("LOADED:" + ",".join(m for m in {heavy!r} if m in sys.modules))
+"""
+
+
+def loaded(r) -> str:
+    return next(x for x in r.stdout.splitlines() if x.startswith("LOADED:"))[7:]
+
+
+@pytest.mark.parametrize("args", [["--help"], ["run", "--help"], ["run"], ["run", "x", "--bogus"],
+                                  ["nosuch"]])  # fmt: skip
+def test_help_and_argument_errors_load_nothing_heavy(args):
+    """--help and a bad argument answer before numba, scipy, matplotlib or python-control."""
+    code = _IMPORTS.format(heavy=HEAVY)
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+    assert loaded(r) == "", r.stderr
+
+
+def test_a_plain_run_loads_no_python_control_and_no_matplotlib(tmp_path):
+    code = _IMPORTS.format(heavy=("matplotlib", "control"))
+    args = ["run", "paper-torque", "--no-figure", "--out", str(tmp_path / "o")]
+    r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
+    assert loaded(r) == "", r.stderr
+    assert (tmp_path / "o" / "metrics.json").exists()

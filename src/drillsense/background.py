@@ -11,7 +11,19 @@ import multiprocessing as mp
 import queue
 import threading
 from collections.abc import Callable
+from importlib import import_module
 from typing import Any
+
+Job = Callable | str
+"""A module-level function, or its name "package.module:function": a name lets this process
+send a job without importing its module (and what that module imports)."""
+
+
+def _resolve(fn: Job) -> Callable:
+    if isinstance(fn, str):
+        module, _, name = fn.partition(":")
+        return getattr(import_module(module), name)
+    return fn
 
 
 def _serve(conn, preload: Callable[[], None]) -> None:
@@ -23,7 +35,7 @@ def _serve(conn, preload: Callable[[], None]) -> None:
                 break
             fn, args = job
             try:
-                conn.send(("ok", fn(*args)))
+                conn.send(("ok", _resolve(fn)(*args)))
             except Exception as exc:  # sent back: the parent runs the job itself
                 conn.send(("error", repr(exc)))
     except (EOFError, OSError):
@@ -33,12 +45,13 @@ def _serve(conn, preload: Callable[[], None]) -> None:
 
 
 class Background:
-    """Jobs ``fn(*args)`` (module-level functions, picklable arguments) run in a forked
-    process that first ran ``preload``; results come back in the order jobs were sent."""
+    """Jobs ``fn(*args)`` (:data:`Job`: module-level functions or their names, picklable
+    arguments) run in a forked process that first ran ``preload``; results come back in the
+    order jobs were sent."""
 
     def __init__(self, preload: Callable[[], None]) -> None:
         self._conn = self._proc = None
-        self._pending: list[tuple[Callable, tuple]] = []
+        self._pending: list[tuple[Job, tuple]] = []
         if "fork" in mp.get_all_start_methods():
             ctx = mp.get_context("fork")
             self._conn, child = ctx.Pipe()
@@ -58,7 +71,7 @@ class Background:
             except OSError:
                 return
 
-    def submit(self, fn: Callable, *args: Any) -> None:
+    def submit(self, fn: Job, *args: Any) -> None:
         """Send a job; its result comes from :meth:`results`."""
         self._pending.append((fn, args))
         if self._proc is not None:
@@ -74,7 +87,7 @@ class Background:
                     status, value = self._conn.recv()
                 except (EOFError, OSError):
                     self._stop()
-            out.append(value if status == "ok" else fn(*args))
+            out.append(value if status == "ok" else _resolve(fn)(*args))
         self._pending = []
         return out
 

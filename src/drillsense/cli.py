@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -94,7 +95,7 @@ def _import_figures() -> None:
     figure drawn, which loads the fonts and the renderer (a first figure costs double)."""
     import io
 
-    from drillsense.io.figures import warm_up
+    from .io.figures import warm_up
 
     warm_up(io.BytesIO())
 
@@ -401,7 +402,20 @@ def schema() -> None:
 
 
 def main() -> None:
-    app()
+    """The command line. It ends with os._exit once its output is flushed and its files are
+    written: Python's own teardown of numba and LLVM adds a tenth of a second to every
+    command and does nothing for the user (child processes are joined before)."""
+    try:
+        app()
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    if code is not None and not isinstance(code, int):
+        print(code, file=sys.stderr)
+        code = 1
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code or 0)
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ import numpy as np
 
 from .errors import ScenarioError
 from .io.output import prepare_out_dir, write_json
+from .metrics import true_disturbance
 from .observers import measurement_noise
 from .observers.config import KINDS
 from .result import SimulationResult
@@ -133,9 +134,10 @@ def write_compare(
                 [r[h] for h in head] + list(r["latency_ms"]) + [""] * (n - len(r["latency_ms"]))
             )
     if figure:
-        from .io.figures import compare_figure  # matplotlib only to draw
+        from .io.figures import Plot, compare_figure  # matplotlib only to draw
 
-        files.append(compare_figure(runs, [r["observer"] for r in rows], out / "compare.png"))
+        plots = [Plot.of(r, T_d=true_disturbance(r)) for r in runs]
+        files.append(compare_figure(plots, [r["observer"] for r in rows], out / "compare.png"))
     return files
 
 

@@ -148,7 +148,7 @@ def reproduce(
         for fig_key, path, quantity, label in FIGURES:
             if draw is not None and fig_key == key:
                 title = f"{label} (error in {reading_of(res)})"
-                draw.submit(_draw, res, out / path, quantity, title)
+                draw.submit("drillsense.io.figures:draw", _plot(res), out / path, quantity, title)
     table = build_table(runs, linear_column.cached_figures(linear_jobs(runs)))
     files = []
     for key, res in runs.items():
@@ -160,10 +160,11 @@ def reproduce(
     return table, (draw.results() if draw is not None else []) + files
 
 
-def _draw(res: SimulationResult, path: Path, quantity: str, title: str) -> Path:
-    from .io.figures import disturbance_figure  # matplotlib, in the process that draws
-
-    return disturbance_figure(res, path, quantity, title)
+def _plot(res: SimulationResult) -> dict:
+    """The plain data a figure draws (io/figures.Plot's fields), so that the drawing process,
+    which receives it, imports matplotlib alone: a SimulationResult would bring numba."""
+    return {"name": res.scenario.name, "data": res.data, "events": list(res.events),
+            "transitions": list(res.scenario.tissue.t)}  # fmt: skip
 
 
 FIGURES = (

@@ -1,14 +1,17 @@
-"""Figures: true against observed disturbance, as the paper's Figs 4-5, with speed and current."""
+"""Figures: true against observed disturbance, as the paper's Figs 4-5, with speed and current.
+
+A figure draws a :class:`Plot`, plain data taken from a run, so that a process that only
+draws (``drillsense reproduce`` forks one) needs no more than matplotlib and numpy.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-
-from ..metrics import true_disturbance
-from ..result import SimulationResult
 
 RPM = 30.0 / np.pi
 EVENT_COLOURS = {
@@ -16,6 +19,26 @@ EVENT_COLOURS = {
     "enter_cancellous": "tab:green",
     "breakthrough": "black",
 }
+
+
+@dataclass
+class Plot:
+    """What a figure shows of a run: its name, logged signals by name, events, and the times
+    of the true tissue transitions."""
+
+    name: str
+    data: dict[str, np.ndarray]
+    events: list[dict] = field(default_factory=list)
+    transitions: list[float] = field(default_factory=list)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return self.data[key]
+
+    @classmethod
+    def of(cls, res: Any, **extra: np.ndarray) -> Plot:
+        """A run's plot (a :class:`~drillsense.result.SimulationResult`), with extra signals."""
+        sc = res.scenario
+        return cls(sc.name, {**res.data, **extra}, list(res.events), list(sc.tissue.t))
 
 
 def warm_up(target) -> None:
@@ -28,14 +51,14 @@ def warm_up(target) -> None:
     fig.savefig(target, format="png", dpi=20)
 
 
-def _events(ax, res: SimulationResult) -> None:
-    for tt in res.scenario.tissue.t:
+def _events(ax, res: Plot) -> None:
+    for tt in res.transitions:
         ax.axvline(tt, color="0.75", lw=0.8, ls=":")
     for ev in res.events:
         ax.axvline(ev["t"], color=EVENT_COLOURS.get(ev["kind"], "tab:purple"), lw=1.0, ls="--")
 
 
-def disturbance_figure(res: SimulationResult, path: Path, quantity: str, title: str) -> Path:
+def disturbance_figure(res: Plot, path: Path, quantity: str, title: str) -> Path:
     """Three panels: the disturbance (true vs observed), the speed, the phase currents."""
     t = res["t"]
     # a Figure, not pyplot: no global state, safe in threads and in a background process
@@ -72,32 +95,40 @@ def disturbance_figure(res: SimulationResult, path: Path, quantity: str, title: 
     return path
 
 
-def run_figure(res: SimulationResult, path: Path) -> Path:
+def draw(plot: dict, path: Path, quantity: str, title: str) -> Path:
+    """:func:`disturbance_figure` of a plot given as its fields (a job for a drawing
+    process, which needs nothing of drillsense but this module)."""
+    return disturbance_figure(Plot(**plot), path, quantity, title)
+
+
+def run_figure(res: Any, path: Path) -> Path:
     """The figure of ``drillsense run``: torque or friction, whichever the scenario varies."""
     sc = res.scenario
     quantity = "friction" if len(set(sc.friction.value)) > 1 and not sc.load.jumps() else "torque"
-    return disturbance_figure(res, path, quantity, f"{sc.name}: true vs observed {quantity}")
+    return disturbance_figure(
+        Plot.of(res), path, quantity, f"{sc.name}: true vs observed {quantity}"
+    )
 
 
-def compare_figure(runs: list[SimulationResult], names: list[str], path: Path) -> Path:
-    """The estimates of every observer over the truth, with a zoom on the first transition."""
+def compare_figure(runs: list[Plot], names: list[str], path: Path) -> Path:
+    """The estimates of every observer over the truth (each plot's "T_d"), with a zoom on the
+    first transition."""
     res0 = runs[0]
-    sc = res0.scenario
     t = res0["t"]
-    truth = true_disturbance(res0)
+    truth = res0["T_d"]
     fig = Figure(figsize=(9, 7))
     axes = fig.subplots(2, 1, height_ratios=[3, 2])
     for ax in axes:
         ax.plot(t, truth, color="black", lw=2, label="true disturbance $T_d$")
         for name, res in zip(names, runs, strict=True):
             ax.plot(t, res["T_hat"], lw=1.0, label=name)
-        for tt in sc.tissue.t:
+        for tt in res0.transitions:
             ax.axvline(tt, color="0.75", lw=0.8, ls=":")
         ax.grid(alpha=0.3)
         ax.set_ylabel("torque (N·m)")
     axes[0].legend(loc="upper right", fontsize=8)
-    axes[0].set_title(f"{sc.name}: observers compared on the same drilling and noise")
-    t0 = sc.tissue.t[0] if sc.tissue.t else 0.0
+    axes[0].set_title(f"{res0.name}: observers compared on the same drilling and noise")
+    t0 = res0.transitions[0] if res0.transitions else 0.0
     axes[1].set_xlim(t0 - 0.05, t0 + 0.35)
     axes[1].set_xlabel("time (s); lower panel: the first transition")
     fig.subplots_adjust(left=0.09, right=0.98, top=0.95, bottom=0.08, hspace=0.2)
