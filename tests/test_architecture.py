@@ -12,7 +12,7 @@ PKG = Path(__file__).resolve().parents[1] / "src" / "drillsense"
 # lowest first: a module may import from its own layer or below, never from above
 LAYERS = [
     ["errors", "params", "_cache", "background"],
-    ["motor", "drive", "inverter", "sensors", "tissue", "detection", "observers"],
+    ["motor", "drive", "inverter", "sensors", "tissue", "detection", "observers", "drilling"],
     ["scenario"],
     ["layout"],
     ["kernel"],
@@ -102,7 +102,7 @@ def test_observers_init_only_reexports():
 
 OWNERS = ["layout", "motor", "drive", "inverter", "sensors", "detection", "tissue",
           "observers.pid", "observers.statespace", "observers.estimates",
-          "observers.dispatch"]  # fmt: skip
+          "observers.dispatch", "drilling.feed"]  # fmt: skip
 
 
 def sizes(mod, kind: str) -> dict[str, int]:
@@ -144,6 +144,9 @@ SCENARIOS = [
     ("paper-torque", ["observer.kind=eso"]),
     ("paper-torque", ["observer.kind=kalman"]),
     ("paper-torque", ['drive.pwm="switching"', "sim.dt=1e-6", "drive.mode=voltage"]),
+    ("femur-human-robot", []),
+    ("femur-human-hand", []),
+    ("femur-human-force", []),
 ]
 
 
@@ -167,7 +170,7 @@ def test_pack_check_can_fail(monkeypatch):
 
 # the kernel's vectors and the views of their blocks, by the names the code gives them
 VECTORS = {"p", "s", "st", "mp", "dp", "ip", "sp", "detp", "obs_params", "obs_state",
-           "det_state", "ms", "vs", "ts", "ds", "r", "run", "os_head"}  # fmt: skip
+           "det_state", "ms", "vs", "ts", "ds", "r", "run", "os_head", "fp", "fs"}  # fmt: skip
 
 
 def test_no_literal_offsets_into_the_kernel_vectors():

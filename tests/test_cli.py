@@ -8,7 +8,7 @@ import tomllib
 import pytest
 
 from drillsense import load_scenario
-from drillsense.io.toml_text import builtin_text
+from drillsense.io.toml_text import builtin_names, builtin_text
 from drillsense.scenario import SECTIONS
 
 from .conftest import cli
@@ -24,7 +24,7 @@ def test_scenarios_and_show_round_trip(tmp_path):
     assert load_scenario(str(path)) == load_scenario("paper-torque")
 
 
-@pytest.mark.parametrize("name", ["paper-torque", "paper-friction"])
+@pytest.mark.parametrize("name", builtin_names())
 def test_builtins_spell_out_every_key(name):
     raw = tomllib.loads(builtin_text(name))
     import dataclasses

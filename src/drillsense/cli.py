@@ -36,7 +36,9 @@ NoFigureOpt = Annotated[
 
 
 def _fail(msg: str) -> None:
-    err_console.print(f"[bold red]error:[/] {msg}", highlight=False, soft_wrap=True)
+    from rich.markup import escape  # a message quotes user input: it is text, not markup
+
+    err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
     raise typer.Exit(2)
 
 
@@ -165,14 +167,16 @@ def run(
 
     res, files = _guard(job)
     s = res.metrics["summary"]
-    t = _table(
-        f"{res.scenario.name}: events",
-        ("true t (s)", "kind", "detected t (s)", "latency (ms)", "path (mm)"),
-    )
+    drilling = res.scenario.drilling
+    where = ("depth (mm)", "kind") if drilling else ("kind",)
+    t = _table(f"{res.scenario.name}: events", ("true t (s)", *where, "detected t (s)",
+               "latency (ms)", "latency (mm)" if drilling else "path (mm)"))  # fmt: skip
     for r in res.metrics["detection"]["transitions"]:
+        t_true = "-" if r["t_true"] is None else f"{r['t_true']:.3f}"  # never reached
         t_ev = "-" if r["t_event"] is None else f"{r['t_event']:.4f}"
         path = "-" if r["path_mm"] is None else f"{r['path_mm']:.3f}"
-        t.add_row(f"{r['t_true']:.3f}", r["kind"], t_ev, _fmt(r["latency_ms"]), path)
+        cells = (f"{r['depth_mm']:.2f}", r["kind"]) if drilling else (r["kind"],)
+        t.add_row(t_true, *cells, t_ev, _fmt(r["latency_ms"]), path)
     out_console.print(t)
     m = _table("metrics", ("metric", "value"), right=("value",))
     for key, value in s.items():

@@ -1,11 +1,32 @@
-"""Online tissue-change detection on the disturbance estimate.
+"""Online tissue-change detection on the disturbance estimate (or a force sensor).
 
-The detector keeps a baseline: the level of the current tissue layer, followed by an
-exponential average while the estimate stays within ``threshold`` of it. A departure beyond
-the threshold is a transition: upward means the bit enters cortical bone; downward means it
-leaves a cortex, into cancellous bone while fewer than ``cortices`` cortices have been entered,
-else through the far cortex (breakthrough). After an event the detector holds for ``hold_s``
-while the estimate settles, tracking it as the new baseline, and emits nothing.
+Both kinds keep a baseline, the level of the current tissue layer, followed by an exponential
+average (``baseline_tau_s``) while the signal stays near it, and read a departure from it as
+a transition: upward, the bit enters cortical bone; downward, it leaves a cortex, into
+cancellous bone while fewer than ``cortices`` cortices have been entered, else through the far
+cortex (breakthrough).
+
+* ``level`` (the paper's scale): a departure beyond a fixed ``threshold`` (N*m or N*m*s/rad)
+  is an event; after it the detector emits nothing for ``hold_s``, tracking the signal as its
+  new baseline. It suits the paper's 2 N*m steps, not a real drill's 10 mN*m.
+* ``cusum`` (real drilling, the default): the deviation is relative to the layer's own level,
+  d = (x - base) / max(|base|, floor), and a cumulative sum in time of what exceeds the
+  ``drift`` band, U = max(0, U + (d - drift) dt) for a rise and D = max(0, D + (-d - drift) dt)
+  for a drop, makes an event when it passes ``alarm_s``. A short dip of the bone's strength
+  does not accumulate; the far cortex's exit does (under a robot's feed the torque lost grows
+  as the square of the emerged fraction of the tip, the thrust lost as that fraction). It
+  counts the layers: out of a cortex only a rise is a transition (a drop re-baselines), in a
+  cortex only a drop, so that a hard spot of bone is not a new cortex. Under a hand's push
+  (``rise``) the feed surges as the far cortex gives way and the torque rises before it
+  collapses: in the last cortex a rise beyond ``surge`` is the breakthrough. After an event,
+  no event until the signal has stopped moving the event's way for ``hold_s`` (a move back the
+  other way is watched at once); after the breakthrough, none at all.
+
+The baseline adapts only while |d| < drift. How to tune it (README, "Detecting a
+breakthrough"): ``floor`` above soft tissue's level and well below a cortex's; ``drift`` above
+the bone's own variation relative to a baseline that averages over ``baseline_tau_s`` (about
+2-2.5 standard deviations, 0.2 for the default 10 %); ``alarm_s`` as short as the noise
+allows. A smaller drift stops earlier and stops falsely more often.
 
 It is causal by construction: the decision at sample t uses only samples up to t. The same
 compiled step runs inside the simulation kernel and over a recorded log
@@ -23,32 +44,66 @@ from numba import njit
 from .params import nonnegative, one_of, param, positive, positive_int
 
 EVENT_KINDS = ("none", "enter_cortical", "enter_cancellous", "breakthrough")
-SIGNALS = ("torque", "friction")
+SIGNALS = ("torque", "friction", "thrust")
+KINDS = ("level", "cusum")
+RISES = ("auto", "breakthrough", "ignore")
 
-SIGNAL_TORQUE, SIGNAL_FRICTION = range(2)
+SIGNAL_TORQUE, SIGNAL_FRICTION, SIGNAL_THRUST = range(3)
+KIND_LEVEL, KIND_CUSUM = range(2)
 
 # the detector's slots in the kernel's parameter and state vectors
 P_THRESHOLD, P_HOLD, P_ALPHA, P_CORTICES, P_ARM, P_SIGNAL = range(6)
-P_SIZE = 6
-S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED = range(4)
-S_SIZE = 4
+P_KIND, P_DRIFT, P_ALARM, P_FLOOR, P_DT, P_RISE, P_SURGE = range(6, 13)
+P_SIZE = 13
+(S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED, S_UP, S_DOWN, S_IN_CORTEX, S_DONE,
+ S_DIR) = range(9)  # fmt: skip
+S_SIZE = 9
 
 
 @dataclass(frozen=True)
 class DetectorParams:
-    """Tissue-change detector on T_hat (torque) or B_hat (friction)."""
+    """Tissue-change detector on T_hat (torque), B_hat (friction) or a force sensor (thrust)."""
 
+    kind: str = param(
+        "cusum", "-",
+        "cusum: relative to the layer's level; level: a fixed threshold (the paper's)",
+        one_of(*KINDS),
+    )  # fmt: skip
     signal: str = param(
-        "torque", "-", "estimate watched: torque (T_hat) or friction (B_hat)", one_of(*SIGNALS)
-    )
+        "torque", "-", "watched: torque (T_hat), friction (B_hat) or thrust (force sensor)",
+        one_of(*SIGNALS),
+    )  # fmt: skip
     threshold: float = param(
-        0.4, "N*m or N*m*s/rad", "departure from the layer's level that is a transition", positive
+        0.4, "N*m or N*m*s/rad", "level: departure from the layer's level that is a transition",
+        positive,
+    )  # fmt: skip
+    drift: float = param(
+        0.2, "-", "cusum: relative deviation from the layer's level that is ignored", positive
+    )
+    alarm_s: float = param(
+        0.01, "s", "cusum: accumulated relative deviation beyond the drift that is an event",
+        positive,
+    )  # fmt: skip
+    floor: float = param(
+        0.005, "N*m, N*m*s/rad or N",
+        "cusum: the least level deviations are measured against (above soft tissue's level, "
+        "well below a cortex's)",
+        positive,
+    )  # fmt: skip
+    rise: str = param(
+        "auto", "-",
+        "cusum: a rise in the last cortex is a breakthrough (a hand's feed surging) or ignored; "
+        "auto: breakthrough under feed.mode = hand, else ignored", one_of(*RISES),
+    )  # fmt: skip
+    surge: float = param(
+        0.2, "-", "cusum: the relative rise in the last cortex that is its exit (rise)", positive
     )
     hold_s: float = param(
-        0.3, "s", "time after an event with no new event while the estimate settles", nonnegative
-    )
+        0.2, "s", "after an event, no new event until the signal has been steady this long "
+        "(level: this long after the event)", nonnegative,
+    )  # fmt: skip
     baseline_tau_s: float = param(
-        0.1, "s", "time constant of the baseline's exponential average", positive
+        1.0, "s", "time constant of the baseline's exponential average", positive
     )
     cortices: int = param(
         2, "-", "cortices on the path (bicortical: 2); the last exit is breakthrough", positive_int
@@ -56,14 +111,19 @@ class DetectorParams:
     arm_s: float = param(0.0, "s", "no event before this time (start-up)", nonnegative)
 
 
-def pack(dp, d: DetectorParams, h: float) -> None:
-    """Write the detector's parameters into the kernel's block ``dp`` for sample period h."""
+def pack(dp, d: DetectorParams, h: float, hand: bool = False) -> None:
+    """Write the detector's parameters into the kernel's block ``dp`` for sample period h
+    (``hand``: the feed is a hand's, for ``rise = "auto"``)."""
     dp[P_THRESHOLD] = d.threshold
     dp[P_HOLD] = d.hold_s
     dp[P_ALPHA] = 1.0 - math.exp(-h / d.baseline_tau_s)
     dp[P_CORTICES] = d.cortices
     dp[P_ARM] = d.arm_s
     dp[P_SIGNAL] = SIGNALS.index(d.signal)
+    dp[P_KIND] = KINDS.index(d.kind)
+    dp[P_DRIFT], dp[P_ALARM], dp[P_FLOOR], dp[P_DT] = d.drift, d.alarm_s, d.floor, h
+    dp[P_RISE] = d.rise == "breakthrough" or (d.rise == "auto" and hand)
+    dp[P_SURGE] = d.surge
 
 
 def init_state(block) -> None:
@@ -73,12 +133,14 @@ def init_state(block) -> None:
 
 @njit(cache=True, inline="always")
 def step(dp, ds, t: float, x: float) -> int:
-    """One detector sample at time t with estimate x; returns an event code (0 = none)."""
+    """One detector sample at time t with signal x; returns an event code (0 = none)."""
     if ds[S_STARTED] == 0.0:
         ds[S_BASE] = x
         ds[S_STARTED] = 1.0
         ds[S_HOLD_UNTIL] = dp[P_ARM]
         return 0
+    if dp[P_KIND] == KIND_CUSUM:
+        return _cusum_step(dp, ds, t, x)
     if t < ds[S_HOLD_UNTIL]:
         ds[S_BASE] = x
         return 0
@@ -98,17 +160,69 @@ def step(dp, ds, t: float, x: float) -> int:
 
 
 @njit(cache=True, inline="always")
-def watch(dp, ds, t: float, t_hat: float, b_hat: float, ev, n_ev: int) -> int:
-    """One detector sample on the estimate it watches; an event goes into row ``n_ev`` of
-    ``ev`` (time, code, value) while there is room. Returns the new event count."""
-    x = t_hat if dp[P_SIGNAL] == SIGNAL_TORQUE else b_hat
+def _cusum_step(dp, ds, t: float, x: float) -> int:
+    """The relative CUSUM and the layer count (the module's docstring)."""
+    base = ds[S_BASE]
+    d = (x - base) / max(abs(base), dp[P_FLOOR])
+    k = dp[P_DRIFT]
+    if abs(d) < k:
+        ds[S_BASE] = base + dp[P_ALPHA] * (x - base)
+    if ds[S_DONE] != 0.0:
+        return 0
+    if t < ds[S_HOLD_UNTIL]:
+        if d * ds[S_DIR] >= k:  # still moving the way of the last event: the hold goes on
+            ds[S_HOLD_UNTIL] = t + dp[P_HOLD]
+            ds[S_BASE] = base + dp[P_ALPHA] * (x - base)
+            ds[S_UP] = ds[S_DOWN] = 0.0
+            return 0
+        if d * ds[S_DIR] > -k:
+            ds[S_UP] = ds[S_DOWN] = 0.0
+            return 0
+        ds[S_HOLD_UNTIL] = t  # moving back the other way: a new transition, watch it
+    dt = dp[P_DT]
+    last = ds[S_N_CORTEX] >= dp[P_CORTICES]
+    surge = last and ds[S_IN_CORTEX] != 0.0 and dp[P_RISE] != 0.0
+    ds[S_UP] = max(0.0, ds[S_UP] + (d - (dp[P_SURGE] if surge else k)) * dt)
+    ds[S_DOWN] = max(0.0, ds[S_DOWN] + (-d - k) * dt)
+    code = 0
+    if ds[S_IN_CORTEX] == 0.0:
+        if ds[S_UP] > dp[P_ALARM]:
+            code = 1
+            ds[S_N_CORTEX] += 1.0
+            ds[S_IN_CORTEX] = 1.0
+        if ds[S_DOWN] > dp[P_ALARM]:  # out of a cortex a drop is no transition: the new level
+            ds[S_BASE] = x
+            ds[S_DOWN] = 0.0
+    else:
+        down = ds[S_DOWN] > dp[P_ALARM]
+        # under a hand's push the feed surges as the far cortex gives way: a rise is its exit
+        if down or (ds[S_UP] > dp[P_ALARM] and surge):
+            code = 3 if last else 2
+            ds[S_IN_CORTEX] = 0.0
+        elif ds[S_UP] > dp[P_ALARM]:
+            ds[S_UP] = 0.0  # in a cortex, a rise is the bone's variation
+    if code == 3:
+        ds[S_DONE] = 1.0
+    if code != 0:
+        ds[S_DIR] = 1.0 if ds[S_UP] > dp[P_ALARM] else -1.0
+        ds[S_HOLD_UNTIL] = t + dp[P_HOLD]
+        ds[S_UP] = ds[S_DOWN] = 0.0
+    return code
+
+
+@njit(cache=True, inline="always")
+def watch(dp, ds, t: float, t_hat: float, b_hat: float, thrust: float, ev, n_ev: int):
+    """One detector sample on the signal it watches; an event goes into row ``n_ev`` of
+    ``ev`` (time, code, value) while there is room. Returns the new event count and the code."""
+    signal = dp[P_SIGNAL]
+    x = t_hat if signal == SIGNAL_TORQUE else (b_hat if signal == SIGNAL_FRICTION else thrust)
     code = step(dp, ds, t, x)
     if code != 0 and n_ev < ev.shape[0]:
         ev[n_ev, 0] = t
         ev[n_ev, 1] = code
         ev[n_ev, 2] = x
         n_ev += 1
-    return n_ev
+    return n_ev, code
 
 
 @njit(cache=True)

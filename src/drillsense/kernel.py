@@ -27,6 +27,7 @@ from numba import njit
 
 from . import detection, drive, inverter, motor, sensors, tissue
 from . import layout as L
+from .drilling import feed
 from .motor import electrical_torque, emf_shapes
 from .observers import dispatch, estimates, statespace
 from .observers.dispatch import observe
@@ -35,13 +36,15 @@ from .observers.estimates import friction_step
 COLUMNS = (
     "t", "omega", "theta_m", "i_a", "i_b", "i_c", "v_a", "v_b", "v_c", "T_e", "T_L", "B",
     "T_hat", "B_hat", "omega_ref", "u", "sector", "e_a", "e_b", "e_c", "u_applied",
+    "depth", "feed_rate", "thrust", "T_bit",
 )  # fmt: skip
 N_COLS = len(COLUMNS)
 (C_T, C_OMEGA, C_THETA_M, C_I_A, C_I_B, C_I_C, C_V_A, C_V_B, C_V_C, C_T_E, C_T_L, C_B, C_T_HAT,
- C_B_HAT, C_OMEGA_REF, C_U, C_SECTOR, C_E_A, C_E_B, C_E_C, C_U_APPLIED) = range(N_COLS)  # fmt: skip
+ C_B_HAT, C_OMEGA_REF, C_U, C_SECTOR, C_E_A, C_E_B, C_E_C, C_U_APPLIED, C_DEPTH, C_FEED_RATE,
+ C_THRUST, C_T_BIT) = range(N_COLS)  # fmt: skip
 MAX_EVENTS = 256
 
-STATUS_OK, STATUS_NONFINITE = 0, 1
+STATUS_OK, STATUS_NONFINITE, STATUS_FINISHED = 0, 1, 2  # finished: the stop's run_after passed
 
 
 @njit(cache=True, inline="always")
@@ -73,7 +76,8 @@ def log_row(p, s, row, log):
     out[C_V_B] = vs[inverter.S_V_B] - vn
     out[C_V_C] = vs[inverter.S_V_C] - vn
     out[C_T_E] = electrical_torque(ke, fa, fb, fc, ia, ib, ic)
-    out[C_T_L] = ts[tissue.S_T_L]
+    fp, fs = _block(p, L.P_FEED, feed.P_SIZE), _block(s, L.S_FEED, feed.S_SIZE)
+    out[C_T_L] = ts[tissue.S_T_L] + fs[feed.S_T_MOTOR]  # the profile's, and the bit's at the motor
     out[C_B] = p[L.P_MOTOR + motor.P_B] + ts[tissue.S_B_BONE]
     out[C_T_HAT] = os_head[estimates.S_T_HAT]
     out[C_B_HAT] = os_head[estimates.S_B_HAT]
@@ -84,6 +88,12 @@ def log_row(p, s, row, log):
     # the mean line voltage applied since the previous row (the command itself at row 0)
     span = p[L.P_RUN + L.P_N_LOG] * dt
     out[C_U_APPLIED] = vs[inverter.S_VOLT_S] / span if row > 0 else u
+    if fp[feed.P_MODE] == feed.MODE_NONE:  # the nominal path of sim.feed_mm_s
+        out[C_DEPTH] = fs[feed.S_Z] + fp[feed.P_RATE] * out[C_T]
+        out[C_FEED_RATE] = fp[feed.P_RATE]
+    else:
+        out[C_DEPTH], out[C_FEED_RATE] = fs[feed.S_Z], fs[feed.S_V]
+    out[C_THRUST], out[C_T_BIT] = fs[feed.S_THRUST], fs[feed.S_T_BIT]
 
 
 @njit(cache=True, inline="always")
@@ -128,40 +138,104 @@ def _load(s):
 
 
 @njit(cache=True, inline="always")
+def _drill(fp, fs, sp, layers, field, t, w, theta_m, inv_ratio, h, sample) -> float:
+    """The feed over a control period and the bit's load; the force sensor's reading. Returns
+    the load at the motor, held until the next sample."""
+    feed.step(fp, fs, layers, field, t, w * inv_ratio, theta_m * inv_ratio, h)
+    fs[feed.S_THRUST_MEAS] = sensors.measure_thrust(sp, fs[feed.S_THRUST], fs[feed.S_THRUST_MEAS],
+                                                    sample)  # fmt: skip
+    return fs[feed.S_T_MOTOR]
+
+
+@njit(cache=True, inline="always")
+def _motor_constants(mp, h):
+    """R, k_e, B, the pole pairs, tau = L/R, exp(-h/tau) and the reciprocals of R, h and J
+    (a multiplication on the per-step chain is faster than a division)."""
+    R = mp[motor.P_R]
+    tau = mp[motor.P_L] / R
+    return (R, mp[motor.P_KE], mp[motor.P_B], mp[motor.P_POLE_PAIRS], tau, math.exp(-h / tau),
+            1.0 / R, 1.0 / h, 1.0 / mp[motor.P_J])  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _param_blocks(p):
+    """The parameter blocks the loop reads: motor, drive, inverter, sensors, observer,
+    detector, feed."""
+    return (_block(p, L.P_MOTOR, motor.P_SIZE), _block(p, L.P_DRIVE, drive.P_SIZE),
+            _block(p, L.P_INVERTER, inverter.P_SIZE), _block(p, L.P_SENSORS, sensors.P_SIZE),
+            _block(p, L.P_OBSERVER, dispatch.P_SIZE), _block(p, L.P_DETECTOR, detection.P_SIZE),
+            _block(p, L.P_FEED, feed.P_SIZE))  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _state_blocks(s):
+    """The state blocks the loop updates in place: observer, detector, feed."""
+    return (_block(s, L.S_OBSERVER, dispatch.S_SIZE), _block(s, L.S_DETECTOR, detection.S_SIZE),
+            _block(s, L.S_FEED, feed.S_SIZE))  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _command(dp, fp, fs, drilling, integ, w, hc, t):
+    """The speed loop's command, or none while the stop brakes the motor (the windings
+    shorted: the motor brakes on its own EMF)."""
+    if drilling and feed.braking(fp, fs, t):
+        return integ, 0.0
+    return drive.command(dp, integ, w, hc)
+
+
+@njit(cache=True, inline="always")
+def _watch(detp, det_state, fp, fs, t, t_hat, b_hat, ev, n_ev) -> int:
+    """The detector's sample; its breakthrough event schedules the drill's stop."""
+    n_ev, code = detection.watch(detp, det_state, t, t_hat, b_hat, fs[feed.S_THRUST_MEAS], ev,
+                                 n_ev)  # fmt: skip
+    if code != 0:
+        feed.on_event(fp, fs, t, code)
+    return n_ev
+
+
+@njit(cache=True, inline="always")
 def _finite(i, w, theta_m, t_hat) -> bool:
     currents = math.isfinite(i[0]) and math.isfinite(i[1]) and math.isfinite(i[2])
     return currents and math.isfinite(w) and math.isfinite(t_hat) and math.isfinite(theta_m)
 
 
-def advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev) -> int:
+def advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev) -> int:
     """Integrate n_steps steps from state s (updated in place); returns the status code."""
     switching = inverter.switches(L.param_block(p, "inverter"))
     continuous = bool(p[L.P_RUN + L.P_CONTINUOUS])
     run = KERNELS[switching, continuous]
-    return run(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev)
+    return run(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev)
 
 
 # a kernel for each PWM kind and each kind of control, both constants of the compiled code:
 # switching code in the averaged kernel, even on a branch never taken, made its step 27 %
 # slower (numba 0.68). Each is compiled when first used.
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def _averaged_discrete(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
-    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, False, False)
+def _averaged_discrete(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
+    return _advance(
+        p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, False, False
+    )
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def _switching_discrete(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
-    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, True, False)
+def _switching_discrete(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
+    return _advance(
+        p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, True, False
+    )
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def _averaged_continuous(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
-    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, False, True)
+def _averaged_continuous(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
+    return _advance(
+        p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, False, True
+    )
 
 
 @njit(cache=True, nogil=True, fastmath={"contract"})
-def _switching_continuous(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev):
-    return _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, True, True)
+def _switching_continuous(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
+    return _advance(
+        p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, True, True
+    )
 
 
 KERNELS = {
@@ -173,25 +247,17 @@ KERNELS = {
 
 
 @njit(cache=True, inline="always")
-def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching, continuous):
+def _advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, switching,
+             continuous):  # fmt: skip
     """The kernel's loop (see :func:`advance`)."""
-    h, n_ctrl, n_log = (
-        p[L.P_RUN + L.P_DT],
-        int(p[L.P_RUN + L.P_N_CONTROL]),
-        int(p[L.P_RUN + L.P_N_LOG]),
-    )
+    h, n_ctrl, n_log = p[L.P_RUN + L.P_DT], int(p[L.P_RUN + L.P_N_CONTROL]), int(
+        p[L.P_RUN + L.P_N_LOG])  # fmt: skip
     hc = h * n_ctrl
-    mp, dp = _block(p, L.P_MOTOR, motor.P_SIZE), _block(p, L.P_DRIVE, drive.P_SIZE)
-    ip, sp = _block(p, L.P_INVERTER, inverter.P_SIZE), _block(p, L.P_SENSORS, sensors.P_SIZE)
-    obs_params = _block(p, L.P_OBSERVER, dispatch.P_SIZE)
-    detp = _block(p, L.P_DETECTOR, detection.P_SIZE)
-    obs_state = _block(s, L.S_OBSERVER, dispatch.S_SIZE)
-    det_state = _block(s, L.S_DETECTOR, detection.S_SIZE)
-    R, ke, Bm, pole_pairs = mp[motor.P_R], mp[motor.P_KE], mp[motor.P_B], mp[motor.P_POLE_PAIRS]
-    tau = mp[motor.P_L] / R
-    alpha = math.exp(-h / tau)
-    inv_R, inv_h = 1.0 / R, 1.0 / h
-    inv_j = 1.0 / mp[motor.P_J]
+    mp, dp, ip, sp, obs_params, detp, fp = _param_blocks(p)
+    obs_state, det_state, fs = _state_blocks(s)
+    drilling, inv_ratio = fp[feed.P_MODE] != feed.MODE_NONE, 1.0 / fp[feed.P_RATIO]
+    T_cut = fs[feed.S_T_MOTOR]  # the bit's load at the motor, held between control samples
+    R, ke, Bm, pole_pairs, tau, alpha, inv_R, inv_h, inv_j = _motor_constants(mp, h)
     bus = inverter.constants(ip)
     n_load, n_friction = int(prof_n[0]), int(prof_n[1])
     run, i, v, mech, ctrl, inv, load, energy = _load(s)
@@ -203,23 +269,31 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching, 
     sec, vn, volt_s = inv
     TL, bb, idx_l, idx_f = load
     e_in, e_cu, e_fr, e_ld = energy
-    to_ctrl = (n_ctrl - k % n_ctrl) % n_ctrl  # steps until the next control sample
-    to_log = n_log - k % n_log
+    # steps until the next control sample and the next log row
+    to_ctrl, to_log = (n_ctrl - k % n_ctrl) % n_ctrl, n_log - k % n_log
 
     for _ in range(n_steps):
         t = k * h
         w_mid = motor.mid_speed(w, w_prev)
         if continuous:
-            u = drive.command_mid(dp, integ, w, w_mid, h)
+            u = 0.0 if drilling and feed.braking(fp, fs, t) else drive.command_mid(
+                dp, integ, w, w_mid, h)  # fmt: skip
         else:
             if to_ctrl == 0:
-                # a control sample: what the drive and the observer measure, then act on
+                # a control sample: the bit's load, what the drive and the observer measure
                 to_ctrl = n_ctrl
+                sample = k // n_ctrl
+                if drilling:
+                    T_cut = _drill(fp, fs, sp, layers, field, t, w, theta_m, inv_ratio, hc,
+                                   sample)  # fmt: skip
+                    if feed.finished(fp, fs, t):
+                        status = STATUS_FINISHED
+                        break
                 te_meas, th_m = sensors.measure(sp, i, theta_m, theta_e, sec, ke, pole_pairs,
-                                                k // n_ctrl)  # fmt: skip
-                integ, u = drive.command(dp, integ, w, hc)
+                                                sample)  # fmt: skip
+                integ, u = _command(dp, fp, fs, drilling, integ, w, hc, t)
                 t_hat, b_hat = observe(obs_params, obs_state, te_meas, th_m, hc)
-                n_ev = detection.watch(detp, det_state, t, t_hat, b_hat, ev, n_ev)
+                n_ev = _watch(detp, det_state, fp, fs, t, t_hat, b_hat, ev, n_ev)
             to_ctrl -= 1
         # the EMF and the angle the step turns, at the mid-step speed (a second-order step)
         sec, vn, de_in, de_cu, q, dvs = inverter.step(
@@ -231,25 +305,31 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, n_steps, log, ev, switching, 
         )
         Btot = Bm + bb
         T_e = motor.mean_torque(ke, q, inv_h)
-        w_new = motor.mechanical_step(w, T_e, TL, Btot, inv_j, h)
+        w_new = motor.mechanical_step(w, T_e, TL + T_cut, Btot, inv_j, h)
         w_avg = 0.5 * (w + w_new)
         theta_m += h * w_avg
         theta_e = inverter.keep_in_sector(sec, theta_e + pole_pairs * h * w_avg)
         if continuous:
-            # the speed loop's integral and the observer over the step just taken
+            # the speed loop's integral, the bit and the observer over the step just taken
             integ = drive.integrate_mid(dp, integ, w, w_avg, h)
+            if drilling:
+                T_cut = _drill(fp, fs, sp, layers, field, t + h, w_new, theta_m, inv_ratio, h, k)
             x_obs, t_hat = statespace.advance_local(mats, x_obs, T_e, theta_m - h * w_avg, theta_m)
             b_hat = friction_step(obs_params, obs_state, t_hat, theta_m, h)
-            n_ev = detection.watch(detp, det_state, t + h, t_hat, b_hat, ev, n_ev)
+            n_ev = _watch(detp, det_state, fp, fs, t + h, t_hat, b_hat, ev, n_ev)
+            if drilling and feed.finished(fp, fs, t + h):
+                status = STATUS_FINISHED
         e_in += de_in
         e_cu += de_cu
         e_fr += 0.5 * h * Btot * (w * w + w_new * w_new)
-        e_ld += h * TL * w_avg
+        e_ld += h * (TL + T_cut) * w_avg
         volt_s += dvs
         w_prev = w
         w = w_new
         k += 1
         to_log -= 1
+        if status == STATUS_FINISHED:
+            break
         if to_log == 0:
             to_log = n_log
             _store(s, (k, row, n_ev, status), i, v, (w, theta_m, theta_e, w_prev), (u, integ),

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import detection, drive, inverter, motor, sensors, tissue
+from .drilling import feed
 from .observers import dispatch
 from .observers.registry import pack as pack_observer
 
@@ -44,6 +45,7 @@ PARAM_BLOCKS = {
     "sensors": sensors.P_SIZE,
     "observer": dispatch.P_SIZE,
     "detector": detection.P_SIZE,
+    "feed": feed.P_SIZE,
 }
 STATE_BLOCKS = {
     "run": S_RUN_SIZE,
@@ -53,6 +55,7 @@ STATE_BLOCKS = {
     "tissue": tissue.S_SIZE,
     "observer": dispatch.S_SIZE,
     "detector": detection.S_SIZE,
+    "feed": feed.S_SIZE,
 }
 P_AT, N_P = _offsets(PARAM_BLOCKS)
 S_AT, N_S = _offsets(STATE_BLOCKS)
@@ -60,8 +63,10 @@ S_AT, N_S = _offsets(STATE_BLOCKS)
 # the offsets as constants, for the compiled kernel (numba freezes module-level integers)
 P_RUN, P_MOTOR, P_DRIVE, P_INVERTER = P_AT["run"], P_AT["motor"], P_AT["drive"], P_AT["inverter"]
 P_SENSORS, P_OBSERVER, P_DETECTOR = P_AT["sensors"], P_AT["observer"], P_AT["detector"]
+P_FEED = P_AT["feed"]
 S_RUN, S_MOTOR, S_DRIVE, S_INVERTER = S_AT["run"], S_AT["motor"], S_AT["drive"], S_AT["inverter"]
 S_TISSUE, S_OBSERVER, S_DETECTOR = S_AT["tissue"], S_AT["observer"], S_AT["detector"]
+S_FEED = S_AT["feed"]
 
 
 def param_block(p: np.ndarray, name: str) -> np.ndarray:
@@ -84,6 +89,10 @@ class KernelInputs:
     """(3, 2, n): breakpoints, values and slopes of the load (row 0) and the friction (row 1)."""
     segments: np.ndarray
     """The number of segments of each profile."""
+    layers: np.ndarray
+    """The layer table (one row per layer along the axis, drilling/cutting.py's columns)."""
+    field: np.ndarray
+    """The bone's strength factor along the depth (drilling/field.py)."""
 
 
 def pack(sc) -> KernelInputs:
@@ -98,10 +107,12 @@ def pack(sc) -> KernelInputs:
     run[P_DT], run[P_N_CONTROL], run[P_N_LOG] = sim.dt, sc.control_steps, sc.log_steps
     run[P_CONTINUOUS] = sc.continuous
     motor.pack(param_block(p, "motor"), m)
+    param_block(p, "motor")[motor.P_J] = sc.inertia  # the rotor, and the bit through the gears
     drive.pack(param_block(p, "drive"), d)
     inverter.pack(param_block(p, "inverter"), d)
-    sensors.pack(param_block(p, "sensors"), sc.sensors, m.pole_pairs, sim.seed)
-    detection.pack(param_block(p, "detector"), sc.detector, sc.control_dt)
+    sensors.pack(param_block(p, "sensors"), sc.sensors, m.pole_pairs, sim.seed,
+                 1.0 / sc.control_dt)  # fmt: skip
+    detection.pack(param_block(p, "detector"), sc.detector, sc.control_dt, sc.feed.mode == "hand")
 
     s = np.full(N_S, np.nan)
     state_block(s, "run")[:] = 0.0
@@ -112,5 +123,7 @@ def pack(sc) -> KernelInputs:
     tissue.init_state(state_block(s, "tissue"), sc.load, sc.friction)
     pack_observer(sc, param_block(p, "observer"), state_block(s, "observer"), sc.control_dt, omega0)
     detection.init_state(state_block(s, "detector"))
+    feed.pack(param_block(p, "feed"), state_block(s, "feed"), sc)
     profiles, segments = tissue.profile_arrays([sc.load, sc.friction])
-    return KernelInputs(p, s, profiles, segments)
+    layers, field = feed.tables(sc)
+    return KernelInputs(p, s, profiles, segments, layers, field)

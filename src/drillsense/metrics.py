@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from .drilling.outcome import outcome
 from .observers import nominal
 from .result import SimulationResult
 from .tissue import Profile
@@ -197,6 +198,17 @@ def compute_metrics(res: SimulationResult) -> dict:
         "energy": dict(res.energy, residual_rel=res.energy_residual()),
         "rms_torque_error": float(np.sqrt(np.mean((res["T_hat"] - t_dist) ** 2))),
     }
+    if sc.drilling:
+        out["drilling"] = drill = outcome(sc, t, res["depth"], res.events, res.final["z_max"],
+                                          res.final["stop_t"])  # fmt: skip
+        lats = [r["latency_ms"] for r in drill["transitions"] if r["latency_ms"] is not None]
+        out["detection"] = {
+            "transitions": drill["transitions"], "false_events": drill["false_events"],
+            "false": drill["false"], "missed": drill["missed"],
+            "max_latency_ms": max(lats) if lats else None,
+            "max_path_mm": max((r["latency_mm"] for r in drill["transitions"]
+                                if r["latency_mm"] is not None), default=None),
+        }  # fmt: skip
     steps = torque or friction
     out["summary"] = {
         "rise_ms": _mean(steps, "rise_ms"),
@@ -209,6 +221,15 @@ def compute_metrics(res: SimulationResult) -> dict:
         "false_events": out["detection"]["false_events"],
         "missed": out["detection"]["missed"],
     }
+    if sc.drilling:  # no step responses in time: what the drilling did instead
+        d, s = out["drilling"], out["summary"]
+        out["summary"] = {
+            "max_latency_ms": s["max_latency_ms"], "max_latency_mm": s["max_path_mm"],
+            "false_events": s["false_events"], "missed": s["missed"],
+            "stop_depth_mm": d["stop_depth_mm"], "plunge_mm": d["plunge_mm"],
+            "breakthrough_complete": d["breakthrough_complete"],
+            "cortex_left_at_stop_mm": d["cortex_left_at_stop_mm"],
+        }  # fmt: skip
     return out
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from numba import njit
 
-from .params import nonnegative, param, positive, positive_even_int
+from .params import nonnegative, one_of, param, positive, positive_even_int
 
 TWO_PI = 2.0 * math.pi
 SHIFT_B = 2.0 * math.pi / 3.0
@@ -32,10 +32,27 @@ S_I_A, S_I_B, S_I_C, S_OMEGA, S_THETA_M, S_THETA_E, S_OMEGA_PREV = range(7)
 S_SIZE = 7
 
 
+# the keys a preset sets (the keys a scenario gives itself win). maxon gives R and L between
+# two terminals: a star phase has half; its torque constant is k_e (T_e = k_e I, two phases on)
+PRESETS: dict[str, dict] = {
+    "paper": {"R": 2.875, "L": 0.0085, "k_e": 0.7, "J": 0.0008, "B": 0.0001, "poles": 4},
+    "maxon-ec4pole22": {
+        # maxon EC-4pole 22, 120 W (catalogue figures: R 1.27 Ohm and L 0.123 mH terminal,
+        # 27.1 mN*m/A, 352 rpm/V, rotor 8.91 g*cm^2, 4 poles); B from an assumed no-load
+        # current of 0.2 A at 8000 rpm
+        "R": 0.635, "L": 6.15e-5, "k_e": 0.0271, "J": 8.91e-7, "B": 6.5e-6, "poles": 4,
+    },
+}  # fmt: skip
+
+
 @dataclass(frozen=True)
 class MotorParams:
-    """Electrical and mechanical parameters (Table 1, with k_e corrected)."""
+    """Electrical and mechanical parameters (Table 1, with k_e corrected, by default)."""
 
+    preset: str = param(
+        "paper", "-", "the values of the keys not given: paper (Table 1) or maxon-ec4pole22",
+        one_of(*PRESETS),
+    )  # fmt: skip
     R: float = param(2.875, "Ohm", "phase resistance", positive)
     L: float = param(0.0085, "H", "phase inductance (self minus mutual)", positive)
     k_e: float = param(

@@ -22,6 +22,9 @@ class SimulationResult:
     events: list[dict] = field(default_factory=list)
     energy: dict[str, float] = field(default_factory=dict)
     metrics: dict[str, Any] = field(default_factory=dict)
+    final: dict[str, Any] = field(default_factory=dict)
+    """Figures of the run's end the decimated log cannot give: the drill's deepest tip
+    (``z_max``, m) and when the stop took effect (``stop_t``, s, None if never)."""
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]

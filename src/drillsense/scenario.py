@@ -17,8 +17,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .detection import DetectorParams
+from .drilling.bit import BitParams
+from .drilling.checks import check as check_drilling
+from .drilling.feed import FeedParams
+from .drilling.field import BoneParams
+from .drilling.gearbox import GearboxParams
+from .drilling.layers import LayerParams
+from .drilling.stop import StopParams
 from .drive import DriveParams
 from .errors import ScenarioError
+from .motor import PRESETS as MOTOR_PRESETS
 from .motor import MotorParams
 from .observers.config import ObserverParams
 from .observers.stability import check_stable
@@ -52,15 +60,24 @@ class SimParams:
 
 SECTIONS: dict[str, type] = {
     "motor": MotorParams,
+    "gearbox": GearboxParams,
     "drive": DriveParams,
     "observer": ObserverParams,
     "sensors": SensorsParams,
     "load": Profile,
     "friction": Profile,
     "tissue": TissuePath,
+    "bit": BitParams,
+    "feed": FeedParams,
+    "bone": BoneParams,
     "detector": DetectorParams,
+    "stop": StopParams,
     "sim": SimParams,
 }
+LISTS: dict[str, type] = {"layer": LayerParams}
+"""Sections given as TOML arrays of tables ([[layer]]), in order."""
+PRESETS: dict[str, dict[str, dict]] = {"motor": MOTOR_PRESETS}
+"""Sections whose ``preset`` key sets the values of the keys not given."""
 SECTION_UNITS = {"load": "N*m", "friction": "N*m*s/rad (added to motor.B)"}
 TOP_KEYS = ("name", "description")
 
@@ -72,14 +89,30 @@ class Scenario:
     name: str = "custom"
     description: str = ""
     motor: MotorParams = field(default_factory=MotorParams)
+    gearbox: GearboxParams = field(default_factory=GearboxParams)
     drive: DriveParams = field(default_factory=DriveParams)
     observer: ObserverParams = field(default_factory=ObserverParams)
     sensors: SensorsParams = field(default_factory=SensorsParams)
     load: Profile = field(default_factory=Profile)
     friction: Profile = field(default_factory=Profile)
     tissue: TissuePath = field(default_factory=TissuePath)
+    bit: BitParams = field(default_factory=BitParams)
+    feed: FeedParams = field(default_factory=FeedParams)
+    bone: BoneParams = field(default_factory=BoneParams)
+    layers: tuple[LayerParams, ...] = ()
     detector: DetectorParams = field(default_factory=DetectorParams)
+    stop: StopParams = field(default_factory=StopParams)
     sim: SimParams = field(default_factory=SimParams)
+
+    @property
+    def drilling(self) -> bool:
+        """Whether the load comes from the bit in the layers (a feed model), not profiles."""
+        return self.feed.mode != "none"
+
+    @property
+    def inertia(self) -> float:
+        """The drive's inertia at the motor shaft: rotor, and the bit through the gearbox."""
+        return self.motor.J + self.gearbox.inertia / self.gearbox.ratio**2
 
     @property
     def continuous(self) -> bool:
@@ -119,6 +152,16 @@ def _build_section(sec: str, cls: type, data: Any, origin: str) -> Any:
     if not isinstance(data, dict):
         raise ScenarioError(f"{origin}: [{sec}] must be a table, got {data!r}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
+    presets = PRESETS.get(sec.split("[")[0])
+    if presets is not None:
+        # the preset's values for the keys not given (the scenario's own keys win)
+        name = data.get("preset", fields["preset"].default)
+        if name not in presets:
+            raise ScenarioError(
+                f"{origin}: {sec}.preset = {name!r} is not allowed; expected one of "
+                + ", ".join(f'"{p}"' for p in presets)
+            )
+        data = {**presets[name], **data}
     kwargs = {}
     for key, value in data.items():
         if key not in fields:
@@ -162,10 +205,17 @@ def from_dict(raw: dict, source: str = "scenario") -> Scenario:
             kwargs[key] = value
         elif key in SECTIONS:
             kwargs[key] = _build_section(key, SECTIONS[key], value, source)
+        elif key in LISTS:
+            if not isinstance(value, list):
+                raise ScenarioError(f"{source}: {key} must be [[{key}]] tables, got {value!r}")
+            kwargs["layers"] = tuple(
+                _build_section(f"{key}[{n + 1}]", LISTS[key], item, source)
+                for n, item in enumerate(value)
+            )
         else:
             raise ScenarioError(
                 f"{source}: unknown section or key '{key}'; allowed: "
-                f"{', '.join(TOP_KEYS + tuple(SECTIONS))}"
+                f"{', '.join(TOP_KEYS + tuple(SECTIONS) + tuple(LISTS))}"
             )
     sc = Scenario(**kwargs)
     validate(sc, source)
@@ -225,6 +275,7 @@ def validate(sc: Scenario, origin: str) -> None:
         raise ScenarioError(
             f"{origin}: sim.t_end/sim.dt = {steps:.3g} steps; allowed: at most 2e10"
         )
+    check_drilling(sc, origin)
     check_stable(sc, sc.control_dt, origin)
 
 
@@ -259,4 +310,6 @@ def to_dict(sc: Scenario) -> dict:
     out: dict[str, Any] = {"name": sc.name, "description": sc.description}
     for sec in SECTIONS:
         out[sec] = dataclasses.asdict(getattr(sc, sec))
+    if sc.layers:
+        out["layer"] = [dataclasses.asdict(layer) for layer in sc.layers]
     return out

@@ -22,8 +22,10 @@ POSITIONS = ("encoder", "hall")
 
 # the sensors' slots in the kernel's parameter vector (they keep no state: the noise is drawn
 # from the seed and the sample index)
-P_CURRENT_NOISE, P_ANGLE_STEP, P_SEED = range(3)
-P_SIZE = 3
+P_CURRENT_NOISE, P_ANGLE_STEP, P_SEED, P_ADC_LSB, P_ADC_RANGE = range(5)
+P_THRUST_NOISE, P_THRUST_EVERY, P_THRUST_SEED, P_THRUST_BETA = range(5, 9)
+P_SIZE = 9
+STREAM_THRUST = 1  # the force sensor's noise draws
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,21 @@ class SensorsParams:
         positive,
     )
 
+    current_adc_bits: int = param(
+        0, "bits", "ADC resolution of the current sensing (0: not quantised)", nonnegative_int
+    )
+    current_range_a: float = param(10.0, "A", "the ADC's full scale, +- this", positive)
+    thrust_noise_n: float = param(
+        0.0, "N", "an axial force sensor's noise std (with thrust_hz > 0)", nonnegative
+    )
+    thrust_hz: float = param(
+        0.0, "Hz", "an axial force sensor's sample rate (0: no force sensor)", nonnegative
+    )
+    thrust_filter_hz: float = param(
+        10.0, "Hz", "the force reading's first-order low-pass (it removes the flutes' ripple)",
+        positive,
+    )  # fmt: skip
+
     def counts(self, pole_pairs: int) -> int:
         """Angle quantisation steps per mechanical revolution (0: none)."""
         return 6 * pole_pairs if self.position == "hall" else self.encoder_counts
@@ -60,12 +77,25 @@ class SensorsParams:
         return (2.0 * math.pi / n) ** 2 / 12.0
 
 
-def pack(block, s: SensorsParams, pole_pairs: int, seed: int) -> None:
-    """Write the noise level, the angle's quantisation step (0: exact) and the seed."""
+def pack(block, s: SensorsParams, pole_pairs: int, seed: int, control_hz: float) -> None:
+    """Write the noise levels, the angle's quantisation step (0: exact), the current ADC's
+    step (0: none), the force sensor's sampling (every so many control samples; 0: none) and
+    the seeds of their draws."""
     counts = s.counts(pole_pairs)
     block[P_CURRENT_NOISE] = s.current_noise_std
     block[P_ANGLE_STEP] = 2.0 * math.pi / counts if counts else 0.0
     block[P_SEED] = seed
+    bits = s.current_adc_bits
+    block[P_ADC_LSB] = 2.0 * s.current_range_a / 2**bits if bits else 0.0
+    block[P_ADC_RANGE] = s.current_range_a
+    block[P_THRUST_NOISE] = s.thrust_noise_n
+    block[P_THRUST_EVERY] = max(1, round(control_hz / s.thrust_hz)) if s.thrust_hz > 0 else 0
+    block[P_THRUST_SEED] = stream_seed(seed, STREAM_THRUST)
+    block[P_THRUST_BETA] = (
+        1.0 - math.exp(-2.0 * math.pi * s.thrust_filter_hz / s.thrust_hz)
+        if s.thrust_hz > 0
+        else 0.0
+    )
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -118,22 +148,48 @@ def quantise(theta: float, step: float) -> float:
 
 
 @njit(cache=True, inline="always")
+def adc(x: float, lsb: float, full_scale: float) -> float:
+    """A converter's reading of x: the nearest step of lsb within +- full_scale (lsb 0: x)."""
+    if lsb <= 0.0:
+        return x
+    return min(max(round(x / lsb) * lsb, -full_scale), full_scale)
+
+
+@njit(cache=True, inline="always")
+def measure_thrust(sp, thrust: float, held: float, sample: int) -> float:
+    """The force sensor's reading at control sample ``sample``: a new noisy sample every
+    P_THRUST_EVERY control samples through the first-order low-pass, held between them (NaN
+    with no sensor)."""
+    every = int(sp[P_THRUST_EVERY])
+    if every == 0:
+        return math.nan
+    if sample % every != 0:
+        return held
+    raw = thrust + sp[P_THRUST_NOISE] * normal(int(sp[P_THRUST_SEED]), sample // every)
+    if sample == 0:  # the first reading: the filter starts there
+        return raw
+    return held + sp[P_THRUST_BETA] * (raw - held)
+
+
+@njit(cache=True, inline="always")
 def measure(sp, i, theta_m: float, theta_e: float, sector: int, k_e: float, pole_pairs: float,
             sample: int) -> tuple[float, float]:  # fmt: skip
     """What the observers see at control sample ``sample``: the electrical torque from the
     measured phase currents and angle (eq 14), and the measured rotor angle theta_m (rad)."""
     sigma = sp[P_CURRENT_NOISE]
     step = sp[P_ANGLE_STEP]
-    if sigma > 0.0 or step > 0.0:
+    lsb = sp[P_ADC_LSB]
+    if sigma > 0.0 or step > 0.0 or lsb > 0.0:
         seed = int(sp[P_SEED])
         cnt = 3 * sample
         th_m = quantise(theta_m, step)
         fa, fb, fc = emf_shapes(pole_pairs * th_m)
+        rng = sp[P_ADC_RANGE]
         T_e = electrical_torque(
             k_e, fa, fb, fc,
-            i[0] + sigma * normal(seed, cnt),
-            i[1] + sigma * normal(seed, cnt + 1),
-            i[2] + sigma * normal(seed, cnt + 2),
+            adc(i[0] + sigma * normal(seed, cnt), lsb, rng),
+            adc(i[1] + sigma * normal(seed, cnt + 1), lsb, rng),
+            adc(i[2] + sigma * normal(seed, cnt + 2), lsb, rng),
         )  # fmt: skip
         return T_e, th_m
     # ideal sensors: the driven phases' shapes are +1 and -1, the open one ramps (no modulo)

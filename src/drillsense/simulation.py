@@ -10,6 +10,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 import numpy as np
 
 from . import detection, kernel, motor
+from .drilling import feed
 from .errors import SimulationError
 from .layout import (
     S_E_COPPER,
@@ -42,7 +43,7 @@ def _stored_energy(sc: Scenario, s: np.ndarray) -> tuple[float, float]:
     """Magnetic and kinetic energy held by the motor in state s (J)."""
     ms = state_block(s, "motor")
     i2 = ms[motor.S_I_A] ** 2 + ms[motor.S_I_B] ** 2 + ms[motor.S_I_C] ** 2
-    return 0.5 * sc.motor.L * float(i2), 0.5 * sc.motor.J * ms[motor.S_OMEGA] ** 2
+    return 0.5 * sc.motor.L * float(i2), 0.5 * sc.inertia * ms[motor.S_OMEGA] ** 2
 
 
 def simulate(
@@ -65,8 +66,10 @@ def simulate(
         n = min(chunk, n_total - done)
         status = _advance(ki, n, log, ev)
         done += n
-        if status != kernel.STATUS_OK:
+        if status == kernel.STATUS_NONFINITE:
             _raise_nonfinite(ki.s)
+        if status == kernel.STATUS_FINISHED:  # the stop's run_after has passed
+            break
         if progress is not None:
             progress(done * sc.sim.dt, sc.sim.t_end)
     rows = int(run[S_ROWS])
@@ -81,7 +84,12 @@ def simulate(
         "magnetic_change_J": e_mag1 - e_mag0,
         "kinetic_change_J": float(e_kin1 - e_kin0),
     }
-    res = SimulationResult(scenario=sc, data=data, events=events, energy=energy)
+    fs = state_block(ki.s, "feed")
+    final = {
+        "z_max": float(fs[feed.S_Z_MAX]),
+        "stop_t": float(fs[feed.S_STOP_AT]) if fs[feed.S_STOP_AT] < feed.NEVER else None,
+    }
+    res = SimulationResult(scenario=sc, data=data, events=events, energy=energy, final=final)
     if metrics:
         res.metrics = compute_metrics(res)
     return res
@@ -89,7 +97,8 @@ def simulate(
 
 def _advance(ki: KernelInputs, n: int, log: np.ndarray, ev: np.ndarray) -> int:
     prof = ki.profiles
-    return kernel.advance(ki.p, ki.s, prof[0], prof[1], prof[2], ki.segments, n, log, ev)
+    return kernel.advance(ki.p, ki.s, prof[0], prof[1], prof[2], ki.segments, ki.layers,
+                          ki.field, n, log, ev)  # fmt: skip
 
 
 def _raise_nonfinite(s: np.ndarray) -> None:

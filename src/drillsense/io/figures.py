@@ -102,8 +102,13 @@ def draw(plot: dict, path: Path, quantity: str, title: str) -> Path:
 
 
 def run_figure(res: Any, path: Path) -> Path:
-    """The figure of ``drillsense run``: torque or friction, whichever the scenario varies."""
+    """The figure of ``drillsense run``: torque or friction, whichever the scenario varies,
+    in time; a drilling run against depth (:mod:`.depth_figure`)."""
     sc = res.scenario
+    if sc.drilling:
+        from .depth_figure import depth_figure
+
+        return depth_figure(res, path)
     quantity = "friction" if len(set(sc.friction.value)) > 1 and not sc.load.jumps() else "torque"
     return disturbance_figure(
         Plot.of(res), path, quantity, f"{sc.name}: true vs observed {quantity}"

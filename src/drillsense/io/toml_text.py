@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
-from ..scenario import SECTION_UNITS, SECTIONS, Scenario, from_dict
+from ..scenario import LISTS, SECTION_UNITS, SECTIONS, Scenario, from_dict
 
 
 def builtin_names() -> list[str]:
@@ -62,13 +62,18 @@ def parse_value(text: str) -> Any:
 
 
 def apply_override(raw: dict, item: str) -> None:
-    """Apply one ``section.key=value`` to a raw scenario dict."""
+    """Apply one ``section.key=value`` (or ``layer.N.key=value``, N from 1) to a raw dict."""
     key, sep, value = item.partition("=")
     sec, dot, name = key.strip().partition(".")
     if not sep or not dot or not name:
         raise ScenarioError(f"--set '{item}': expected section.key=value, e.g. motor.R=3.0")
+    if sec in LISTS:
+        _override_layer(raw, key.strip(), sec, name, value)
+        return
     if sec not in SECTIONS:
-        raise ScenarioError(f"--set {key}: unknown section '{sec}'; allowed: {', '.join(SECTIONS)}")
+        raise ScenarioError(
+            f"--set {key}: unknown section '{sec}'; allowed: {', '.join((*SECTIONS, *LISTS))}"
+        )
     allowed = [f.name for f in dataclasses.fields(SECTIONS[sec])]
     if name not in allowed:
         raise ScenarioError(
@@ -77,13 +82,31 @@ def apply_override(raw: dict, item: str) -> None:
     raw.setdefault(sec, {})[name] = parse_value(value.strip())
 
 
+def _override_layer(raw: dict, key: str, sec: str, rest: str, value: str) -> None:
+    index, dot, name = rest.partition(".")
+    items = raw.get(sec, [])
+    if not (index.isdigit() and 1 <= int(index) <= len(items) and dot and name):
+        raise ScenarioError(
+            f"--set {key}: expected {sec}.N.key=value with N from 1 to {len(items)} "
+            f"(the scenario's [[{sec}]] tables), e.g. {sec}.1.thickness_mm=6"
+        )
+    allowed = [f.name for f in dataclasses.fields(LISTS[sec])]
+    if name not in allowed:
+        raise ScenarioError(
+            f"--set {key}: unknown key '{name}' in [[{sec}]]; allowed: {', '.join(allowed)}"
+        )
+    items[int(index) - 1][name] = parse_value(value.strip())
+
+
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
+    if isinstance(v, list | tuple):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
     if isinstance(v, float):
         return repr(v)
     return str(v)
@@ -104,4 +127,9 @@ def to_toml(sc: Scenario) -> str:
             lines.append(
                 f"{f.name} = {_toml_value(getattr(obj, f.name))}  # {unit}: {f.metadata['doc']}"
             )
+    for layer in sc.layers:
+        lines += ["", "[[layer]]"]
+        for f in dataclasses.fields(type(layer)):
+            value = _toml_value(getattr(layer, f.name))
+            lines.append(f"{f.name} = {value}  # {f.metadata['unit']}: {f.metadata['doc']}")
     return "\n".join(lines) + "\n"

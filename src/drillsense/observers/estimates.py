@@ -23,9 +23,10 @@ S_HEAD = 4
 
 
 def nominal(sc) -> tuple[float, float]:
-    """J_n, B_n of the observer's nominal model."""
+    """J_n, B_n of the observer's nominal model ("motor": the rotor's J with the bit and chuck
+    through the gearbox, :attr:`Scenario.inertia`)."""
     o, m = sc.observer, sc.motor
-    J_n = m.J if o.J_nominal == "motor" else float(o.J_nominal)
+    J_n = sc.inertia if o.J_nominal == "motor" else float(o.J_nominal)
     B_n = m.B if o.B_nominal == "motor" else float(o.B_nominal)
     return J_n, B_n
 

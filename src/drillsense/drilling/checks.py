@@ -1,0 +1,67 @@
+"""The checks that tie the drilling sections together (each field was checked on loading)."""
+
+from __future__ import annotations
+
+from ..errors import ScenarioError
+
+
+def check(sc, origin: str) -> None:
+    """Refuse drilling settings that cannot work together, with one line naming the fields."""
+    f, layers = sc.feed, sc.layers
+    if f.mode == "none":
+        if layers:
+            _refuse(origin, f'{len(layers)} [[layer]] tables with feed.mode = "none"',
+                    'feed.mode = "robot" or "hand" (the layers are met by a feed)')  # fmt: skip
+        if sc.stop.action != "none":
+            _refuse(origin, f'stop.action = "{sc.stop.action}" with feed.mode = "none"',
+                    'a feed (robot or hand) for a stop to act on')  # fmt: skip
+        if sc.detector.signal == "thrust":
+            _refuse(
+                origin,
+                'detector.signal = "thrust" with feed.mode = "none"',
+                "a feed: the thrust comes from the bit in the layers",
+            )
+        return
+    if not layers:
+        _refuse(
+            origin,
+            f'feed.mode = "{f.mode}" with no [[layer]] table',
+            "at least one layer along the drill's axis",
+        )
+    exponents = {layer.law().feed_exponent for layer in layers}
+    if len(exponents) > 1:
+        _refuse(
+            origin,
+            f"feed_exponent = {sorted(exponents)} across the layers",
+            "one feed exponent for every material (the hand's feed is solved with it)",
+        )
+    if sc.tissue.t:
+        _refuse(
+            origin,
+            f"tissue.t = {list(sc.tissue.t)} with a feed",
+            "tissue.t = [] (the layers give the true transitions along the depth)",
+        )
+    if sc.stop.action == "retract" and f.mode != "robot":
+        _refuse(
+            origin,
+            f'stop.action = "retract" with feed.mode = "{f.mode}"',
+            '"brake" or "none" (only a robot retracts)',
+        )
+    s = sc.sensors
+    if sc.detector.signal == "thrust" and s.thrust_hz <= 0:
+        _refuse(
+            origin,
+            'detector.signal = "thrust" with sensors.thrust_hz = 0',
+            "sensors.thrust_hz > 0 (a force sensor)",
+        )
+    control_hz = 1.0 / sc.control_dt
+    if s.thrust_hz > control_hz * (1 + 1e-9):
+        _refuse(
+            origin,
+            f"sensors.thrust_hz = {s.thrust_hz:g}",
+            f"at most the control rate, {control_hz:g} Hz",
+        )
+
+
+def _refuse(origin: str, what: str, allowed: str) -> None:
+    raise ScenarioError(f"{origin}: {what} is not allowed; expected {allowed}")

@@ -1,0 +1,89 @@
+"""What a drilling run achieved: each transition's detection in time and depth, the false
+events, the stop, and the plunge past the far cortex.
+
+The true transitions are where the tip crosses a layer boundary (:func:`.layers.transitions`),
+timed from the logged depth. A detected event matches the first true transition of its kind
+that it follows (from a tolerance ``EARLY_MM`` before it: the estimate is causal, but the tip's
+depth is logged at ``sim.log_dt``) and that the next transition has not yet replaced. Any
+other event is false. The plunge is the deepest the tip went past the far cortex's exit
+surface (from the kernel's running maximum, not the decimated log); the breakthrough is
+complete when the full diameter went through, the tip a tip's length past the exit.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .layers import far_cortex, transitions
+
+EARLY_MM = 0.05
+
+
+def _time_at(t: np.ndarray, depth: np.ndarray, z: float) -> float | None:
+    """The first logged time the tip reaches depth z (linear between rows), None if never."""
+    above = np.nonzero(depth >= z)[0]
+    if len(above) == 0:
+        return None
+    k = int(above[0])
+    if k == 0:
+        return float(t[0])
+    z0, z1 = depth[k - 1], depth[k]
+    w = (z - z0) / (z1 - z0) if z1 > z0 else 1.0
+    return float(t[k - 1] + w * (t[k] - t[k - 1]))
+
+
+def _depth_at(t: np.ndarray, depth: np.ndarray, when: float) -> float:
+    return float(np.interp(when, t, depth))
+
+
+def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: float,
+            stop_t: float | None) -> dict[str, Any]:  # fmt: skip
+    """The drilling figures of a run (see the module's docstring); depths in mm."""
+    true = [(z, kind, _time_at(t, depth, z)) for z, kind in transitions(sc.layers)]
+    used = [False] * len(events)
+    rows = []
+    for n, (z, kind, t_true) in enumerate(true):
+        z_next = true[n + 1][0] if n + 1 < len(true) else math.inf
+        row: dict[str, Any] = {"kind": kind, "depth_mm": 1e3 * z, "t_true": t_true,
+                               "t_event": None, "latency_ms": None, "latency_mm": None,
+                               "path_mm": None}  # fmt: skip
+        for j, ev in enumerate(events):
+            if used[j] or ev["kind"] != kind or t_true is None:
+                continue
+            z_ev = _depth_at(t, depth, ev["t"])
+            if z - 1e-3 * EARLY_MM <= z_ev < z_next:
+                used[j] = True
+                row.update(t_event=ev["t"], latency_ms=1e3 * (ev["t"] - t_true),
+                           latency_mm=1e3 * (z_ev - z), path_mm=1e3 * (z_ev - z))  # fmt: skip
+                break
+        rows.append(row)
+    reached = [r for r in rows if r["t_true"] is not None]
+    far = far_cortex(sc.layers)
+    tip = sc.bit.tip_length
+    out: dict[str, Any] = {
+        "transitions": rows,
+        "detected": sum(r["t_event"] is not None for r in reached),
+        "reached": len(reached),
+        "missed": sum(r["t_event"] is None for r in reached),
+        "false_events": sum(not u for u in used),
+        "false": [ev for ev, u in zip(events, used, strict=True) if not u],
+        "tip_length_mm": 1e3 * tip,
+        "max_depth_mm": 1e3 * z_max,
+        "stop_t": stop_t,
+        "stop_depth_mm": None if stop_t is None else 1e3 * _depth_at(t, depth, stop_t),
+    }
+    if far is None:
+        out.update(plunge_mm=None, breakthrough_complete=None, cortex_left_at_stop_mm=None)
+        return out
+    exit_z = far[1]
+    out["exit_depth_mm"] = 1e3 * exit_z
+    out["plunge_mm"] = 1e3 * max(0.0, z_max - exit_z)
+    out["breakthrough_complete"] = bool(z_max >= exit_z + tip)
+    # how much of the far cortex the full diameter had still to cut when the drill stopped
+    out["cortex_left_at_stop_mm"] = (
+        None if stop_t is None else 1e3 * (exit_z + tip - _depth_at(t, depth, stop_t))
+    )
+    return out

@@ -1,0 +1,38 @@
+"""What the drill does when the detector sees the far cortex give way.
+
+``brake``: the drive shorts the motor's windings (it applies zero line voltage): the motor's
+own EMF drives a braking current, and the drive and bit stop with the time constant
+J 2R / k_e^2 (about 2 ms for the default drill; the current peaks at the EMF over 2R), while a
+robot holds its position. ``retract``: a robot backs the bit out at ``retract_mm_s``, the
+motor still turning. ``none``: nothing (a hand-held drill without the feature). The stop takes
+effect ``delay_ms`` after the detector's breakthrough event, or after the tip reaches
+``at_depth_mm`` (a depth stop, as a drill's depth gauge; also the way to test the stop itself).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..params import nonnegative, one_of, param, positive
+
+ACTIONS = ("none", "brake", "retract")
+ACTION_NONE, ACTION_BRAKE, ACTION_RETRACT = range(3)
+
+
+@dataclass(frozen=True)
+class StopParams:
+    """The automatic stop."""
+
+    action: str = param(
+        "none", "-", "none, brake (the motor) or retract (a robot)", one_of(*ACTIONS)
+    )
+    delay_ms: float = param(1.0, "ms", "from the detector's event to the stop", nonnegative)
+    retract_mm_s: float = param(5.0, "mm/s", "retract speed (action retract)", positive)
+    at_depth_mm: float = param(
+        0.0, "mm",
+        "also stop (by the action) when the tip reaches this depth (a depth gauge; 0: none)",
+        nonnegative,
+    )  # fmt: skip
+    run_after_ms: float = param(
+        300.0, "ms", "the run ends this long after the stop (0: at sim.t_end)", nonnegative
+    )

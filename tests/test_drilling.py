@@ -1,0 +1,250 @@
+"""Real drilling: the bit's engagement, the cutting law against the cited forces, the feed and
+the stop against analytic plunges, the hand's manual plunge, the detector on the built-ins.
+
+The oracles are independent of the kernel: the bit's geometry in closed form, the published
+forces (REFERENCE.md section 5, as each preset cites them), the kinematics of a robot that
+stops at a known depth, the manual plunge figures (REFERENCE.md section 4), and the theory of
+the Ornstein-Uhlenbeck field.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drillsense.detection import DetectorParams, detect_offline
+from drillsense.drilling.bit import BitParams, engagement
+from drillsense.drilling.field import BoneParams, strength_field
+from drillsense.drilling.materials import MATERIALS
+from drillsense.io.toml_text import load_scenario
+from drillsense.simulation import simulate
+
+from .conftest import cli
+
+BIT = BitParams()
+R, TIP = BIT.radius, BIT.tip_length
+TAN = R / TIP
+
+
+def _shares(z: np.ndarray, top: float, bottom: float) -> np.ndarray:
+    return np.array([engagement(float(x), top, bottom, R, TAN) for x in z])
+
+
+def test_tip_length_of_a_118_degree_point():
+    # R / tan(59 deg) for a 3.2 mm bit: the "about 1 mm" of the issue
+    assert TIP == pytest.approx(1.6e-3 / math.tan(math.radians(59.0)), rel=1e-12)
+    assert 0.9e-3 < TIP < 1.0e-3
+
+
+def test_engagement_is_continuous_in_depth():
+    top, bottom = 2e-3, 9e-3
+    z = np.arange(0.0, 11e-3, 1e-7)  # 0.1 um steps across both boundaries
+    s = _shares(z, top, bottom)
+    # continuous: no jump larger than the slope times the step (slopes <= 2 / tip length)
+    assert np.max(np.abs(np.diff(s, axis=0))) <= 2.0 * 1e-7 / TIP * 1.0001
+    assert s[0].tolist() == [0.0, 0.0] and s[-1].tolist() == [0.0, 0.0]
+    inside = (z > top + TIP) & (z < bottom)
+    assert np.allclose(s[inside], 1.0)
+
+
+def test_exit_loses_thrust_as_the_emerged_fraction_and_torque_as_its_square():
+    bottom = 9e-3
+    for e in (0.1, 0.35, 0.5, 0.8):
+        share_f, share_t = engagement(bottom + e * TIP, 0.0, bottom, R, TAN)
+        assert share_f == pytest.approx(1.0 - e, abs=1e-12)
+        assert share_t == pytest.approx(1.0 - e * e, abs=1e-12)
+    # two adjacent layers share the whole lip between them at every depth
+    z = np.linspace(bottom - 0.5e-3, bottom + 1.5e-3, 401)
+    both = _shares(z, 0.0, bottom) + _shares(z, bottom, 20e-3)
+    assert np.allclose(both, 1.0)
+
+
+@pytest.mark.parametrize(
+    "name, diameter, rpm, torque_nmm, thrust_n",
+    [
+        # MacAvelia et al. 2012 (human femoral cortex and Sawbones, 3.2 mm, 2 mm/s)
+        ("human-cortical", 3.2, 1000, (186, 186), (198, 198)),
+        ("human-cortical", 3.2, 1250, (140, 186), (176, 198)),
+        ("human-cortical", 3.2, 1500, (140, 140), (176, 176)),
+        ("sawbones-cortical", 3.2, 1250, (53, 67), (76, 87)),
+        # Orelaja et al. 2020 (2.5 mm bit, 1000 -> 1500 rpm)
+        ("bovine-cortical", 2.5, 1000, (41.2, 41.2), (20.1, 20.1)),
+        ("bovine-cortical", 2.5, 1500, (24.2, 24.2), (12.3, 12.3)),
+        ("porcine-cortical", 2.5, 1250, (22, 37), (8.1, 11.3)),
+    ],
+)
+def test_cutting_law_within_the_cited_forces(name, diameter, rpm, torque_nmm, thrust_n):
+    torque, thrust = MATERIALS[name].at(diameter, rpm, 2.0)
+    assert torque_nmm[0] * 0.999 <= 1e3 * torque <= torque_nmm[1] * 1.001
+    assert thrust_n[0] * 0.999 <= thrust <= thrust_n[1] * 1.001
+
+
+def test_human_cortex_at_1250_rpm_is_near_the_measured_middle_point():
+    # the two-point power law predicts MacAvelia's middle speed (158 N*mm, 181 N)
+    torque, thrust = MATERIALS["human-cortical"].at(3.2, 1250, 2.0)
+    assert 1e3 * torque == pytest.approx(158, rel=0.05)
+    assert thrust == pytest.approx(181, rel=0.05)
+
+
+def test_cancellous_is_a_small_fraction_of_cortex():
+    for cortex, inner in (("human-cortical", "human-cancellous"),
+                          ("sawbones-cortical", "sawbones-foam")):  # fmt: skip
+        t0, f0 = MATERIALS[cortex].at(3.2, 1200, 1.0)
+        t1, f1 = MATERIALS[inner].at(3.2, 1200, 1.0)
+        assert 0.01 < t1 / t0 < 0.11 and 0.01 < f1 / f0 < 0.11
+
+
+def test_every_preset_states_its_source_or_its_assumption():
+    for name, m in MATERIALS.items():
+        assert m.source or m.assumed, name
+
+
+def _robot_cortex(sets: list[str]):
+    base = ["feed.rate_mm_s=2", "drive.speed_ref_rpm=10000", "bone.strength_std=0",
+            "bit.ripple=0", "stop.action=none", "sim.t_end=6", "detector.kind=level",
+            "detector.threshold=100"]  # fmt: skip
+    return simulate(load_scenario("femur-human-robot", base + sets))
+
+
+def test_kernel_cuts_the_human_cortex_with_the_cited_forces():
+    # 2 mm/s, 1250 rpm at the bit (10000 rpm / 8), a 3.2 mm bit well inside the 7 mm cortex:
+    # MacAvelia measured 158 N*mm and 181 N
+    res = _robot_cortex([])
+    inside = (res["depth"] > 2e-3 + TIP + 0.2e-3) & (res["depth"] < 8.8e-3)
+    bit_rpm = np.mean(res["omega"][inside]) * 30 / math.pi / 8
+    assert bit_rpm == pytest.approx(1250, rel=0.01)
+    assert 140e-3 < np.mean(res["T_bit"][inside]) < 186e-3
+    assert 176 < np.mean(res["thrust"][inside]) < 198
+    # the motor carries it through the gearbox: T_bit / (ratio * efficiency)
+    assert np.mean(res["T_L"][inside]) == pytest.approx(
+        np.mean(res["T_bit"][inside]) / (8 * 0.9), rel=1e-6
+    )
+
+
+def test_strength_field_is_seeded_and_has_the_stated_statistics():
+    bone = BoneParams()
+    a = strength_field(bone, 0.0, 2.0, seed=11)  # 2 m of field: 4000 correlation lengths
+    assert np.array_equal(a, strength_field(bone, 0.0, 2.0, seed=11))
+    assert not np.array_equal(a, strength_field(bone, 0.0, 2.0, seed=12))
+    g = (a - 1.0) / bone.strength_std
+    assert np.std(g[0]) == pytest.approx(1.0, abs=0.05)
+    lag = int(round(0.5e-3 / 2e-5))  # one correlation length: exp(-1)
+    rho = np.corrcoef(g[0, :-lag], g[0, lag:])[0, 1]
+    assert rho == pytest.approx(math.exp(-1.0), abs=0.05)
+    assert np.corrcoef(g[0], g[1])[0, 1] == pytest.approx(0.5, abs=0.05)
+    flat = strength_field(BoneParams(strength_std=0.0), 0.0, 0.01, seed=1)
+    assert np.all(flat == 1.0)
+
+
+def test_the_bone_varies_the_torque_and_the_ripple_is_at_twice_the_bit_speed():
+    smooth = _robot_cortex(["sim.log_dt=0.0001"])
+    rough = _robot_cortex(["bone.strength_std=0.1", "sim.log_dt=0.0001"])
+    rippled = _robot_cortex(["bit.ripple=0.15", "sim.log_dt=0.0001"])
+    inside = (smooth["depth"] > 3.5e-3) & (smooth["depth"] < 8.5e-3)
+    cv = lambda r: np.std(r["T_bit"][inside]) / np.mean(r["T_bit"][inside])  # noqa: E731
+    assert cv(smooth) < 1e-3 and cv(rough) > 0.03  # must differ: the field is on
+    x = rippled["T_bit"][inside] - np.mean(rippled["T_bit"][inside])
+    f = np.fft.rfftfreq(len(x), 1e-4)[np.argmax(np.abs(np.fft.rfft(x)))]
+    assert f == pytest.approx(2 * 1250 / 60, rel=0.02)  # two flutes
+
+
+def test_robot_stopped_at_a_known_depth_plunges_as_the_kinematics_say():
+    # a depth gauge at 27.3 mm, 1 mm/s, a 1 ms delay: the robot holds 0.3 mm + 1 um past the
+    # exit at 27 mm; braking stops the bit, the robot does not move on
+    res = simulate(load_scenario("femur-human-robot", ["stop.at_depth_mm=27.3",
+                                                       "detector.kind=level",
+                                                       "detector.threshold=100"]))  # fmt: skip
+    d = res.metrics["drilling"]
+    assert d["plunge_mm"] == pytest.approx(0.3 + 1.0 * 1e-3, abs=1e-4)
+    assert d["breakthrough_complete"] is False
+    assert res.final["stop_t"] == pytest.approx(27.3 + 1e-3, abs=1e-4)
+    # braked: the bit stops within a few of the J 2R / k_e^2 time constants (about 2 ms)
+    after = res["t"] > res.final["stop_t"] + 0.02
+    assert np.max(np.abs(res["omega"][after])) < 2.0
+
+
+def test_hand_braked_while_the_tip_emerges_plunges_no_more_than_the_tip_out():
+    res = simulate(load_scenario("femur-human-hand", ["stop.at_depth_mm=27.4",
+                                                      "detector.kind=level",
+                                                      "detector.threshold=100"]))  # fmt: skip
+    d = res.metrics["drilling"]
+    assert d["breakthrough_complete"] is False
+    # the bit turns down within milliseconds, the bone left ahead then carries the push
+    assert 0.4 <= d["plunge_mm"] < 0.4 + 0.2
+
+
+def test_hand_without_a_stop_plunges_like_manual_drilling():
+    # manual plunges: 5-17 mm on average (REFERENCE.md section 4)
+    res = simulate(load_scenario("femur-human-hand", ["stop.action=none"]))
+    d = res.metrics["drilling"]
+    assert d["breakthrough_complete"] is True
+    assert 4.0 <= d["plunge_mm"] <= 15.0
+
+
+@pytest.mark.parametrize(
+    "name, limit",
+    [("femur-human-robot", 0.7), ("femur-sheep-robot", 0.7), ("femur-human-hand", 1.5),
+     ("femur-human-force", 0.4), ("sawbones-robot", 0.8)],
+)  # fmt: skip
+def test_builtin_stops_before_the_full_diameter_is_through(name, limit):
+    res = simulate(load_scenario(name))
+    d = res.metrics["drilling"]
+    assert d["detected"] == d["reached"] == 4
+    assert d["false_events"] == 0
+    assert d["breakthrough_complete"] is False
+    assert 0.0 < d["plunge_mm"] <= limit
+    assert abs(res.energy_residual()) < 1e-4
+
+
+def test_soft_tissue_only_gives_no_event():
+    res = simulate(load_scenario("soft-only"))
+    assert res.events == []
+    assert res.metrics["drilling"]["plunge_mm"] is None
+
+
+def test_detector_is_causal_on_a_drilling_signal():
+    res = simulate(load_scenario("femur-human-robot", ["stop.action=none"]))
+    t, x = res["t"], res["T_hat"]
+    params = DetectorParams()
+    full = detect_offline(t, x, params)
+    assert len(full) == 4
+    for ev in full:
+        k = int(np.searchsorted(t, ev["t"])) + 1
+        x_cut = x.copy()
+        x_cut[k:] = -x_cut[k:]  # the future changed beyond recognition
+        again = detect_offline(t, x_cut, params)
+        assert [e for e in again if e["t"] <= ev["t"]] == [e for e in full if e["t"] <= ev["t"]]
+
+
+def test_the_kernel_detector_matches_the_offline_one_sample_by_sample():
+    # the same compiled step: the kernel's events are the offline detector's on the estimate
+    # logged at every control sample (a row holds the estimate of the sample one period back)
+    sets = ["stop.action=none", "sim.log_dt=0.00005", "sim.t_end=12"]
+    res = simulate(load_scenario("femur-human-robot", sets))
+    h = res.scenario.control_dt
+    off = detect_offline(res["t"][1:] - h, res["T_hat"][1:], res.scenario.detector)
+    assert len(res.events) == 2  # into the near cortex and out of it
+    assert [(e["kind"], round(e["t"], 7)) for e in off] == [
+        (e["kind"], round(e["t"], 7)) for e in res.events
+    ]
+
+
+@pytest.mark.parametrize(
+    "sets, words",
+    [
+        (["feed.mode=none"], "[[layer]] tables"),
+        (["detector.signal=thrust"], "sensors.thrust_hz"),
+        (["feed.mode=hand", "stop.action=retract"], "only a robot retracts"),
+        (["layer.2.material=granite"], "layer"),
+    ],
+)
+def test_drilling_settings_that_cannot_work_are_refused(sets, words):
+    args = ["run", "femur-human-robot", "--no-figure"]
+    for s in sets:
+        args += ["--set", s]
+    r = cli(*args)
+    assert r.returncode == 2
+    assert words in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
