@@ -12,7 +12,17 @@ PKG = Path(__file__).resolve().parents[1] / "src" / "drillsense"
 # lowest first: a module may import from its own layer or below, never from above
 LAYERS = [
     ["errors", "params", "_cache", "background"],
-    ["motor", "drive", "inverter", "sensors", "tissue", "detection", "observers", "drilling"],
+    [
+        "motor",
+        "drive",
+        "inverter",
+        "sensors",
+        "tissue",
+        "detection",
+        "observers",
+        "drilling",
+        "limits",
+    ],
     ["scenario"],
     ["layout"],
     ["kernel"],

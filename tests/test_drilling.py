@@ -165,6 +165,20 @@ def test_robot_stopped_at_a_known_depth_plunges_as_the_kinematics_say():
     assert np.max(np.abs(res["omega"][after])) < 2.0
 
 
+def test_braking_follows_the_shorted_windings_time_constant():
+    # u = 0: two phases short the EMF through 2R, T_e = -(k_e^2 / 2R) omega, so the speed
+    # decays with tau = J 2R / k_e^2 (the bone's drag at the stop only shortens it)
+    res = simulate(load_scenario("femur-human-robot", ["stop.at_depth_mm=5",
+                                                       "detector.kind=level",
+                                                       "detector.threshold=100",
+                                                       "sim.log_dt=1e-5"]))  # fmt: skip
+    sc, t, w = res.scenario, res["t"], res["omega"]
+    tau = sc.inertia * 2.0 * sc.motor.R / sc.motor.k_e**2
+    k0 = np.searchsorted(t, res.final["stop_t"])
+    t10 = t[k0 + np.argmax(w[k0:] < 0.1 * w[k0 - 1])] - t[k0 - 1]
+    assert tau * math.log(10) * 0.85 < t10 < tau * math.log(10) * 1.05
+
+
 def test_hand_braked_while_the_tip_emerges_plunges_no_more_than_the_tip_out():
     res = simulate(load_scenario("femur-human-hand", ["stop.at_depth_mm=27.4",
                                                       "detector.kind=level",
@@ -218,14 +232,19 @@ def test_detector_is_causal_on_a_drilling_signal():
         assert [e for e in again if e["t"] <= ev["t"]] == [e for e in full if e["t"] <= ev["t"]]
 
 
-def test_the_kernel_detector_matches_the_offline_one_sample_by_sample():
+@pytest.mark.parametrize(
+    "name, t_end, n_events",
+    [("femur-human-robot", 12, 2), ("femur-human-hand", 14, 4)],  # the hand's surge rule too
+)
+def test_the_kernel_detector_matches_the_offline_one_sample_by_sample(name, t_end, n_events):
     # the same compiled step: the kernel's events are the offline detector's on the estimate
     # logged at every control sample (a row holds the estimate of the sample one period back)
-    sets = ["stop.action=none", "sim.log_dt=0.00005", "sim.t_end=12"]
-    res = simulate(load_scenario("femur-human-robot", sets))
+    sets = ["stop.action=none", "sim.log_dt=0.00005", f"sim.t_end={t_end}"]
+    res = simulate(load_scenario(name, sets))
     h = res.scenario.control_dt
-    off = detect_offline(res["t"][1:] - h, res["T_hat"][1:], res.scenario.detector)
-    assert len(res.events) == 2  # into the near cortex and out of it
+    hand = res.scenario.feed.mode == "hand"
+    off = detect_offline(res["t"][1:] - h, res["T_hat"][1:], res.scenario.detector, hand)
+    assert len(res.events) == n_events
     assert [(e["kind"], round(e["t"], 7)) for e in off] == [
         (e["kind"], round(e["t"], 7)) for e in res.events
     ]

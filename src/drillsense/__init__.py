@@ -8,6 +8,7 @@ The names below are imported when first used, so that ``drillsense --help`` and 
 argument answer without loading numba, scipy or matplotlib.
 """
 
+import os
 from importlib import import_module
 
 from ._cache import use_source_keyed_cache
@@ -23,10 +24,32 @@ _WHERE = {
     "Scenario": ".scenario",
     "SimulationResult": ".result",
     "load_scenario": ".io.toml_text",
-    "simulate": ".simulation",
-    "simulate_many": ".simulation",
 }
-__all__ = sorted(_WHERE)
+__all__ = sorted([*_WHERE, "simulate", "simulate_many"])
+
+
+def _scenario(scenario):
+    if isinstance(scenario, str | os.PathLike):
+        from .io.toml_text import load_scenario
+
+        return load_scenario(scenario)
+    return scenario
+
+
+def simulate(scenario, progress=None, metrics: bool = True):
+    """Simulate a Scenario, or a built-in's name or a TOML file's path as it is
+    (:func:`drillsense.simulation.simulate`)."""
+    from .simulation import simulate as run
+
+    return run(_scenario(scenario), progress, metrics)
+
+
+def simulate_many(scenarios, workers: int | None = None, metrics: bool = True, done=None):
+    """Simulate many scenarios (or names, or paths) on all cores
+    (:func:`drillsense.simulation.simulate_many`)."""
+    from .simulation import simulate_many as run
+
+    return run([_scenario(s) for s in scenarios], workers, metrics, done)
 
 
 def __getattr__(name: str):

@@ -28,16 +28,25 @@ err_console = Console(stderr=True)
 
 SetOpt = Annotated[
     list[str] | None,
-    typer.Option("--set", help="Override one value: section.key=value (repeatable)."),
+    typer.Option(
+        "--set",
+        help="Override one value: section.key=value, or layer.N.key=value for the N-th "
+        "[[layer]] (repeatable).",
+    ),
 ]
 NoFigureOpt = Annotated[
     bool, typer.Option("--no-figure", help="Write no figure (and do not load matplotlib).")
 ]
 
 
-def _fail(msg: str) -> None:
-    from rich.markup import escape  # a message quotes user input: it is text, not markup
+def escape(text: str) -> str:
+    """User text (names, values, paths) printed as it is, never read as rich markup."""
+    from rich.markup import escape as rich_escape
 
+    return rich_escape(text)
+
+
+def _fail(msg: str) -> None:
     err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
     raise typer.Exit(2)
 
@@ -47,6 +56,50 @@ def _guard(fn: Callable[[], Any]) -> Any:
         return fn()
     except DrillsenseError as exc:
         _fail(str(exc))
+
+
+def _out_dir(out: str) -> Path:
+    """The output folder, checked before any work (a run can take minutes)."""
+    from .io.atomic import check_writable
+
+    return _guard(lambda: check_writable(out, "--out"))
+
+
+LONG_STEPS = 1e9  # about a minute at the kernel's 15-50 M steps/s (README, Speed)
+
+
+def _warn_if_long(sc) -> None:
+    """Say before a long run how long it is and what shortens it."""
+    from .simulation import check_size
+
+    check_size(sc)  # a run too large for memory is refused, not announced
+    steps = sc.sim.t_end / sc.sim.dt
+    if steps > LONG_STEPS:
+        err_console.print(
+            f"note: {steps:.3g} steps (sim.t_end / sim.dt): about {steps / 20e6 / 60:.0f} min "
+            "at 20 M steps/s; a larger sim.dt or a shorter sim.t_end shortens it",
+            highlight=False, soft_wrap=True,
+        )  # fmt: skip
+
+
+def _locked(out_dir: Path, job: Callable[[], Any]) -> Any:
+    """Run a command that writes a set of files into out_dir while holding its lock, so two
+    commands into one folder take turns."""
+    import contextlib
+
+    from .io.atomic import LOCK_NAME, folder_lock
+    from .io.output import prepare_out_dir
+
+    existed = out_dir.exists()
+    try:
+        with folder_lock(prepare_out_dir(out_dir)):
+            return job()
+    except BaseException:
+        if not existed:  # refused or interrupted: leave no folder this command made
+            with contextlib.suppress(OSError):
+                (out_dir / LOCK_NAME).unlink()
+                out_dir.rmdir()
+        raise
 
 
 def _progress():
@@ -59,13 +112,15 @@ def _progress():
         TimeElapsedColumn(),
         console=err_console,
         transient=True,
+        # a pipe or a log cannot redraw a bar; it would only get an empty line
+        disable=not err_console.is_terminal,
     )
 
 
 def _run_with_progress(sc, bar):
     from .simulation import simulate
 
-    task = bar.add_task(f"{sc.name}", total=sc.sim.t_end, sim=0.0)
+    task = bar.add_task(escape(sc.name), total=sc.sim.t_end, sim=0.0)
 
     def tick(t: float, t_end: float) -> None:
         bar.update(task, completed=t, sim=t)
@@ -76,7 +131,7 @@ def _run_with_progress(sc, bar):
 def _table(title: str, columns: tuple[str, ...], right: tuple[str, ...] = ()):
     from rich.table import Table  # the commands' output only
 
-    t = Table(title=title)
+    t = Table(title=escape(title))
     for col in columns:
         t.add_column(col, justify="right" if col in right else "left")
     return t
@@ -104,11 +159,13 @@ def _import_figures() -> None:
 
 @app.command()
 def reproduce(
-    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results"),
+    out: Annotated[str, typer.Option(help="Output folder.")] = "results",
     no_figure: NoFigureOpt = False,
 ) -> None:
     """Run the paper's scenarios; write Figs 4-5, metrics.json, time series; print the table."""
     from .background import Background
+
+    out_dir = _out_dir(out)
 
     # first: a process that imports matplotlib while this one imports numba and simulates
     draw = None if no_figure else Background(preload=_import_figures)
@@ -120,7 +177,7 @@ def reproduce(
         try:
             with _progress() as bar:
                 return run_reproduce(
-                    out,
+                    out_dir,
                     run=lambda name, sets: _run_with_progress(load_scenario(name, sets), bar),
                     figures=not no_figure,
                     draw=draw,
@@ -129,7 +186,7 @@ def reproduce(
             if draw is not None:
                 draw.close()
 
-    table, files = _guard(job)
+    table, files = _guard(lambda: _locked(out_dir, job))
     t = _table(
         "The paper's figures beside drillsense",
         ("figure", "quantity", "paper", "drillsense", "linear loop", "reading"),
@@ -145,13 +202,14 @@ def reproduce(
             r["reading"],
         )
     out_console.print(t)
-    out_console.print(f"wrote {len(files)} files to {out}/: " + ", ".join(f.name for f in files))
+    names = ", ".join(f.name for f in files)
+    out_console.print(escape(f"wrote {len(files)} files to {out}/: {names}"), highlight=False)
 
 
 @app.command()
 def run(
     scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a TOML file.")],
-    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results/run"),
+    out: Annotated[str, typer.Option(help="Output folder.")] = "results/run",
     set_: SetOpt = None,
     no_figure: NoFigureOpt = False,
 ) -> None:
@@ -159,13 +217,18 @@ def run(
     from .io.output import write_run
     from .io.toml_text import load_scenario
 
+    out_dir = _out_dir(out)
+
     def job():
         sc = load_scenario(scenario, set_ or [])
+        _warn_if_long(sc)
         with _progress() as bar:
             res = _run_with_progress(sc, bar)
-        return res, write_run(out, res, figure=not no_figure)
+        return res, write_run(out_dir, res, figure=not no_figure)
 
     res, files = _guard(job)
+    for warning in res.metrics["warnings"]:
+        err_console.print(f"warning: {escape(warning)}", highlight=False, soft_wrap=True)
     s = res.metrics["summary"]
     drilling = res.scenario.drilling
     where = ("depth (mm)", "kind") if drilling else ("kind",)
@@ -183,7 +246,7 @@ def run(
         m.add_row(key, _fmt(value))
     m.add_row("energy balance residual", f"{res.metrics['energy']['residual_rel']:.2e}")
     out_console.print(m)
-    out_console.print(f"wrote {', '.join(str(f) for f in files)}")
+    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
 
 
 @app.command()
@@ -237,7 +300,7 @@ def bench(
         )
     if json_file is not None:
         write_json(json_file, res)
-        out_console.print(f"wrote {json_file}")
+        out_console.print(escape(f"wrote {json_file}"), highlight=False)
 
 
 @app.command()
@@ -252,22 +315,25 @@ def tune(
     ] = None,
     set_: SetOpt = None,
     write: Annotated[
-        Path | None, typer.Option(help="Write the scenario with the tuned observer here.")
+        str | None, typer.Option(help="Write the scenario with the tuned observer here.")
     ] = None,
 ) -> None:
     """Derive observer settings for a target bandwidth or rise time; print gains, poles, figures."""
+    from .io.atomic import check_writable, write_text
     from .io.toml_text import load_scenario, to_toml
     from .observers.config import KINDS
     from .observers.tuning import tune as run_tune
 
+    dest = _guard(lambda: write and check_writable(write, "--write", folder=False))
+
     def job():
         if kind not in KINDS:
             raise DrillsenseError(f"tune: unknown observer '{kind}'; allowed: {', '.join(KINDS)}")
-        base = scenario or (str(write) if write is not None and write.is_file() else "paper-torque")
+        base = scenario or (str(dest) if dest and dest.is_file() else "paper-torque")
         sc = load_scenario(base, set_ or [])
         result = run_tune(sc, kind, bandwidth=bandwidth, rise_ms=rise_ms)
-        if write is not None:
-            write.write_text(to_toml(result.scenario))
+        if dest:
+            write_text(dest, to_toml(result.scenario))
         return result
 
     result = _guard(job)
@@ -281,8 +347,8 @@ def tune(
     poles = ", ".join(f"{p.real:.4g}{p.imag:+.4g}j" for p in result.poles)
     t.add_row("poles (rad/s)", poles)
     out_console.print(t)
-    if write is not None:
-        out_console.print(f"wrote {write}")
+    if dest:
+        out_console.print(escape(f"wrote {dest}"), highlight=False)
 
 
 @app.command()
@@ -291,7 +357,7 @@ def compare(
         str, typer.Argument(help="A built-in scenario name or a TOML file.")
     ] = "paper-torque",
     set_: SetOpt = None,
-    out: Annotated[Path, typer.Option(help="Output folder.")] = Path("results/compare"),
+    out: Annotated[str, typer.Option(help="Output folder.")] = "results/compare",
     noise: Annotated[
         str | None, typer.Option(help="Sweep the current noise (A), e.g. 0.02,0.05,0.1.")
     ] = None,
@@ -304,12 +370,14 @@ def compare(
     from .compare import parse_noises, parse_seeds, sweep, write_compare, write_sweep
     from .io.toml_text import load_scenario
 
+    out_dir = _out_dir(out)
+
     def job():
         sc = load_scenario(scenario, set_ or [])
         if noise is None and seeds is None:
             with err_console.status("running every observer"):
                 rows, runs = run_compare(sc)
-            return sc, rows, write_compare(out, sc, rows, runs, figure=not no_figure)
+            return sc, rows, write_compare(out_dir, sc, rows, runs, figure=not no_figure)
         levels = parse_noises(noise) if noise else [sc.sensors.current_noise_std]
         seed_list = parse_seeds(seeds) if seeds else [sc.sim.seed]
         with _progress() as bar:
@@ -319,9 +387,9 @@ def compare(
                 bar.update(task, completed=k / n, sim=k / n)
 
             rows = sweep(sc, levels, seed_list, done=tick)
-        return sc, rows, write_sweep(out, sc, rows, figure=not no_figure)
+        return sc, rows, write_sweep(out_dir, sc, rows, figure=not no_figure)
 
-    sc, rows, files = _guard(job)
+    sc, rows, files = _guard(lambda: _locked(out_dir, job))
     s = sc.sensors
     if "seeds" in rows[0]:
         _print_sweep(sc, rows)
@@ -341,7 +409,7 @@ def compare(
                       "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}", lat,
                       str(r["false_events"]))  # fmt: skip
         out_console.print(t)
-    out_console.print(f"wrote {', '.join(str(f) for f in files)}")
+    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
 
 
 def _spread(x: dict, fmt: str = ".1f") -> str:
@@ -405,20 +473,71 @@ def schema() -> None:
     sys.stdout.write("\n".join(lines) + "\n")
 
 
+def _version(value: bool) -> None:
+    if value:
+        from importlib.metadata import version
+
+        print(f"drillsense {version('drillsense')}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")
+    ] = False,
+) -> None:
+    """Sensorless tissue sensing for orthopedic drills: simulate, observe, detect."""
+
+
+def _usage_error(exc: Exception) -> int:
+    """A usage error (missing argument, unknown option or command) in two plain lines."""
+    ctx = getattr(exc, "ctx", None)
+    command = ctx.command_path if ctx is not None else "drillsense"
+    message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    print(f"error: {message}", file=sys.stderr)
+    print(f"usage: {command} --help", file=sys.stderr)
+    return getattr(exc, "exit_code", 2)
+
+
+def _interrupted() -> int:
+    """One line on what an interrupt left: the files written whole, none half-written."""
+    from .io.atomic import WRITTEN
+
+    done = ", ".join(str(p) for p in WRITTEN)
+    left = f"wrote {done}; nothing else" if done else "no file"
+    print(f"interrupted: {left} was written (no partial file is left)", file=sys.stderr)
+    return 130
+
+
 def main() -> None:
     """The command line. It ends with os._exit once its output is flushed and its files are
     written: Python's own teardown of numba and LLVM adds a tenth of a second to every
     command and does nothing for the user (child processes are joined before)."""
+    from typer import Abort
+
     try:
-        app()
-        code = 0
+        from typer._click.exceptions import ClickException
+    except ImportError:  # a typer that uses click itself
+        from click.exceptions import ClickException
+    try:
+        code = app(standalone_mode=False)
+        if code == 130:  # typer turns an interrupt into exit code 130
+            code = _interrupted()
+    except ClickException as exc:
+        code = _usage_error(exc)
+    except (KeyboardInterrupt, Abort):
+        code = _interrupted()
     except SystemExit as exc:
         code = exc.code
     if code is not None and not isinstance(code, int):
         print(code, file=sys.stderr)
         code = 1
-    sys.stdout.flush()
-    sys.stderr.flush()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except BrokenPipeError:  # a reader that left early (| head) is not an error
+        pass
     os._exit(code or 0)
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ScenarioError
+from .io.atomic import atomic
 from .io.output import prepare_out_dir, write_json
 from .metrics import true_disturbance
 from .observers import measurement_noise
@@ -123,7 +124,7 @@ def write_compare(
         "observer": {k: v for k, v in vars(sc.observer).items() if k != "kind"},
     }
     write_json(files[0], {"settings": settings, "rows": rows})
-    with open(files[1], "w", newline="") as fh:
+    with atomic(files[1]) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         n = max(len(r["latency_ms"]) for r in rows)
         head = ["observer", "rise_ms", "delay_ms", "first_98_ms", "friction_lag_ms", "rms_error",
@@ -209,7 +210,7 @@ def write_sweep(out: Path, sc: Scenario, rows: list[dict], figure: bool = True) 
     files = [out / "compare.json", out / "compare.csv"]
     settings = {"scenario": sc.name, "sensors": vars(sc.sensors), "observer": vars(sc.observer)}
     write_json(files[0], {"settings": settings, "sweep": rows})
-    with open(files[1], "w", newline="") as fh:
+    with atomic(files[1]) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         stats = ("mean", "std", "min", "max")
         w.writerow(["observer", "current_noise_std", "seeds"]

@@ -213,15 +213,17 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
 @njit(cache=True, inline="always")
 def watch(dp, ds, t: float, t_hat: float, b_hat: float, thrust: float, ev, n_ev: int):
     """One detector sample on the signal it watches; an event goes into row ``n_ev`` of
-    ``ev`` (time, code, value) while there is room. Returns the new event count and the code."""
+    ``ev`` (time, code, value) while there is room; every event is counted. Returns the new
+    event count and the code."""
     signal = dp[P_SIGNAL]
     x = t_hat if signal == SIGNAL_TORQUE else (b_hat if signal == SIGNAL_FRICTION else thrust)
     code = step(dp, ds, t, x)
-    if code != 0 and n_ev < ev.shape[0]:
-        ev[n_ev, 0] = t
-        ev[n_ev, 1] = code
-        ev[n_ev, 2] = x
-        n_ev += 1
+    if code != 0:
+        if n_ev < ev.shape[0]:
+            ev[n_ev, 0] = t
+            ev[n_ev, 1] = code
+            ev[n_ev, 2] = x
+        n_ev += 1  # counted beyond the room too: the run says how many were not kept
     return n_ev, code
 
 
@@ -238,15 +240,19 @@ def _run(dp, t, x):
     return out[:n]
 
 
-def detect_offline(t: np.ndarray, x: np.ndarray, params: DetectorParams) -> list[dict]:
-    """Run the detector over a recorded estimate x(t) sample by sample (uniform t)."""
+def detect_offline(
+    t: np.ndarray, x: np.ndarray, params: DetectorParams, hand: bool = False
+) -> list[dict]:
+    """Run the detector over a recorded estimate x(t) sample by sample (uniform t); ``hand``:
+    the drill was fed by hand (``rise = "auto"`` then reads a surge as the breakthrough)."""
     t = np.ascontiguousarray(t, float)
     x = np.ascontiguousarray(x, float)
     h = float(t[1] - t[0]) if len(t) > 1 else 1.0
     dp = np.zeros(P_SIZE)
-    pack(dp, params, h)
+    pack(dp, params, h, hand)
     return events_from_array(_run(dp, t, x))
 
 
 def events_from_array(ev: np.ndarray) -> list[dict]:
+    """Rows (time, code, value) as events {"t", "kind", "value"}."""
     return [{"t": float(r[0]), "kind": EVENT_KINDS[int(r[1])], "value": float(r[2])} for r in ev]

@@ -29,6 +29,9 @@ from .tissue import Profile
 LAG_MAX_S = 0.5
 
 
+ENERGY_WARN = 1e-3  # a residual beyond this is reported: 50 us reaches 5e-5
+
+
 def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
     """First time y reaches level (y normalised so that the jump is upward), interpolated."""
     idx = np.nonzero(y >= level)[0]
@@ -49,21 +52,35 @@ def step_metrics(
     tt = t[sel] - t0
     y = (x[sel] - v0) / (v1 - v0)
     out: dict[str, Any] = {"t": t0, "from": v0, "to": v1}
+    span = f"within its segment ({t0:g} to {t_next:g} s)"
     if len(tt) < 3:
+        keys = ("rise_ms", "delay_ms", "first_98_ms", "overshoot_pct", "settling_ms")
+        out.update(dict.fromkeys(keys))
+        out["null_reasons"] = dict.fromkeys(keys, f"fewer than 3 log rows {span}")
         return out
     c10, c50, c90, c98 = (_crossing(tt, y, lv) for lv in (0.1, 0.5, 0.9, 0.98))
     out["rise_ms"] = None if c10 is None or c90 is None else 1e3 * (c90 - c10)
     out["delay_ms"] = None if c50 is None else 1e3 * c50
     out["first_98_ms"] = None if c98 is None else 1e3 * c98
+    why = {}
+    if out["rise_ms"] is None:
+        why["rise_ms"] = f"the estimate did not cross both 10 % and 90 % of the step {span}"
+    if c50 is None:
+        why["delay_ms"] = f"the estimate did not reach 50 % of the step {span}"
+    if c98 is None:
+        why["first_98_ms"] = f"the estimate did not reach 98 % of the step {span}"
     # python-control's step_info definitions (the tests check them against it), in numpy
     out["overshoot_pct"] = max(0.0, 100.0 * (float(np.max(y)) - 1.0))
     outside = np.nonzero(np.abs(y - 1.0) >= 0.02)[0]
     if len(outside) == 0:
         out["settling_ms"] = 0.0
     elif outside[-1] >= len(y) - 1:
-        out["settling_ms"] = None  # not settled within the segment
+        out["settling_ms"] = None
+        why["settling_ms"] = f"the estimate did not stay within 2 % of the step {span}"
     else:
         out["settling_ms"] = 1e3 * float(tt[outside[-1] + 1])
+    if why:
+        out["null_reasons"] = why
     return out
 
 
@@ -209,6 +226,18 @@ def compute_metrics(res: SimulationResult) -> dict:
             "max_path_mm": max((r["latency_mm"] for r in drill["transitions"]
                                 if r["latency_mm"] is not None), default=None),
         }  # fmt: skip
+    lost = res.final.get("events_not_kept", 0)
+    out["detection"]["events_not_kept"] = lost
+    out["warnings"] = [
+        f"the detector hit its limit of {len(res.events)} events: {lost} later events were "
+        "not kept (detector.threshold or drift too small for the signal's noise?)"
+    ] if lost else []  # fmt: skip
+    residual = out["energy"]["residual_rel"]
+    if abs(residual) > ENERGY_WARN:
+        out["warnings"].append(
+            f"the energy balance closes only to {residual:.2g} of the largest flow: the step is "
+            "coarse for these settings (try a smaller sim.dt)"
+        )
     steps = torque or friction
     out["summary"] = {
         "rise_ms": _mean(steps, "rise_ms"),

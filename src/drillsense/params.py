@@ -62,6 +62,14 @@ def nonnegative_int(v: Any) -> str | None:
     return None if ok else "an integer >= 0"
 
 
+def int_between(lo: int, hi: int) -> Check:
+    def check(v: Any) -> str | None:
+        ok = isinstance(v, int) and not isinstance(v, bool) and lo <= v <= hi
+        return None if ok else f"an integer in [{lo}, {hi}]"
+
+    return check
+
+
 def one_of(*choices: str) -> Check:
     def check(v: Any) -> str | None:
         return None if v in choices else "one of " + ", ".join(f'"{c}"' for c in choices)

@@ -9,6 +9,8 @@ import numpy as np
 
 from .scenario import Scenario
 
+ENERGY_FLOOR_J = 1e-9  # a run whose every energy flow is below this moved nothing
+
 
 @dataclass
 class SimulationResult:
@@ -40,10 +42,17 @@ class SimulationResult:
         return list(self.data)
 
     def energy_residual(self) -> float:
-        """(energy in - all sinks and stores) / energy in: zero for an exact energy balance."""
+        """(energy in - all sinks and stores) / the largest energy flow (the input, for a
+        motor that drives): zero for an exact energy balance."""
         e = self.energy
         out = (
             e["copper_loss_J"] + e["friction_loss_J"] + e["load_work_J"]
             + e["magnetic_change_J"] + e["kinetic_change_J"]
         )  # fmt: skip
-        return (e["electrical_in_J"] - out) / e["electrical_in_J"]
+        # relative to the largest flow, so that a run with no input (standstill) or one that
+        # gives energy back (regeneration) is measured too; below a nanojoule nothing flowed
+        # a heavy rotor's speed is held to float64's resolution, 1e-16 of it per step: its
+        # stored energy times 1e-9 is the least change the balance can see
+        floor = max(ENERGY_FLOOR_J, 1e-9 * e.get("kinetic_stored_J", 0.0))
+        scale = max(abs(v) for k, v in e.items() if k != "kinetic_stored_J")
+        return (e["electrical_in_J"] - out) / max(scale, floor)

@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from .detection import DetectorParams
 from .drilling.bit import BitParams
 from .drilling.checks import check as check_drilling
@@ -26,10 +28,11 @@ from .drilling.layers import LayerParams
 from .drilling.stop import StopParams
 from .drive import DriveParams
 from .errors import ScenarioError
+from .limits import check_limits
 from .motor import PRESETS as MOTOR_PRESETS
 from .motor import MotorParams
 from .observers.config import ObserverParams
-from .observers.stability import check_stable
+from .observers.stability import check_resolved, check_stable
 from .params import nonnegative_int, one_of, param, positive
 from .sensors import SensorsParams
 from .tissue import Profile, TissuePath
@@ -156,7 +159,7 @@ def _build_section(sec: str, cls: type, data: Any, origin: str) -> Any:
     if presets is not None:
         # the preset's values for the keys not given (the scenario's own keys win)
         name = data.get("preset", fields["preset"].default)
-        if name not in presets:
+        if not isinstance(name, str) or name not in presets:
             raise ScenarioError(
                 f"{origin}: {sec}.preset = {name!r} is not allowed; expected one of "
                 + ", ".join(f'"{p}"' for p in presets)
@@ -192,9 +195,23 @@ def _build_section(sec: str, cls: type, data: Any, origin: str) -> Any:
     return cls(**kwargs)
 
 
+def _plain(x: Any) -> Any:
+    """A deep copy with numpy scalars as Python numbers and tuples or arrays as lists, so a
+    value from numpy code means what the same number typed in TOML means."""
+    if isinstance(x, dict):
+        return {k: _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple | np.ndarray):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    return copy.deepcopy(x)
+
+
 def from_dict(raw: dict, source: str = "scenario") -> Scenario:
     """Build and validate a :class:`Scenario` from a raw (TOML-shaped) dict."""
-    raw = copy.deepcopy(raw)
+    if not isinstance(raw, dict):
+        raise ScenarioError(f"{source}: a scenario is a table of sections, got {raw!r}")
+    raw = _plain(raw)
     kwargs: dict[str, Any] = {}
     for key, value in raw.items():
         if key in TOP_KEYS:
@@ -208,6 +225,12 @@ def from_dict(raw: dict, source: str = "scenario") -> Scenario:
         elif key in LISTS:
             if not isinstance(value, list):
                 raise ScenarioError(f"{source}: {key} must be [[{key}]] tables, got {value!r}")
+            for n, item in enumerate(value):
+                if isinstance(item, dict) and "material" not in item:
+                    raise ScenarioError(
+                        f"{source}: [[{key}]] number {n + 1} has no material; expected a preset "
+                        "name or a table of its own law (drillsense schema)"
+                    )
             kwargs["layers"] = tuple(
                 _build_section(f"{key}[{n + 1}]", LISTS[key], item, source)
                 for n, item in enumerate(value)
@@ -275,8 +298,10 @@ def validate(sc: Scenario, origin: str) -> None:
         raise ScenarioError(
             f"{origin}: sim.t_end/sim.dt = {steps:.3g} steps; allowed: at most 2e10"
         )
+    check_limits(sc, origin)
     check_drilling(sc, origin)
     check_stable(sc, sc.control_dt, origin)
+    check_resolved(sc, sc.control_dt, origin)
 
 
 def _continuous_allowed(sc: Scenario, origin: str) -> None:

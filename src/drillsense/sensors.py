@@ -16,7 +16,7 @@ from numba import njit
 from .drive import COMMUTATION
 from .inverter import ramp_shape
 from .motor import electrical_torque, emf_shapes
-from .params import nonnegative, nonnegative_int, one_of, param, positive
+from .params import int_between, nonnegative, one_of, param, positive
 
 POSITIONS = ("encoder", "hall")
 
@@ -43,7 +43,7 @@ class SensorsParams:
         "encoder", "-", "angle from an encoder or from the hall sectors only", one_of(*POSITIONS)
     )
     encoder_counts: int = param(
-        0, "counts/rev", "encoder resolution (quantised angle); 0 = ideal", nonnegative_int
+        0, "counts/rev", "encoder resolution (quantised angle); 0 = ideal", int_between(0, 2**30)
     )
     speed_filter_hz: float = param(
         200.0,
@@ -53,7 +53,7 @@ class SensorsParams:
     )
 
     current_adc_bits: int = param(
-        0, "bits", "ADC resolution of the current sensing (0: not quantised)", nonnegative_int
+        0, "bits", "ADC resolution of the current sensing (0: not quantised)", int_between(0, 32)
     )
     current_range_a: float = param(10.0, "A", "the ADC's full scale, +- this", positive)
     thrust_noise_n: float = param(

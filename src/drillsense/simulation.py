@@ -6,12 +6,13 @@ import math
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
+from typing import Any
 
 import numpy as np
 
 from . import detection, kernel, motor
 from .drilling import feed
-from .errors import SimulationError
+from .errors import ScenarioError, SimulationError
 from .layout import (
     S_E_COPPER,
     S_E_FRICTION,
@@ -39,17 +40,28 @@ def n_steps_of(sc: Scenario) -> int:
     return int(round(sc.sim.t_end / sc.sim.dt))
 
 
-def _stored_energy(sc: Scenario, s: np.ndarray) -> tuple[float, float]:
-    """Magnetic and kinetic energy held by the motor in state s (J)."""
+def _stored(s: np.ndarray) -> tuple[np.ndarray, float]:
+    """The phase currents and the speed of state s: what the motor's stored energy is of."""
     ms = state_block(s, "motor")
-    i2 = ms[motor.S_I_A] ** 2 + ms[motor.S_I_B] ** 2 + ms[motor.S_I_C] ** 2
-    return 0.5 * sc.motor.L * float(i2), 0.5 * sc.inertia * ms[motor.S_OMEGA] ** 2
+    return np.array([ms[motor.S_I_A], ms[motor.S_I_B], ms[motor.S_I_C]]), float(ms[motor.S_OMEGA])
+
+
+def _stored_change(sc: Scenario, before, after) -> tuple[float, float]:
+    """Magnetic and kinetic energy gained from state ``before`` to ``after`` (J), as
+    (x1 - x0)(x1 + x0)/2: the difference of two large energies would lose the small change
+    to rounding (a heavy rotor holds 1e9 J and changes by microjoules)."""
+    (i0, w0), (i1, w1) = before, after
+    magnetic = 0.5 * sc.motor.L * float(np.sum((i1 - i0) * (i1 + i0)))
+    return magnetic, 0.5 * sc.inertia * (w1 - w0) * (w1 + w0)
 
 
 def simulate(
     sc: Scenario, progress: ProgressFn | None = None, metrics: bool = True
 ) -> SimulationResult:
-    """Simulate a scenario; returns the logged time series, events, energy and metrics."""
+    """Simulate a scenario (or a built-in's name, or a TOML file's path); returns the logged
+    time series, events, energy and metrics."""
+    sc = as_scenario(sc)
+    check_size(sc)
     ki = pack(sc)
     n_total = n_steps_of(sc)
     n_log = sc.log_steps
@@ -58,41 +70,106 @@ def simulate(
     run = state_block(ki.s, "run")
     kernel.log_row(ki.p, ki.s, 0, log)
     run[S_ROWS] = 1
-    e_mag0, e_kin0 = _stored_energy(sc, ki.s)
+    stored0 = _stored(ki.s)
     # chunks stay whole multiples of the log step so chunking never changes the result
     chunk = max(n_log, (CHUNK_STEPS // n_log) * n_log)
-    done = 0
+    done, rows_before = 0, 0
     while done < n_total:
         n = min(chunk, n_total - done)
         status = _advance(ki, n, log, ev)
         done += n
         if status == kernel.STATUS_NONFINITE:
             _raise_nonfinite(ki.s)
+        check_resolved(sc, log, rows_before, int(run[S_ROWS]))
+        rows_before = int(run[S_ROWS])
         if status == kernel.STATUS_FINISHED:  # the stop's run_after has passed
             break
         if progress is not None:
             progress(done * sc.sim.dt, sc.sim.t_end)
     rows = int(run[S_ROWS])
     data = {name: log[:rows, j].copy() for j, name in enumerate(kernel.COLUMNS)}
-    events = detection.events_from_array(ev[: int(run[S_EVENTS])])
-    e_mag1, e_kin1 = _stored_energy(sc, ki.s)
+    n_events = int(run[S_EVENTS])
+    events = detection.events_from_array(ev[: min(n_events, kernel.MAX_EVENTS)])
+    e_mag, e_kin = _stored_change(sc, stored0, _stored(ki.s))
+    ms_end = state_block(ki.s, "motor")
     energy = {
         "electrical_in_J": float(run[S_E_IN]),
         "copper_loss_J": float(run[S_E_COPPER]),
         "friction_loss_J": float(run[S_E_FRICTION]),
         "load_work_J": float(run[S_E_LOAD]),
-        "magnetic_change_J": e_mag1 - e_mag0,
-        "kinetic_change_J": float(e_kin1 - e_kin0),
+        "magnetic_change_J": e_mag,
+        "kinetic_change_J": e_kin,
+        "kinetic_stored_J": 0.5
+        * sc.inertia
+        * max(stored0[1] ** 2, float(ms_end[motor.S_OMEGA]) ** 2),
     }
     fs = state_block(ki.s, "feed")
     final = {
         "z_max": float(fs[feed.S_Z_MAX]),
         "stop_t": float(fs[feed.S_STOP_AT]) if fs[feed.S_STOP_AT] < feed.NEVER else None,
     }
+    final["events_not_kept"] = max(0, n_events - kernel.MAX_EVENTS)
     res = SimulationResult(scenario=sc, data=data, events=events, energy=energy, final=final)
     if metrics:
         res.metrics = compute_metrics(res)
     return res
+
+
+MAX_SECTOR_PER_STEP = math.pi / 6  # half a hall sector: the step's split finds one edge
+
+
+def check_resolved(sc: Scenario, log: np.ndarray, first: int, last: int) -> None:
+    """Stop a run whose rotor turns too far in one step for the step to be valid (a load
+    that drives the motor far beyond its speed), with the time, the speed and the remedy."""
+    if last <= first:
+        return
+    rate = np.abs(log[first:last, kernel.C_OMEGA]) * sc.motor.pole_pairs
+    over = np.nonzero(rate * sc.sim.dt > MAX_SECTOR_PER_STEP)[0]
+    if len(over):
+        k = int(over[0])
+        t, rpm = log[first + k, kernel.C_T], log[first + k, kernel.C_OMEGA] * 30.0 / math.pi
+        raise SimulationError(
+            f"the run left the step's range at t = {t:.4g} s: at {rpm:.4g} rpm the rotor turns "
+            f"{rate[k] * sc.sim.dt:.3g} electrical rad per step, more than pi/6 (a load that "
+            "drives the motor beyond what the drive can hold); allowed: "
+            f"sim.dt <= {MAX_SECTOR_PER_STEP / rate[k]:.3g} s at that speed, or a smaller load"
+        )
+
+
+def as_scenario(sc: Any) -> Scenario:
+    """The Scenario itself; anything else is refused naming the argument (``drillsense.
+    simulate``, the front door, also takes a built-in's name or a TOML path)."""
+    if isinstance(sc, Scenario):
+        return sc
+    raise ScenarioError(
+        f"simulate: scenario = {sc!r}; expected a Scenario (load_scenario(name) makes one; "
+        "drillsense.simulate also takes a name or a path)"
+    )
+
+
+MEMORY_SHARE = 0.5  # of this machine's memory, for one run's log
+
+
+def log_bytes(sc: Scenario) -> int:
+    """The memory the run's log takes (float64, every column)."""
+    return (n_steps_of(sc) // sc.log_steps + 1) * kernel.N_COLS * 8
+
+
+def check_size(sc: Scenario) -> None:
+    """Refuse, before allocating it, a log that would not fit in this machine's memory."""
+    need = log_bytes(sc)
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        have = 8 << 30
+    if need > MEMORY_SHARE * have:
+        rows = n_steps_of(sc) // sc.log_steps + 1
+        raise ScenarioError(
+            f"{sc.name}: the log would take {need / 2**30:.3g} GiB ({rows:.3g} rows of "
+            f"sim.log_dt = {sc.sim.log_dt:g} s over sim.t_end = {sc.sim.t_end:g} s), more than "
+            f"half this machine's {have / 2**30:.3g} GiB; allowed: a larger sim.log_dt or a "
+            "shorter sim.t_end"
+        )
 
 
 def _advance(ki: KernelInputs, n: int, log: np.ndarray, ev: np.ndarray) -> int:
@@ -130,6 +207,7 @@ def simulate_many(
     without copying scenarios into other processes. ``done(finished, total)`` is called as
     runs finish. Results come back in the order of ``scenarios``.
     """
+    scenarios = [as_scenario(sc) for sc in scenarios]
     workers = workers or os.cpu_count() or 1
     total = len(scenarios)
     results: list[SimulationResult | None] = [None] * total

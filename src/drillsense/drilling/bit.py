@@ -20,14 +20,16 @@ from dataclasses import dataclass
 
 from numba import njit
 
-from ..params import between, nonnegative, param, positive, positive_int
+from ..params import between, nonnegative, param, positive_int
 
 
 @dataclass(frozen=True)
 class BitParams:
     """The twist drill."""
 
-    diameter_mm: float = param(3.2, "mm", "bit diameter D", positive)
+    diameter_mm: float = param(
+        3.2, "mm", "bit diameter D (surgical bits: 1-12 mm)", between(0.1, 50.0)
+    )
     point_angle_deg: float = param(
         118.0, "deg", "point angle (118: general purpose)", between(60, 179)
     )

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from ..errors import ScenarioError
 
+MAX_PATH_MM = 1000.0  # a metre of tissue: far beyond any bone, well within memory
+
 
 def check(sc, origin: str) -> None:
     """Refuse drilling settings that cannot work together, with one line naming the fields."""
@@ -28,6 +30,16 @@ def check(sc, origin: str) -> None:
             f'feed.mode = "{f.mode}" with no [[layer]] table',
             "at least one layer along the drill's axis",
         )
+    from .layers import bounds
+
+    path_mm = 1e3 * bounds(layers)[-1][1] + abs(f.start_mm)
+    if path_mm > MAX_PATH_MM:
+        _refuse(origin, f"a path of {path_mm:.4g} mm (the layers and feed.start_mm)",
+                f"at most {MAX_PATH_MM:g} mm (the bone's field is sampled every 20 um)",
+                )  # fmt: skip
+    if sc.stop.at_depth_mm > 0 and sc.stop.action == "none":
+        _refuse(origin, f'stop.at_depth_mm = {sc.stop.at_depth_mm:g} with stop.action = "none"',
+                'a stop.action ("brake" or "retract") for the depth gauge to act by')  # fmt: skip
     exponents = {layer.law().feed_exponent for layer in layers}
     if len(exponents) > 1:
         _refuse(

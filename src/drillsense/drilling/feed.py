@@ -37,7 +37,9 @@ from .stop import ACTIONS
 
 MODES = ("none", "robot", "hand")
 MODE_NONE, MODE_ROBOT, MODE_HAND = range(3)
-STALL_RAD_S = 1.0  # a bit turning slower than this (at the bit) no longer cuts bone
+# a bit turning slower than this (at the bit, 10 rpm: a hundredth of a drilling speed) no
+# longer cuts bone; a braked bit passes it within milliseconds, so its value moves no figure
+STALL_RAD_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -88,7 +90,7 @@ def _hand_velocity(A: float, B: float, C: float, a: float) -> float:
         return C / A
     inv_a = 1.0 / a
     w = min(C / B, (C / A) ** a)  # both terms are positive: w is below either alone
-    for _ in range(30):
+    for _ in range(30):  # quadratic convergence from above: 5-8 iterations in practice
         v = w**inv_a
         g = A * v + B * w - C
         dg = A * inv_a * v / w + B
@@ -96,7 +98,7 @@ def _hand_velocity(A: float, B: float, C: float, a: float) -> float:
         w -= step
         if w <= 0.0:
             return 0.0
-        if abs(step) <= 1e-13 * w:
+        if abs(step) <= 1e-13 * w:  # a thousand times float64's resolution
             break
     return w**inv_a
 
@@ -213,7 +215,9 @@ def pack(block, state, sc) -> None:
 
 
 def field_start(sc) -> float:
-    """Where the strength field begins (m): a tip's length above the start."""
+    """Where the strength field begins (m): two tips' lengths above the start (the lip's mid
+    depth, where the field is read, lies up to a tip's length behind the tip; the second is
+    margin)."""
     return 1e-3 * sc.feed.start_mm - 2.0 * sc.bit.tip_length
 
 
@@ -223,7 +227,9 @@ def tables(sc) -> tuple:
             for layer, (top, bottom) in zip(sc.layers, bounds(sc.layers), strict=True)]  # fmt: skip
     table = np.array(rows) if rows else np.zeros((0, L_COLS))
     depth = bounds(sc.layers)[-1][1] if sc.layers else 0.0
-    end = max(depth, 1e-3 * sc.feed.start_mm) + 0.05  # and 50 mm beyond
+    # and 50 mm beyond the last layer: a hand's lunge (at most push / stiffness, 10 mm by
+    # default) stays inside it, so the field is never read past its end
+    end = max(depth, 1e-3 * sc.feed.start_mm) + 0.05
     z0 = field_start(sc)
     return table, strength_field(sc.bone, z0, end, stream_seed(sc.sim.seed, STREAM_FIELD))
 

@@ -58,4 +58,6 @@ def strength_field(bone: BoneParams, z0: float, z1: float, seed: int) -> np.ndar
         g[:, k] = rho * g[:, k - 1] + scale * xi[:, k]
     c = bone.torque_thrust_correlation
     thrust = c * g[0] + math.sqrt(1.0 - c * c) * g[1]
+    # 0.2: a Gaussian factor can go negative (a cutting force that pushes), which no bone
+    # does; at the default 10 % it is 8 standard deviations away and never met
     return np.maximum(1.0 + bone.strength_std * np.stack([g[0], thrust]), 0.2)

@@ -9,14 +9,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..params import between, nonnegative, param, positive
+from ..params import between, nonnegative, param
 
 
 @dataclass(frozen=True)
 class GearboxParams:
     """Gearbox, bit and chuck (ratio 1, no loss: the paper's direct drive)."""
 
-    ratio: float = param(1.0, "-", "motor speed over bit speed", positive)
+    ratio: float = param(
+        1.0, "-", "motor speed over bit speed (drills: about 1-20)", between(0.1, 1000.0)
+    )
     efficiency: float = param(
         1.0, "-", "power at the bit over power into the gearbox", between(0.05, 1.0)
     )

@@ -25,8 +25,11 @@ def material_check(v: Any) -> str | None:
     allowed = f"a preset ({', '.join(MATERIALS)}) or a table with torque_nmm and thrust_n"
     if isinstance(v, str):
         return None if v in MATERIALS else allowed
-    if not isinstance(v, dict) or not {"torque_nmm", "thrust_n"} <= set(v):
+    if not isinstance(v, dict):
         return allowed
+    missing = [k for k in ("torque_nmm", "thrust_n") if k not in v]
+    if missing:
+        return f"{allowed}; this table has no {' and no '.join(missing)}"
     for key, value in v.items():
         if key not in _MATERIAL_KEYS:
             return f"{allowed}; unknown key '{key}' (allowed: {', '.join(_MATERIAL_KEYS)})"
@@ -55,6 +58,7 @@ class LayerParams:
     thickness_mm: float = param(7.0, "mm", "thickness along the drill's axis", positive)
 
     def law(self) -> Material:
+        """The layer's cutting law: its preset, or a Material from its own table."""
         if isinstance(self.material, str):
             return MATERIALS[self.material]
         given = {k: (float(v) if isinstance(v, int) else v) for k, v in self.material.items()}

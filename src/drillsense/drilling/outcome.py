@@ -19,6 +19,8 @@ import numpy as np
 
 from .layers import far_cortex, transitions
 
+# an event may precede its transition by this much depth and still match it: the tip's depth
+# is logged at sim.log_dt (1 ms: 1 um at 1 mm/s; a hand's lunge moves 50 um in under a ms)
 EARLY_MM = 0.05
 
 
@@ -50,6 +52,8 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
         row: dict[str, Any] = {"kind": kind, "depth_mm": 1e3 * z, "t_true": t_true,
                                "t_event": None, "latency_ms": None, "latency_mm": None,
                                "path_mm": None}  # fmt: skip
+        # path_mm is latency_mm under the name a time-profile scenario's row uses (its
+        # latency times the feed), so the tables and compare read one key for both
         for j, ev in enumerate(events):
             if used[j] or ev["kind"] != kind or t_true is None:
                 continue

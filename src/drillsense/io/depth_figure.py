@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from .figures import EVENT_COLOURS
+from .figures import EVENT_COLOURS, save
 
 LAYER_COLOURS = {"cortical": "#e8d9b5", "cancellous": "#f3ecd9", "soft": "#f7e1e1"}
 
@@ -66,7 +66,7 @@ def depth_figure(res: Any, path: Path) -> Path:
     axes[0].legend(loc="upper right", fontsize=8)
     _zoom(axes[3], res, z, layers, events, stop, exit_mm, plunge, sc.bit.tip_length)
     fig.subplots_adjust(left=0.08, right=0.92, top=0.96, bottom=0.05, hspace=0.35)
-    fig.savefig(path, dpi=100, pil_kwargs={"compress_level": 1})
+    save(fig, path)
     return path
 
 

@@ -41,6 +41,14 @@ class Plot:
         return cls(sc.name, {**res.data, **extra}, list(res.events), list(sc.tissue.t))
 
 
+def save(fig, path: Path) -> None:
+    """A PNG written whole or not at all (PNG at compression 1: 3x faster to encode)."""
+    from .atomic import atomic
+
+    with atomic(Path(path)) as tmp:
+        fig.savefig(tmp, dpi=100, pil_kwargs={"compress_level": 1})
+
+
 def warm_up(target) -> None:
     """Draw a tiny figure with text into ``target``: loads fonts and the renderer."""
     fig = Figure(figsize=(1, 1))
@@ -91,7 +99,7 @@ def disturbance_figure(res: Plot, path: Path, quantity: str, title: str) -> Path
     axes[2].grid(alpha=0.3)
     # fixed margins: tight_layout draws the figure a second time, most of its cost
     fig.subplots_adjust(left=0.09, right=0.98, top=0.95, bottom=0.07, hspace=0.1)
-    fig.savefig(path, dpi=100, pil_kwargs={"compress_level": 1})  # 3x faster to encode
+    save(fig, path)
     return path
 
 
@@ -137,7 +145,7 @@ def compare_figure(runs: list[Plot], names: list[str], path: Path) -> Path:
     axes[1].set_xlim(t0 - 0.05, t0 + 0.35)
     axes[1].set_xlabel("time (s); lower panel: the first transition")
     fig.subplots_adjust(left=0.09, right=0.98, top=0.95, bottom=0.08, hspace=0.2)
-    fig.savefig(path, dpi=100, pil_kwargs={"compress_level": 1})  # 3x faster to encode
+    save(fig, path)
     return path
 
 
@@ -161,5 +169,5 @@ def sweep_figure(rows: list[dict], path: Path) -> Path:
         ax.legend(fontsize=8)
     fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.1, wspace=0.3)
     fig.suptitle("observers over the current-sensor noise (mean, one std over the seeds)")
-    fig.savefig(path, dpi=100, pil_kwargs={"compress_level": 1})
+    save(fig, path)
     return path

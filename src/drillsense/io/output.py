@@ -11,14 +11,17 @@ import numpy as np
 
 from ..errors import DrillsenseError
 from ..result import SimulationResult
+from .atomic import check_writable, folder_lock, write_text
 from .toml_text import to_toml
 
 
 def prepare_out_dir(out: Path) -> Path:
-    """Create the output folder; refuse a path that is an existing file."""
-    if out.exists() and not out.is_dir():
-        raise DrillsenseError(f"--out {out}: exists and is not a directory")
-    out.mkdir(parents=True, exist_ok=True)
+    """Create the output folder; refuse a path that cannot be one."""
+    out = check_writable(out, "--out")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DrillsenseError(f"--out {out}: {exc.strerror}") from None
     return out
 
 
@@ -36,7 +39,7 @@ def _clean(x: Any) -> Any:
 
 
 def write_json(path: Path, obj: Any) -> None:
-    path.write_text(json.dumps(_clean(obj), indent=2) + "\n")
+    write_text(path, json.dumps(_clean(obj), indent=2) + "\n")
 
 
 def write_timeseries(path: Path, res: SimulationResult) -> None:
@@ -45,7 +48,7 @@ def write_timeseries(path: Path, res: SimulationResult) -> None:
     table = np.column_stack([res[n] for n in names])
     row = ",".join(["%.9g"] * len(names)) + "\n"  # np.savetxt's format, a quarter faster
     text = ",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist())
-    path.write_text(text)
+    write_text(path, text)
 
 
 def read_timeseries(path: Path) -> dict[str, np.ndarray]:
@@ -65,12 +68,13 @@ def write_run(out: Path, res: SimulationResult, figure: bool = True) -> list[Pat
         out / "events.json",
         out / "scenario.toml",
     ]
-    write_timeseries(files[0], res)
-    write_json(files[1], res.metrics)
-    write_json(files[2], res.events)
-    files[3].write_text(to_toml(res.scenario))
-    if figure:
-        from .figures import run_figure
+    with folder_lock(out):
+        write_timeseries(files[0], res)
+        write_json(files[1], res.metrics)
+        write_json(files[2], res.events)
+        write_text(files[3], to_toml(res.scenario))
+        if figure:
+            from .figures import run_figure
 
-        files.append(run_figure(res, out / "run.png"))
+            files.append(run_figure(res, out / "run.png"))
     return files

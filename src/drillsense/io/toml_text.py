@@ -26,7 +26,18 @@ def builtin_text(name: str) -> str:
 
 
 def load_scenario(source: str | Path, overrides: list[str] | None = None) -> Scenario:
-    """Load a built-in scenario by name or a TOML file, then apply ``section.key=value`` sets."""
+    """Load a built-in scenario by name or a TOML file, then apply ``section.key=value`` sets
+    (a list of them, or one as a string)."""
+    if not isinstance(source, str | Path):
+        raise ScenarioError(f"load_scenario: source = {source!r}; expected a name or a path")
+    if isinstance(overrides, str):
+        overrides = [overrides]
+    elif overrides is not None and not (
+        isinstance(overrides, list | tuple) and all(isinstance(o, str) for o in overrides)
+    ):
+        raise ScenarioError(
+            f"load_scenario: overrides = {overrides!r}; expected a list of 'section.key=value'"
+        )
     src = str(source)
     if src in builtin_names():
         text, origin = builtin_text(src), src
@@ -66,7 +77,10 @@ def apply_override(raw: dict, item: str) -> None:
     key, sep, value = item.partition("=")
     sec, dot, name = key.strip().partition(".")
     if not sep or not dot or not name:
-        raise ScenarioError(f"--set '{item}': expected section.key=value, e.g. motor.R=3.0")
+        raise ScenarioError(
+            f"--set '{item}': expected section.key=value, e.g. motor.R=3.0 "
+            "(a layer: layer.N.key=value, N from 1, e.g. layer.2.thickness_mm=6)"
+        )
     if sec in LISTS:
         _override_layer(raw, key.strip(), sec, name, value)
         return

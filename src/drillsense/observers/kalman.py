@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from ..errors import ScenarioError
 from .estimates import nominal
 from .kind import state_space_kind
 from .statespace import zoh
@@ -48,8 +49,21 @@ def gain(J_n: float, B_n: float, h: float, q: float, r: float, torque_noise: flo
     A, _, G, C = model(J_n, B_n, h)
     Q = process_covariance(G, h, q, torque_noise)
     R = np.array([[r]])
-    P = solve_discrete_are(A.T, C.T, Q, R)
-    return A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+    try:
+        P = solve_discrete_are(A.T, C.T, Q, R)
+        L = A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise ScenarioError(
+            f"observer kalman: no steady-state gain for J_nominal = {J_n:g}, B_nominal = "
+            f"{B_n:g}, process_noise = {q:g}, measurement noise {r:g} at h = {h:g} s "
+            f"({exc}); allowed: settings whose Riccati equation has a finite solution"
+        ) from None
+    if not np.all(np.isfinite(L)):
+        raise ScenarioError(
+            f"observer kalman: the gain for process_noise = {q:g} is not finite; allowed: "
+            "settings whose Riccati equation has a finite solution"
+        )
+    return L
 
 
 def discrete(J_n: float, B_n: float, h: float, q: float, r: float, torque_noise: float):

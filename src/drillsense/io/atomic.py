@@ -1,0 +1,91 @@
+"""Files written whole or not at all, folders checked before the work, one writer at a time.
+
+Every result file is written under a temporary name in its own folder and renamed into place
+(``os.replace`` is atomic on POSIX), so an interrupt leaves the complete file or none. The
+names written so far are kept in :data:`WRITTEN`, for the command line to say what an
+interrupt left. Two commands writing into one folder take turns (:func:`folder_lock`), so
+their files do not interleave.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from ..errors import DrillsenseError
+
+WRITTEN: list[Path] = []
+LOCK_NAME = ".drillsense.lock"
+
+
+def check_writable(target: str | Path, option: str, folder: bool = True) -> Path:
+    """Refuse, before any work, an output that cannot be written: an empty name, a folder that
+    is a file, a path inside a file, a place where a file cannot be created. The check writes
+    and removes a probe file (and any folder it had to create), so nothing is left."""
+    text = str(target)
+    if not text.strip():
+        raise DrillsenseError(f"{option} '{text}': empty; allowed: a path")
+    path = Path(text)
+    if folder and path.exists() and not path.is_dir():
+        raise DrillsenseError(f"{option} {path}: exists and is not a folder; allowed: a folder")
+    if not folder and path.is_dir():
+        raise DrillsenseError(f"{option} {path}: is a folder; allowed: a file name")
+    if not folder and not path.parent.is_dir():
+        raise DrillsenseError(f"{option} {path}: the folder {path.parent} does not exist")
+    probe = path if folder else path.parent
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise DrillsenseError(f"{option} {path}: {probe} is a file, not a folder")
+    _probe_write(path if folder else path.parent, option, path)
+    return path
+
+
+def _probe_write(folder: Path, option: str, path: Path) -> None:
+    created = []
+    try:
+        for d in reversed([folder, *folder.parents]):
+            if not d.exists():
+                d.mkdir()
+                created.append(d)
+        probe = folder / f".drillsense-probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise DrillsenseError(f"{option} {path}: cannot write there ({exc.strerror})") from None
+    finally:
+        for d in reversed(created):
+            with contextlib.suppress(OSError):
+                d.rmdir()
+
+
+@contextlib.contextmanager
+def atomic(path: Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` (same suffix) that becomes ``path`` on success."""
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+        WRITTEN.append(path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def write_text(path: Path, text: str) -> None:
+    with atomic(path) as tmp:
+        tmp.write_text(text)
+
+
+@contextlib.contextmanager
+def folder_lock(folder: Path) -> Iterator[None]:
+    """Hold the folder's lock while a command writes its set of files."""
+    with open(folder / LOCK_NAME, "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)

@@ -1,0 +1,241 @@
+"""Every input answered (issue 10): one test per class of fault, through the command line
+where the promise is the command line's."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import drillsense
+from drillsense import ScenarioError, load_scenario, simulate
+
+from .conftest import cli
+
+SHORT = ["--set", "sim.t_end=0.05", "--set", "tissue.t=[]", "--set", "tissue.kind=[]"]
+
+
+def one_line_refusal(r: subprocess.CompletedProcess, *words: str) -> str:
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in r.stderr, r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
+
+
+# 1. text that reaches the console is text
+def test_markup_in_names_values_and_paths_is_printed_as_it_is(tmp_path):
+    text = load_scenario("paper-torque")
+    bad = tmp_path / "m.toml"
+    shown = cli("show", "paper-torque").stdout.replace(
+        'name = "paper-torque"', 'name = "[bold]x[/x]"'
+    )
+    bad.write_text(shown)
+    out = tmp_path / "[red]o[/y]"
+    r = cli("run", str(bad), "--no-figure", "--out", str(out), *SHORT)
+    assert r.returncode == 0, r.stderr
+    assert "[/y]" in r.stdout and (out / "scenario.toml").exists()
+    assert load_scenario(str(out / "scenario.toml")).name == "[bold]x[/x]"
+    one_line_refusal(cli("run", "paper-torque", "--set", "motor.RR=1"), "[motor]", "RR")
+    one_line_refusal(cli("run", "paper-torque", "--set", "motor.R=[/x]"), "[/x]")
+    assert text.name == "paper-torque"
+
+
+def test_control_characters_in_a_name_are_refused(tmp_path):
+    bad = tmp_path / "c.toml"
+    bad.write_text(cli("show", "paper-torque").stdout.replace(
+        'name = "paper-torque"', 'name = "a\\u0007b\\nc"'))  # fmt: skip
+    one_line_refusal(cli("run", str(bad), "--no-figure", "--out", str(tmp_path / "o")), "name")
+
+
+# 2. physics at the edges: refused or right
+@pytest.mark.parametrize(
+    "sets, words",
+    [
+        (["drive.speed_ref_rpm=1e6"], ("speed_ref_rpm", "v_dc/k_e")),
+        (["drive.mode=voltage", "drive.v_open=500"], ("v_open", "bus")),
+        (["load.value=[-50, -50, -50, -50, -50, -50, -50, -50, -50]", "sim.t_end=0.5"],
+         ("step's range", "sim.dt")),
+    ],
+)  # fmt: skip
+def test_settings_no_drive_can_follow_are_refused(sets, words, tmp_path):
+    args = ["run", "paper-torque", "--no-figure", "--out", str(tmp_path / "o")]
+    for s in sets:
+        args += ["--set", s]
+    one_line_refusal(cli(*args), *words)
+    assert not (tmp_path / "o").exists()
+
+
+def test_standstill_and_an_absurd_inductance_run_with_a_closed_balance():
+    for sets in (["drive.speed_ref_rpm=0", "sim.start=rest"], ["motor.L=1e300"]):
+        res = simulate(load_scenario("paper-torque", sets + ["sim.t_end=0.2", "tissue.t=[]",
+                                                             "tissue.kind=[]"]))  # fmt: skip
+        assert np.isfinite(res.energy_residual()) and abs(res.energy_residual()) < 1e-3
+
+
+def test_reverse_rotation_and_regeneration_close_the_energy_balance():
+    reverse = simulate(load_scenario("paper-torque", ["drive.speed_ref_rpm=-1000"]))
+    assert reverse.omega[-1] < 0 and abs(reverse.energy_residual()) < 2e-4
+    # a load that drives the motor: the speed loop brakes and the bus takes energy back
+    regen = simulate(load_scenario("paper-torque", ["load.t=[0]", "load.value=[-1.0]",
+                                                    "tissue.t=[]", "tissue.kind=[]",
+                                                    "sim.t_end=1"]))  # fmt: skip
+    assert regen.energy["electrical_in_J"] < 0
+    assert abs(regen.energy_residual()) < 2e-4
+
+
+@pytest.mark.parametrize(
+    "sets",
+    [
+        ["drive.speed_ref_rpm=-1000", "sim.t_end=0.5"],  # reverse
+        ["load.value=[-12.0]", "sim.t_end=0.3"],  # driven to an EMF above the bus: diodes clamp
+        ["drive.mode=voltage", "drive.v_open=-120", "sim.start=rest", "sim.t_end=0.5"],
+        ['drive.pwm="switching"', "sim.dt=2.5e-6", "sim.t_end=0.2"],
+    ],
+)
+def test_the_inverter_never_applies_more_than_its_bus(sets):
+    # between two terminals the voltage is bounded by the rails whatever the EMF
+    base = ["load.t=[0]", "load.value=[0.0]", "tissue.t=[]", "tissue.kind=[]"]
+    res = simulate(load_scenario("paper-torque", base + sets))
+    v = [res["v_a"], res["v_b"], res["v_c"]]
+    line = max(np.abs(v[0] - v[1]).max(), np.abs(v[1] - v[2]).max(), np.abs(v[2] - v[0]).max())
+    assert line <= res.scenario.drive.v_dc * (1 + 1e-9)
+    assert abs(res.energy_residual()) < 3e-4
+
+
+# 3. observer and detector settings that cannot work
+@pytest.mark.parametrize(
+    "sets, words",
+    [
+        (["observer.kind=dob", "observer.cutoff_hz=1e9"], ("resolves", "2000 Hz")),
+        (["observer.kind=eso", "observer.bandwidth_hz=5e4"], ("resolves",)),
+        (["tissue.t=[3, 1, 2, 4]"], ("tissue.t", "non-decreasing")),
+        (["sim.seed=9007199254740993"], ("sim.seed", "2**53")),
+        (["sensors.current_adc_bits=1024"], ("current_adc_bits",)),
+    ],
+)
+def test_observer_and_detector_settings_that_cannot_work_are_refused(sets, words):
+    args = ["run", "paper-torque", "--no-figure"]
+    for s in sets:
+        args += ["--set", s]
+    one_line_refusal(cli(*args), *words)
+
+
+def test_a_detector_at_its_event_limit_says_so(tmp_path):
+    r = cli("run", "paper-torque", "--no-figure", "--out", str(tmp_path), "--set",
+            "detector.kind=level", "--set", "detector.threshold=1e-9", "--set",
+            "detector.hold_s=0", "--set", "sim.t_end=1")  # fmt: skip
+    assert r.returncode == 0 and "warning: the detector hit its limit" in r.stderr
+    import json
+
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["detection"]["events_not_kept"] > 0 and m["warnings"]
+
+
+def test_accepted_settings_never_crash_the_metrics():
+    for sets in (["sensors.encoder_counts=3"], ["observer.kind=eso", "observer.bandwidth_hz=0.5"],
+                 ["observer.kind=kalman", "observer.process_noise=1e-7",
+                  "sensors.current_noise_std=0.1"]):  # fmt: skip
+        res = simulate(load_scenario("paper-torque", sets + ["sim.t_end=2.5"]))
+        assert "summary" in res.metrics
+
+
+# 4. size before work
+def test_a_log_larger_than_memory_is_refused_before_anything_is_allocated():
+    t0 = time.perf_counter()
+    r = cli("run", "paper-torque", "--set", "sim.log_dt=5e-5", "--set", "sim.t_end=1e6")
+    one_line_refusal(r, "GiB", "sim.log_dt", "sim.t_end")
+    assert time.perf_counter() - t0 < 30
+
+
+# 5. output faults before the run, atomic files, interrupts
+def test_output_faults_are_refused_before_the_run(tmp_path):
+    a_file = tmp_path / "f"
+    a_file.write_text("keep")
+    for out in (str(a_file), str(a_file / "inside"), ""):
+        one_line_refusal(cli("run", "paper-torque", "--out", out), "--out")
+    one_line_refusal(cli("tune", "kalman", "--bandwidth", "5", "--write",
+                         str(tmp_path / "missing" / "x.toml")), "--write")  # fmt: skip
+    one_line_refusal(cli("tune", "kalman", "--bandwidth", "5", "--write", str(tmp_path)),
+                     "--write")  # fmt: skip
+    assert a_file.read_text() == "keep"
+
+
+def test_an_interrupt_leaves_whole_files_and_says_what_was_written(tmp_path):
+    exe = Path(sys.executable).with_name("drillsense")
+    out = tmp_path / "o"
+    p = subprocess.Popen([str(exe), "run", "paper-torque", "--no-figure", "--out", str(out),
+                          "--set", "sim.t_end=300", "--set", "sim.dt=1e-6"],
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    time.sleep(3.0)
+    assert p.poll() is None  # 3e8 steps: still running
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("interrupted:"), err
+    assert not list(tmp_path.rglob("*.tmp*"))
+
+
+# 6. conventions
+def test_version_and_python_m():
+    from drillsense import __version__
+
+    assert cli("--version").stdout.strip() == f"drillsense {__version__}"
+    r = subprocess.run([sys.executable, "-m", "drillsense", "--version"], capture_output=True,
+                       text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 0 and __version__ in r.stdout
+
+
+@pytest.mark.parametrize("args", [("run",), ("run", "paper-torque", "--bogus"), ("frobnicate",)])
+def test_usage_errors_are_two_plain_lines(args):
+    r = cli(*args)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) <= 2 and lines[0].startswith("error:"), r.stderr
+    assert "╭" not in r.stderr and "Usage:" not in r.stderr
+
+
+# 7. the library says the same
+def test_the_library_takes_names_strings_and_numpy_values():
+    res = drillsense.simulate("paper-torque", metrics=False)
+    assert len(res.t) > 1
+    assert load_scenario("paper-torque", "motor.R=3").motor.R == 3.0
+    sc = load_scenario("paper-torque").replace(motor__poles=np.int64(6), load__t=(0.0, 1.0),
+                                               load__value=np.array([0.0, 1.0]))  # fmt: skip
+    assert sc.motor.poles == 6 and sc.load.t == [0.0, 1.0]
+    for bad in (lambda: drillsense.simulation.simulate("paper-torque"),
+                lambda: load_scenario(3), lambda: load_scenario("paper-torque", [1]),
+                lambda: drillsense.simulate(3.5)):  # fmt: skip
+        with pytest.raises(ScenarioError):
+            bad()
+
+
+def test_two_writers_into_one_folder_take_turns(tmp_path):
+    import threading
+
+    from drillsense.io.atomic import folder_lock
+    from drillsense.io.output import write_run
+
+    res = simulate(load_scenario("paper-torque", ["sim.t_end=0.05", "tissue.t=[]",
+                                                  "tissue.kind=[]"]), metrics=True)  # fmt: skip
+    held = threading.Event()
+
+    def hold():
+        with folder_lock(tmp_path):
+            held.set()
+            time.sleep(1.0)
+
+    other = threading.Thread(target=hold)
+    other.start()
+    held.wait()
+    t0 = time.perf_counter()
+    write_run(tmp_path, res, figure=False)  # waits for the other writer's lock
+    assert time.perf_counter() - t0 > 0.8
+    other.join()
+    assert (tmp_path / "metrics.json").exists() and not list(tmp_path.glob(".*.tmp*"))
