@@ -22,15 +22,16 @@ LAYERS = [
         "observers",
         "drilling",
         "limits",
+        "logformat",
     ],
     ["scenario"],
     ["layout"],
     ["kernel"],
     ["result"],
     ["metrics"],
-    ["simulation"],
+    ["simulation", "streaming"],
     ["io"],
-    ["reproduce", "linear_column", "compare", "bench"],
+    ["reproduce", "linear_column", "compare", "bench", "observe", "export_c"],
     ["cli", "__main__", "__init__"],
 ]
 RANK = {name: k for k, layer in enumerate(LAYERS) for name in layer}

@@ -85,6 +85,8 @@ def _toml(value) -> str:
 @given(overrides())
 def test_every_key_either_runs_right_or_is_refused_in_one_line(drawn):
     base, sets = drawn
+    if os.environ.get("DRILLSENSE_SWEEP_SHOW"):
+        print(base, sets, flush=True)
     items = [f"{k}={_toml(v)}" for k, v in sets]
     if not any(k == "sim.t_end" for k, _ in sets):
         items.append("sim.t_end=0.05")

@@ -250,6 +250,93 @@ def run(
 
 
 @app.command()
+def observe(
+    log: Annotated[str, typer.Argument(help="A recorded log: CSV (header row) or Parquet.")],
+    scenario: Annotated[
+        str, typer.Option(help="Scenario with the motor, observer, detector and [log] map.")
+    ] = "paper-torque",
+    set_: SetOpt = None,
+    out: Annotated[str, typer.Option(help="Output folder.")] = "results/observe",
+    no_figure: NoFigureOpt = False,
+) -> None:
+    """Run the scenario's observer and detector over a recorded log; write estimates.csv,
+    events.json, metrics.json and a figure."""
+    out_dir = _out_dir(out)
+
+    def job():
+        from .io.output import write_estimates
+        from .io.toml_text import load_scenario
+        from .observe import observe_log
+
+        sc = load_scenario(scenario, set_ or [])
+        with err_console.status("observing"):
+            obs = observe_log(log, sc)
+        return obs, write_estimates(out_dir, obs, sc, figure=not no_figure)
+
+    obs, files = _guard(lambda: _locked(out_dir, job))
+    m = obs.metrics["log"]
+    out_console.print(
+        escape(f"{m['samples']} samples at {m['rate_hz']:g} Hz, angle offset "
+               f"{m['offset_deg']:g} deg, {len(m['gaps'])} gaps; {len(obs.events)} events"),
+        highlight=False,
+    )  # fmt: skip
+    for e in obs.events:
+        out_console.print(escape(f"  {e['t']:.4f} s  {e['kind']}"), highlight=False)
+    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
+
+
+@app.command()
+def export(
+    run_dir: Annotated[str, typer.Argument(help="A folder written by drillsense run.")],
+    format: Annotated[str, typer.Option(help="csv or parquet.")] = "csv",
+    out: Annotated[
+        str | None, typer.Option(help="The log file (default: RUN_DIR/log.csv or .parquet).")
+    ] = None,
+    noise: Annotated[float, typer.Option(help="Current noise added, A (std).")] = 0.0,
+    counts: Annotated[
+        int, typer.Option(help="Record an encoder counter of this many counts/rev.")
+    ] = 0,
+    hall: Annotated[bool, typer.Option(help="Record the hall states only.")] = False,
+    seed: Annotated[int, typer.Option(help="Seed of the added noise.")] = 0,
+) -> None:
+    """Write a simulated run as a recorded log in the form observe reads."""
+    from .io.atomic import check_writable
+
+    dest = out or str(Path(run_dir) / f"log.{format}")
+    dest_path = _guard(lambda: check_writable(dest, "--out", folder=False))
+
+    def job():
+        from .io.export import log_columns, write_log
+
+        if noise < 0 or counts < 0:
+            raise DrillsenseError("export: --noise and --counts must be >= 0")
+        return write_log(log_columns(Path(run_dir), noise, counts, hall, seed), dest_path, format)
+
+    path = _guard(job)
+    out_console.print(escape(f"wrote {path}"), highlight=False)
+
+
+@app.command("export-c")
+def export_c_command(
+    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a TOML file.")],
+    out: Annotated[str, typer.Option(help="Output folder.")] = "results/c",
+    set_: SetOpt = None,
+    float32: Annotated[bool, typer.Option(help="float32 arithmetic (default float64).")] = False,
+) -> None:
+    """Write the scenario's observer and detector as portable C99 (one .h, one .c)."""
+    out_dir = _out_dir(out)
+
+    def job():
+        from .export_c import export_c
+        from .io.toml_text import load_scenario
+
+        return export_c(load_scenario(scenario, set_ or []), out_dir, float32)
+
+    files = _guard(job)
+    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
+
+
+@app.command()
 def bench(
     quick: Annotated[bool, typer.Option(help="Shorter scipy runs and batch.")] = False,
     json_file: Annotated[

@@ -29,6 +29,7 @@ from .drilling.stop import StopParams
 from .drive import DriveParams
 from .errors import ScenarioError
 from .limits import check_limits
+from .logformat import LogParams
 from .motor import PRESETS as MOTOR_PRESETS
 from .motor import MotorParams
 from .observers.config import ObserverParams
@@ -76,6 +77,7 @@ SECTIONS: dict[str, type] = {
     "detector": DetectorParams,
     "stop": StopParams,
     "sim": SimParams,
+    "log": LogParams,
 }
 LISTS: dict[str, type] = {"layer": LayerParams}
 """Sections given as TOML arrays of tables ([[layer]]), in order."""
@@ -106,6 +108,7 @@ class Scenario:
     detector: DetectorParams = field(default_factory=DetectorParams)
     stop: StopParams = field(default_factory=StopParams)
     sim: SimParams = field(default_factory=SimParams)
+    log: LogParams = field(default_factory=LogParams)
 
     @property
     def drilling(self) -> bool:

@@ -287,6 +287,29 @@ def command_line(say: Say, n: int = 5, cold: bool = True) -> dict:
     return out
 
 
+def streaming(n: int, say: Say) -> dict:
+    """The streaming observer's cost per sample: compiled over a log, and called from plain
+    Python one sample at a time, on femur-human-robot's Kalman filter and detector."""
+    from ..streaming import StreamingObserver
+
+    sc = load_scenario("femur-human-robot")
+    t = np.arange(n) * sc.control_dt
+    theta = 1005.0 * t
+    i_a, i_b = 0.3 * np.sin(theta), 0.3 * np.cos(theta)
+    StreamingObserver(sc).run(t[:10], i_a[:10], i_b[:10], theta[:10])  # compile
+    wall, _ = _best(lambda: StreamingObserver(sc).run(t, i_a, i_b, theta), 3)
+    obs = StreamingObserver(sc)
+    m = min(n, 20000)
+    t0 = time.perf_counter()
+    for k in range(m):
+        obs.update(t[k], i_a[k], i_b[k], theta[k])
+    py = (time.perf_counter() - t0) / m
+    out = {"stream_compiled_us": 1e6 * wall / n, "stream_python_us": 1e6 * py}
+    say(f"streaming observer: {out['stream_compiled_us']:.3f} us compiled, "
+        f"{out['stream_python_us']:.2f} us from Python")  # fmt: skip
+    return out
+
+
 def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     """All figures of the benchmark; ``quick`` shortens the runs (for the tests)."""
     repeat = 2 if quick else 5
@@ -298,6 +321,7 @@ def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     results.update(versus_scipy_discrete(0.1 if quick else 1.0, repeat, say))
     results.update(batch(4 if quick else 8, 1.0 if quick else 5.0, say))
     results.update(memory(say))
+    results.update(streaming(20000 if quick else 200000, say))
     results.update(growth(repeat, say) if not quick else {})
     results.update(command_line(say, n=2 if quick else 5, cold=not quick))
     return results
@@ -336,6 +360,10 @@ TARGETS = [
     ("batch_scaling", "batch scaling over one core", "x", 1.0, ">= 1.8", lambda v: v >= 1.8),
     ("peak_mem_mb", "peak memory, library, 5 s at 1 us", "MB", 1.0, "< 200", lambda v: v < 200),
     ("growth_spread_pct", "spread of steps/s, 1-25 s", "%", 1.0, "<= 10", lambda v: v <= 10),
+    ("stream_compiled_us", "streaming observer, compiled over a log (per sample)", "us", 1.0,
+     "<= 1", lambda v: v <= 1.0),
+    ("stream_python_us", "  called from Python (per sample; 10 kHz loop: 100 us)", "us", 1.0,
+     "<= 10", lambda v: v <= 10.0),
     ("cli_help_s", "drillsense --help", "s", 1.0, "<= 0.15", lambda v: v <= 0.15),
     ("cli_run_s", "drillsense run paper-torque --no-figure", "s", 1.0, "<= 1.0",
      lambda v: v <= 1.0),

@@ -171,3 +171,20 @@ def sweep_figure(rows: list[dict], path: Path) -> Path:
     fig.suptitle("observers over the current-sensor noise (mean, one std over the seeds)")
     save(fig, path)
     return path
+
+
+def estimates_figure(t, columns: dict, events: list[dict], path: Path, title: str) -> Path:
+    """``observe``'s figure: T_e and T_hat of a recorded log against time, with the events."""
+    fig = Figure(figsize=(10, 5))
+    ax = fig.subplots()
+    ax.plot(t, 1e3 * columns["T_e"], color="tab:blue", lw=0.3, alpha=0.5, label="T_e (measured)")
+    ax.plot(t, 1e3 * columns["T_hat"], color="tab:orange", lw=1.2, label=r"$\hat T$")
+    for e in events:
+        ax.axvline(e["t"], color=EVENT_COLOURS.get(e["kind"], "tab:purple"), ls="--", lw=1.0)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("torque at the motor (mN·m)")
+    ax.set_title(f"{title}: observer over a recorded log; events dashed")
+    ax.legend(loc="upper right", fontsize=8)
+    ax.grid(alpha=0.3)
+    save(fig, path)
+    return path

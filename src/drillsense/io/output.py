@@ -78,3 +78,28 @@ def write_run(out: Path, res: SimulationResult, figure: bool = True) -> list[Pat
 
             files.append(run_figure(res, out / "run.png"))
     return files
+
+
+def write_estimates(out: Path, obs, sc, figure: bool = True) -> list[Path]:
+    """``observe``'s files: estimates.csv (t, omega, T_e, T_hat, B_hat), events.json,
+    metrics.json, scenario.toml and observe.png."""
+    out = prepare_out_dir(out)
+    names = ("t", "omega", "T_e", "T_hat", "B_hat")
+    cols = {"t": obs.t, **obs.columns}
+    table = np.column_stack([cols[n] for n in names])
+    row = ",".join(["%.9g"] * len(names)) + "\n"
+    files = [
+        out / "estimates.csv",
+        out / "events.json",
+        out / "metrics.json",
+        out / "scenario.toml",
+    ]
+    write_text(files[0], ",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist()))
+    write_json(files[1], obs.events)
+    write_json(files[2], obs.metrics)
+    write_text(files[3], to_toml(sc))
+    if figure:
+        from .figures import estimates_figure
+
+        files.append(estimates_figure(obs.t, obs.columns, obs.events, out / "observe.png", sc.name))
+    return files

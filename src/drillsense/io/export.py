@@ -1,0 +1,82 @@
+"""``drillsense export``: a simulated run written as a recorded log, in the form ``observe``
+reads, with the sensor imperfections asked for, so that the way from a bench log to the
+estimates can be tested against the simulation that made it.
+
+The log holds the time, the three phase currents and the rotor position as a drive records
+them (an angle, an encoder counter or the hall states), and the truth a bench would know from
+elsewhere (T_L, depth). Noise is drawn from a seed the user sets.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DrillsenseError
+from ..motor import trapezoidal
+from .atomic import atomic
+from .output import read_timeseries
+from .recorded import HALL_READ_AT
+from .toml_text import load_scenario
+
+FORMATS = ("csv", "parquet")
+
+
+def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool = False,
+                seed: int = 0) -> dict[str, np.ndarray]:  # fmt: skip
+    """The log's columns from a run folder (timeseries.csv and scenario.toml)."""
+    run_dir = Path(run_dir)
+    series, scen = run_dir / "timeseries.csv", run_dir / "scenario.toml"
+    if not series.is_file() or not scen.is_file():
+        raise DrillsenseError(f"export: {run_dir} holds no timeseries.csv and scenario.toml "
+                              "(a folder written by drillsense run)")  # fmt: skip
+    data = read_timeseries(series)
+    sc = load_scenario(str(scen))
+    rng = np.random.default_rng(seed)
+    cols = {"t": data["t"]}
+    for ph in ("i_a", "i_b", "i_c"):
+        cols[ph] = data[ph] + (noise_a * rng.standard_normal(len(data["t"])) if noise_a else 0.0)
+    theta = data["theta_m"]
+    if hall:
+        theta_e = sc.motor.pole_pairs * theta
+        for name, shift in (
+            ("hall_a", 0.0),
+            ("hall_b", 2 * math.pi / 3),
+            ("hall_c", 4 * math.pi / 3),
+        ):
+            sector_centre = (np.floor(theta_e / (math.pi / 3)) + HALL_READ_AT) * (math.pi / 3)
+            cols[name] = np.array(
+                [1.0 if trapezoidal(a - shift) > 0 else 0.0 for a in sector_centre]
+            )
+    elif counts:
+        cols["counts"] = np.floor(theta / (2 * math.pi) * counts)
+    else:
+        cols["theta_m"] = theta
+    for truth in ("T_L", "depth", "T_hat"):
+        cols[truth] = data[truth]
+    return cols
+
+
+def write_log(cols: dict[str, np.ndarray], path: Path, fmt: str) -> Path:
+    """Write the columns as CSV (header row) or Parquet, atomically."""
+    if fmt not in FORMATS:
+        raise DrillsenseError(f"export: --format {fmt}; allowed: {', '.join(FORMATS)}")
+    path = Path(path)
+    with atomic(path) as tmp:
+        if fmt == "csv":
+            names = list(cols)
+            table = np.column_stack([cols[n] for n in names])
+            row = ",".join(["%.17g"] * len(names)) + "\n"
+            tmp.write_text(",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist()))
+        else:
+            try:
+                import pyarrow as pa
+                import pyarrow.parquet as pq
+            except ImportError:
+                raise DrillsenseError(
+                    "export: Parquet needs pyarrow: pip install 'drillsense[parquet]'"
+                ) from None
+            pq.write_table(pa.table({k: np.asarray(v) for k, v in cols.items()}), tmp)
+    return path

@@ -1,0 +1,224 @@
+"""Recorded drill logs in: CSV or Parquet, mapped by ``[log]``, checked before any estimate.
+
+A log is refused with one line when it would give a silently wrong estimate: a missing
+column, time that does not increase, NaN or Inf samples, an empty or truncated file, a sample
+rate that wanders by more than 1 %, values that look like the wrong unit (currents above what
+any drill carries, an angle that turns faster than the drive could). A gap in time longer
+than ``log.max_gap_s`` is not an error: the observer restarts after it, and the gap is listed
+in ``metrics.json``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DrillsenseError
+from ..logformat import LogParams
+from ..motor import trapezoidal
+
+MAX_CURRENT_A = 1000.0  # no drill motor's phase carries more: a bigger number is mA
+RATE_TOLERANCE = 0.01  # the sample period may wander by this fraction of its median
+SPEED_LAG = 200  # samples over which the angle's speed is read for the unit check
+HALL_READ_AT = 0.25  # where in its sector a hall code is defined (its centre has a zero)
+
+
+class LogError(DrillsenseError):
+    """A recorded log that cannot be read as it is; the message names the column and the fix."""
+
+
+@dataclass
+class RecordedLog:
+    """A log in SI units at a uniform rate: time, phase currents, rotor angle, and gaps."""
+
+    t: np.ndarray
+    i_a: np.ndarray
+    i_b: np.ndarray
+    i_c: np.ndarray
+    theta_m: np.ndarray
+    h: float
+    gaps: list[dict] = field(default_factory=list)
+    truth: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+def read_table(path: Path) -> dict[str, np.ndarray]:
+    """Every column of a CSV (header row) or Parquet file, as float arrays."""
+    path = Path(path)
+    if not path.is_file():
+        raise LogError(f"log: '{path}' is not a file")
+    if path.suffix.lower() in (".parquet", ".pq"):
+        try:
+            import pyarrow.parquet as pq
+        except ImportError:
+            raise LogError(
+                "log: reading Parquet needs pyarrow: pip install 'drillsense[parquet]'"
+            ) from None
+        try:
+            table = pq.read_table(path)
+        except Exception as exc:  # pyarrow raises its own kinds for a damaged file
+            raise LogError(f"log: '{path}' is not a readable Parquet file ({exc})") from None
+        return {
+            name: _floats(table.column(name).to_numpy(zero_copy_only=False), name, path)
+            for name in table.column_names
+        }
+    try:
+        with open(path) as fh:
+            header = [h.strip() for h in fh.readline().strip().split(",")]
+            text = fh.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LogError(f"log: cannot read '{path}': {exc}") from None
+    if not header or header == [""]:
+        raise LogError(f"log: '{path}' is empty; expected a header row and samples")
+    rows = [r for r in text.splitlines() if r.strip()]
+    if not rows:
+        raise LogError(f"log: '{path}' has a header and no samples")
+    fields = [r.split(",") for r in rows]
+    for k, f in enumerate(fields):
+        if len(f) != len(header):
+            raise LogError(
+                f"log: '{path}': row {k + 2} has {len(f)} values under a header of "
+                f"{len(header)} columns (a truncated file?)"
+            )
+    try:
+        data = np.array([[float(x) for x in f] for f in fields])
+    except ValueError as exc:
+        raise LogError(f"log: '{path}': a value is not a number ({exc})") from None
+    return {name: data[:, j] for j, name in enumerate(header)}
+
+
+def _floats(a, name: str, path: Path) -> np.ndarray:
+    try:
+        return np.asarray(a, float)
+    except (TypeError, ValueError):
+        raise LogError(f"log: '{path}': column '{name}' is not numeric") from None
+
+
+def _column(cols: dict, key: str, name: str) -> np.ndarray:
+    if name not in cols:
+        raise LogError(
+            f"log: no column '{name}' (log.{key}); the log has: {', '.join(cols)}; set "
+            f"log.{key} to the column that holds it"
+        )
+    x = cols[name]
+    bad = ~np.isfinite(x)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise LogError(
+            f"log: column '{name}' (log.{key}) has {int(bad.sum())} non-finite "
+            f"samples, the first at row {k + 1}; allowed: finite numbers"
+        )
+    return x
+
+
+def hall_angle(
+    t: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, pole_pairs: int
+) -> np.ndarray:
+    """The rotor angle (rad) from hall states, causally: each code is a sixth of an electrical
+    turn; within it the angle runs on from the last edge at the speed of the last two edges
+    (held within the sector), as a drive interpolates its halls."""
+    codes = (
+        (np.round(a).astype(int) << 2) | (np.round(b).astype(int) << 1) | np.round(c).astype(int)
+    )
+    table = hall_table()
+    sector = np.array([table.get(int(code), -1) for code in codes])
+    if (sector < 0).any():
+        k = int(np.argmax(sector < 0))
+        raise LogError(
+            f"log: hall states {a[k]:g}, {b[k]:g}, {c[k]:g} at row {k + 1} are no "
+            "sector (000 and 111 never occur); allowed: 0 or 1 in a valid code"
+        )
+    moves = ((np.diff(sector) + 3) % 6) - 3
+    count = np.concatenate([[0], np.cumsum(moves)]) + sector[0]
+    width = math.pi / 3.0 / pole_pairs
+    edge_at = np.nonzero(moves)[0] + 1  # rows where a new sector starts
+    theta = count * width
+    if len(edge_at) < 2:
+        return theta
+    last = np.searchsorted(edge_at, np.arange(len(t)), side="right") - 1
+    ok = last >= 1
+    k1 = edge_at[last[ok]]
+    k0 = edge_at[last[ok] - 1]
+    rate = np.sign(moves[k1 - 1]) * width / (t[k1] - t[k0])
+    ahead = np.clip(rate * (t[ok] - t[k1]), -width, width)
+    theta = theta.astype(float)
+    base = count[ok] * width + np.where(rate < 0, width, 0.0)  # entered from above: its top
+    theta[ok] = base + ahead
+    # before the second edge there is no speed yet: the first two edges' speed, read back
+    # (the one place the angle uses a later sample; it spares the observer a start-up jolt)
+    k0, k1 = edge_at[0], edge_at[1]
+    rate = np.sign(moves[k1 - 1]) * width / (t[k1] - t[k0])
+    early = np.arange(len(t)) < k1
+    theta[early] = count[k1] * width + np.where(rate < 0, width, 0.0) + rate * (t[early] - t[k1])
+    return theta
+
+
+def hall_table() -> dict[int, int]:
+    """Hall code (a b c as bits) of each sector: sensor x reads 1 while phase x's back-EMF
+    shape is positive, a quarter into the sector (at its centre one shape crosses zero)."""
+    table = {}
+    for k in range(6):
+        th = (k + HALL_READ_AT) * math.pi / 3.0
+        bits = [trapezoidal(th - s) > 0 for s in (0.0, 2 * math.pi / 3, 4 * math.pi / 3)]
+        table[(bits[0] << 2) | (bits[1] << 1) | bits[2]] = k
+    return table
+
+
+def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float) -> RecordedLog:
+    """Read and check a log (see the module's docstring); ``top_speed`` (rad/s) is the fastest
+    the scenario's drive turns the rotor, to tell an angle in degrees or counts from radians."""
+    cols = read_table(path)
+    t = _column(cols, "t", log.t) * log.time_scale
+    if len(t) < 3:
+        raise LogError(f"log: {len(t)} samples; expected at least 3")
+    dt = np.diff(t)
+    if (dt <= 0).any():
+        k = int(np.argmax(dt <= 0))
+        raise LogError(
+            f"log: time does not increase at row {k + 2} ({t[k]:g} then {t[k + 1]:g} "
+            "s); allowed: strictly increasing time (a repeated or reordered row?)"
+        )
+    h = float(np.median(dt))
+    gap_limit = log.max_gap_s or 5.0 * h
+    gaps = [{"t": float(t[k]), "length_s": float(dt[k])} for k in np.nonzero(dt > gap_limit)[0]]
+    steady = dt[dt <= gap_limit]
+    if np.max(np.abs(steady - h)) > RATE_TOLERANCE * h:
+        k = int(np.argmax(np.abs(dt - h) * (dt <= gap_limit)))
+        raise LogError(
+            f"log: the sample period wanders: {dt[k]:g} s at row {k + 2} against a "
+            f"median of {h:g} s; allowed: within {RATE_TOLERANCE:.0%} (resample the "
+            "log, or raise log.max_gap_s to treat it as a gap)"
+        )
+    cur = [_column(cols, k, getattr(log, k)) * log.current_scale for k in ("i_a", "i_b")]
+    i_c = _column(cols, "i_c", log.i_c) * log.current_scale if log.i_c else -(cur[0] + cur[1])
+    peak = max(float(np.max(np.abs(x))) for x in (*cur, i_c))
+    if peak > MAX_CURRENT_A:
+        raise LogError(
+            f"log: phase currents up to {peak:g} A, more than any drill carries: "
+            "in mA? allowed: set log.current_scale = 0.001"
+        )
+    theta = _position(cols, log, pole_pairs)
+    lag = min(SPEED_LAG, len(theta) - 1)  # over many samples: a quantised angle steps
+    speed = float(np.max(np.abs(theta[lag:] - theta[:-lag]))) / (lag * h)
+    if speed > 10.0 * top_speed:
+        raise LogError(
+            f"log: the angle turns at up to {speed:.4g} rad/s, ten times faster than this "
+            f"drive can ({top_speed:.4g} rad/s): degrees or counts read as radians? set "
+            'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
+        )
+    truth = {k: cols[k] for k in ("T_L", "depth", "T_hat") if k in cols}
+    return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth)
+
+
+def _position(cols: dict, log: LogParams, pole_pairs: int) -> np.ndarray:
+    if log.position == "hall":
+        a, b, c = (_column(cols, k, getattr(log, k)) for k in ("hall_a", "hall_b", "hall_c"))
+        return hall_angle(_column(cols, "t", log.t) * log.time_scale, a, b, c, pole_pairs)
+    if log.position == "counts":
+        if log.counts_per_rev <= 0:
+            raise LogError('log: position = "counts" needs log.counts_per_rev > 0')
+        return _column(cols, "counts", log.counts) * (2.0 * math.pi / log.counts_per_rev)
+    theta = _column(cols, "theta_m", log.theta_m) * log.angle_scale
+    return np.unwrap(theta)  # an angle that wraps at 2 pi is one that turns on

@@ -1,0 +1,58 @@
+"""``[log]``: how a recorded drill log's columns map onto what the observers read.
+
+A lab's log has its own names and units; this section says which column is the time, the
+phase currents and the rotor position, and how to scale each to SI (drillsense's own logs
+need none of it: the defaults read them as they are). The position comes from an angle
+column, an encoder counter or the three hall states.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .params import between, nonnegative, one_of, param, positive
+
+POSITIONS = ("angle", "counts", "hall")
+
+
+def _name(v) -> str | None:
+    return None if isinstance(v, str) else 'a column name (a string; "" for none)'
+
+
+@dataclass(frozen=True)
+class LogParams:
+    """Columns, units and the angle's zero of a recorded log (``drillsense observe``)."""
+
+    t: str = param("t", "-", "column of the time", _name)
+    i_a: str = param("i_a", "-", "column of phase a's current", _name)
+    i_b: str = param("i_b", "-", "column of phase b's current", _name)
+    i_c: str = param("i_c", "-", 'column of phase c\'s current ("": -(i_a + i_b))', _name)
+    position: str = param(
+        "angle", "-", "rotor position from an angle column, an encoder counter or hall states",
+        one_of(*POSITIONS),
+    )  # fmt: skip
+    theta_m: str = param("theta_m", "-", "column of the rotor angle (position = angle)", _name)
+    counts: str = param("counts", "-", "column of the encoder counter (position = counts)", _name)
+    counts_per_rev: int = param(
+        0, "counts/rev", "encoder counts per revolution (position = counts)", nonnegative
+    )
+    hall_a: str = param("hall_a", "-", "column of hall sensor a, 0 or 1 (position = hall)", _name)
+    hall_b: str = param("hall_b", "-", "column of hall sensor b (position = hall)", _name)
+    hall_c: str = param("hall_c", "-", "column of hall sensor c (position = hall)", _name)
+    time_scale: float = param(1.0, "s/unit", "the time column's unit in s (1e-3: ms)", positive)
+    current_scale: float = param(1.0, "A/unit", "the currents' unit in A (1e-3: mA)", positive)
+    angle_scale: float = param(
+        1.0, "rad/unit", "the angle column's unit in rad (0.0174533: degrees)", positive
+    )
+    offset_deg: float = param(
+        0.0, "deg", "electrical angle of the log's angle zero in the model's frame",
+        between(-360.0, 360.0),
+    )  # fmt: skip
+    estimate_offset: bool = param(
+        False, "-", "estimate offset_deg from the log (the angle where the currents make the "
+        "most torque)", lambda v: None if isinstance(v, bool) else "true or false",
+    )  # fmt: skip
+    max_gap_s: float = param(
+        0.0, "s", "a gap in time longer than this resets the observer (0: 5 sample periods)",
+        nonnegative,
+    )  # fmt: skip

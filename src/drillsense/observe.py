@@ -1,0 +1,104 @@
+"""``drillsense observe``: the scenario's observer and detector over a recorded log.
+
+The log is read and checked (:mod:`.io.recorded`), the electrical angle's offset taken from
+``log.offset_deg`` or estimated, and the observer run at the log's own sample rate over each
+stretch between gaps (it restarts after a gap, from the angle and speed it finds there). When
+the log carries truth (``depth`` and the scenario's layers, or the scenario's ``tissue.t``),
+the events are scored as a simulation's are.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .drilling.outcome import outcome
+from .io.recorded import SPEED_LAG, RecordedLog, read_log
+from .metrics import detection_metrics
+from .motor import electrical_torque, emf_shapes
+from .scenario import Scenario
+from .streaming import StreamingObserver
+
+OFFSET_GRID_DEG = 1.0
+
+
+@dataclass
+class Observed:
+    """The estimates of a recorded log, its events and its metrics."""
+
+    t: np.ndarray
+    columns: dict[str, np.ndarray]
+    events: list[dict]
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+def estimate_offset(log: RecordedLog, k_e: float, pole_pairs: int) -> float:
+    """The electrical angle (deg) to add to (P/2) theta_m so that the measured currents make
+    the most mean torque in the direction of rotation: a six-step drive's currents follow its
+    hall sectors, so eq 14's shapes line up with them best near the right zero. Measured on
+    paper-torque's log with a 40 degree zero: 37 (the freewheeling open phase biases it)."""
+    step = max(1, len(log.t) // 20000)
+    th, ia, ib, ic = (np.ascontiguousarray(x[::step]) for x in
+                      (log.theta_m, log.i_a, log.i_b, log.i_c))  # fmt: skip
+    direction = math.copysign(1.0, log.theta_m[-1] - log.theta_m[0])
+    grid = np.arange(0.0, 360.0, OFFSET_GRID_DEG)
+    torque = [_mean_torque(th, ia, ib, ic, k_e, float(pole_pairs), math.radians(d)) for d in grid]
+    best = float(grid[int(np.argmax(direction * np.array(torque)))])
+    return best if best <= 180.0 else best - 360.0
+
+
+@njit(cache=True)
+def _mean_torque(th, ia, ib, ic, k_e, pp, offset):
+    total = 0.0
+    for k in range(len(th)):
+        fa, fb, fc = emf_shapes(pp * th[k] + offset)
+        total += electrical_torque(k_e, fa, fb, fc, ia[k], ib[k], ic[k])
+    return total / max(1, len(th))
+
+
+def observe_log(path: str | Path, sc: Scenario) -> Observed:
+    """Run the scenario's observer and detector over the log at ``path``."""
+    m = sc.motor
+    top = sc.drive.v_dc / m.k_e
+    log = read_log(Path(path), sc.log, m.pole_pairs, top)
+    offset_deg = estimate_offset(log, m.k_e, m.pole_pairs) if sc.log.estimate_offset \
+        else sc.log.offset_deg  # fmt: skip
+    starts = [0] + [int(np.searchsorted(log.t, g["t"])) + 1 for g in log.gaps] + [len(log.t)]
+    parts, events, n_events = [], [], 0
+    for a, b in zip(starts[:-1], starts[1:], strict=True):
+        seg = slice(a, b)
+        th = log.theta_m[seg]
+        lag = min(SPEED_LAG, b - a - 1)  # a quantised (hall) angle needs many samples
+        omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else 0.0
+        obs = StreamingObserver(sc, math.radians(offset_deg), omega0, float(th[0]), log.h)
+        cols, ev, n = obs.run(log.t[seg], log.i_a[seg], log.i_b[seg], th, log.i_c[seg])
+        parts.append(cols)
+        events += ev
+        n_events += n
+    columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    metrics: dict[str, Any] = {
+        "log": {"samples": len(log.t), "rate_hz": 1.0 / log.h, "offset_deg": offset_deg,
+                "offset_estimated": sc.log.estimate_offset, "gaps": log.gaps},
+        "events": len(events),
+        "events_not_kept": max(0, n_events - len(events)),
+    }  # fmt: skip
+    metrics["detection"] = _scored(sc, log, events)
+    return Observed(log.t, columns, events, metrics)
+
+
+def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> dict | None:
+    """Latency against the truth the log carries, as in a simulation; None without truth."""
+    if "depth" in log.truth and sc.layers:
+        depth = log.truth["depth"]
+        return outcome(sc, log.t, depth, events, float(np.max(depth)), None)
+    if sc.tissue.t:
+        t_end = float(log.t[-1])
+        pairs = [(t, k) for t, k in zip(sc.tissue.t, sc.tissue.kind, strict=True) if t < t_end]
+        return detection_metrics(events, [p[0] for p in pairs], [p[1] for p in pairs],
+                                 sc.sim.feed_mm_s, t_end)  # fmt: skip
+    return None

@@ -1,0 +1,127 @@
+"""The observer and the detector outside the simulation: sample by sample, as a real-time
+loop calls them, or over a recorded log in one compiled pass.
+
+Both use the kernel's own compiled steps (:func:`.observers.dispatch.observe`,
+:func:`.detection.step`) with the scenario's motor, observer and detector, packed the way the
+kernel packs them. What they read is what a drive measures: the phase currents (i_c from
+i_a + i_b + i_c = 0 when not given) and the rotor angle theta_m; the electrical torque is eq
+14 on the currents with the shapes of the measured electrical angle, (P/2) theta_m + offset.
+
+>>> obs = StreamingObserver(load_scenario("femur-human-robot"))       # doctest: +SKIP
+>>> T_hat, B_hat, event = obs.update(t, i_a, i_b, theta_m)            # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from . import detection, drive
+from .errors import DrillsenseError
+from .motor import electrical_torque, emf_shapes
+from .observers import dispatch, estimates
+from .observers.registry import pack as pack_observer
+from .observers.stability import check_resolved, check_stable
+from .scenario import Scenario
+
+
+class SampleError(DrillsenseError):
+    """A sample the observer cannot take (NaN, Inf); the state is left as it was."""
+
+
+@njit(cache=True)
+def _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m):
+    fa, fb, fc = emf_shapes(pp * theta_m + offset)
+    T_e = electrical_torque(k_e, fa, fb, fc, i_a, i_b, i_c)
+    # the observers are the same for any angle's origin: they start at theta_ref
+    t_hat, b_hat = dispatch.observe(op, os, T_e, theta_m - theta_ref, h)
+    x = t_hat if dp[detection.P_SIGNAL] == detection.SIGNAL_TORQUE else b_hat
+    code = detection.step(dp, ds, t, x)
+    return T_e, t_hat, b_hat, os[estimates.S_OMEGA_F], code
+
+
+@njit(cache=True)
+def _run(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, out, ev):
+    """Every sample of a log; out[k] = (T_e, T_hat, B_hat, omega), ev rows (t, code, value).
+    Returns the number of events (counted beyond ev's room too)."""
+    n_ev = 0
+    for k in range(len(t)):
+        T_e, t_hat, b_hat, w, code = _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h,
+                                             t[k], i_a[k], i_b[k], i_c[k], theta_m[k])  # fmt: skip
+        out[k, 0], out[k, 1], out[k, 2], out[k, 3] = T_e, t_hat, b_hat, w
+        if code != 0:
+            if n_ev < ev.shape[0]:
+                ev[n_ev, 0], ev[n_ev, 1], ev[n_ev, 2] = t[k], code, t_hat
+            n_ev += 1
+    return n_ev
+
+
+class StreamingObserver:
+    """The scenario's observer and detector, one sample at a time, in constant time and memory.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its motor (k_e, P), observer, detector and control period ``drive.control_hz``.
+    offset : float
+        Electrical angle (rad) added to (P/2) theta_m: the encoder's zero against the model's
+        electrical zero (0 for drillsense's own logs).
+    omega0, theta0 : float or None
+        The speed (rad/s) and angle the loop starts from (default: the scenario's start).
+    h : float or None
+        The sample period (s); default the scenario's control period. Another period is
+        checked as the scenario's is (stable, resolved) before the observer is built at it.
+    """
+
+    def __init__(self, scenario: Scenario, offset: float = 0.0, omega0: float | None = None,
+                 theta0: float = 0.0, h: float | None = None) -> None:  # fmt: skip
+        sc = scenario
+        if omega0 is None:
+            omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
+        if h is None:
+            h = sc.control_dt
+        else:
+            check_stable(sc, h, f"{sc.name} at {1 / h:g} Hz")
+            check_resolved(sc, h, f"{sc.name} at {1 / h:g} Hz")
+        self.scenario, self.h = sc, h
+        self._op, self._os = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
+        pack_observer(sc, self._op, self._os, self.h, omega0)
+        if theta0 != 0.0:  # the speed filter's previous angle: a start that is already steady
+            self._os[estimates.S_THETA_PREV] = -omega0 * self.h
+        self._dp, self._ds = np.zeros(detection.P_SIZE), np.zeros(detection.S_SIZE)
+        detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand")
+        detection.init_state(self._ds)
+        self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), float(theta0))
+
+    def update(self, t: float, i_a: float, i_b: float, theta_m: float,
+               i_c: float | None = None) -> tuple[float, float, dict | None]:  # fmt: skip
+        """One control sample: returns (T_hat, B_hat, event or None). i_c defaults to
+        -(i_a + i_b). A non-finite sample raises :class:`SampleError` and changes nothing."""
+        if i_c is None:
+            i_c = -(i_a + i_b)
+        if not all(math.isfinite(v) for v in (t, i_a, i_b, i_c, theta_m)):
+            raise SampleError(
+                f"sample at t = {t!r}: i_a = {i_a!r}, i_b = {i_b!r}, i_c = {i_c!r}, "
+                f"theta_m = {theta_m!r}; expected finite numbers (the state is unchanged)"
+            )
+        _, t_hat, b_hat, _, code = _sample(self._op, self._os, self._dp, self._ds, *self._motor,
+                                           self.h, t, i_a, i_b, i_c, theta_m)  # fmt: skip
+        event = None
+        if code:
+            event = {"t": t, "kind": detection.EVENT_KINDS[code], "value": t_hat}
+        return t_hat, b_hat, event
+
+    def run(self, t, i_a, i_b, theta_m, i_c=None, max_events: int = 256):
+        """Every sample of a log at once (compiled): returns ``(columns, events, n_events)``,
+        columns a dict of T_e, T_hat, B_hat, omega arrays."""
+        arrays = [np.ascontiguousarray(a, float) for a in (t, i_a, i_b, theta_m)]
+        t, i_a, i_b, theta_m = arrays
+        i_c = -(i_a + i_b) if i_c is None else np.ascontiguousarray(i_c, float)
+        out = np.empty((len(t), 4))
+        ev = np.zeros((max_events, 3))
+        n = _run(self._op, self._os, self._dp, self._ds, *self._motor, self.h, t, i_a, i_b,
+                 i_c, theta_m, out, ev)  # fmt: skip
+        cols = {"T_e": out[:, 0], "T_hat": out[:, 1], "B_hat": out[:, 2], "omega": out[:, 3]}
+        return cols, detection.events_from_array(ev[: min(n, max_events)]), n

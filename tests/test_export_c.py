@@ -1,0 +1,85 @@
+"""The observer and detector as portable C (issue 11): compiled with the system's compiler and
+compared sample by sample with the StreamingObserver."""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+import time
+
+import numpy as np
+import pytest
+
+from drillsense import load_scenario, simulate
+from drillsense.export_c import export_c
+from drillsense.streaming import StreamingObserver
+
+CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc, gcc, clang) found")
+
+
+def _build(sc, tmp_path, float32: bool):
+    h, c = export_c(sc, tmp_path / ("f32" if float32 else "f64"), float32)
+    lib = c.with_suffix(".so")
+    flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC"]
+    subprocess.run([CC, *flags, str(c), "-o", str(lib), "-lm"], check=True, capture_output=True)
+    return ctypes.CDLL(str(lib))
+
+
+def _run_c(lib, sc, res, float32: bool):
+    real = np.float32 if float32 else np.float64
+    n = len(res.t)
+    cols = [np.ascontiguousarray(res[k], real) for k in ("t", "i_a", "i_b", "i_c", "theta_m")]
+    out = np.zeros(n, real)
+    state = ctypes.create_string_buffer(8 * 64)  # larger than ds_observer
+    lib.ds_init(state)
+    ptr = [c.ctypes.data_as(ctypes.c_void_p) for c in cols]
+    t0 = time.perf_counter()
+    lib.ds_run(state, ctypes.c_int(n), *ptr, out.ctypes.data_as(ctypes.c_void_p))
+    return out, (time.perf_counter() - t0) / n
+
+
+@pytest.mark.parametrize("kind", ["pid", "dob", "eso", "kalman"])
+def test_c_equals_the_streaming_observer(kind, tmp_path):
+    sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", f"observer.kind={kind}"])
+    res = simulate(sc, metrics=False)
+    ref, _, _ = StreamingObserver(sc).run(res.t, res["i_a"], res["i_b"], res["theta_m"],
+                                          res["i_c"])  # fmt: skip
+    scale = np.max(np.abs(ref["T_hat"]))
+    out64, per_sample = _run_c(_build(sc, tmp_path, False), sc, res, False)
+    assert np.max(np.abs(out64 - ref["T_hat"])) <= 1e-9 * scale
+    out32, _ = _run_c(_build(sc, tmp_path, True), sc, res, True)
+    err32 = np.abs(out32 - ref["T_hat"]) / scale
+    # float32 holds the unwrapped angle to 6e-5 rad at 520 rad (5 s): the observer's position
+    # error then carries that rounding. Measured: 1e-3 is held over the first second only
+    # (the README's misses); a wrapped angle would close it.
+    first = res.t < 1.0
+    assert np.max(err32[first]) <= 1e-3
+    assert np.max(err32) <= 1e-2
+    assert per_sample < 2e-6  # measured about 0.05 us; a loose bound for a noisy machine
+
+
+def test_c_detector_gives_the_same_events(tmp_path):
+    sc = load_scenario("femur-human-robot", ["sim.log_dt=5e-5", "sim.t_end=12",
+                                             "stop.action=none", "sensors.current_noise_std=0",
+                                             "sensors.current_adc_bits=0",
+                                             "sensors.encoder_counts=0"])  # fmt: skip
+    res = simulate(sc, metrics=False)
+    _, events, _ = StreamingObserver(sc).run(res.t, res["i_a"], res["i_b"], res["theta_m"],
+                                             res["i_c"])  # fmt: skip
+    lib = _build(sc, tmp_path, False)
+    state = ctypes.create_string_buffer(8 * 64)
+    lib.ds_init(state)
+    lib.ds_step.restype = ctypes.c_int
+    d = ctypes.c_double
+    t_hat, b_hat = d(), d()
+    got = []
+    for k in range(len(res.t)):
+        code = lib.ds_step(state, d(res.t[k]), d(res["i_a"][k]), d(res["i_b"][k]),
+                           d(res["i_c"][k]), d(res["theta_m"][k]), ctypes.byref(t_hat),
+                           ctypes.byref(b_hat))  # fmt: skip
+        if code:
+            got.append((code, round(res.t[k], 9)))
+    kinds = {"enter_cortical": 1, "enter_cancellous": 2, "breakthrough": 3}
+    assert got == [(kinds[e["kind"]], round(e["t"], 9)) for e in events] and len(got) == 2

@@ -1,0 +1,160 @@
+"""Recorded logs, the streaming observer and the export (issue 11): the round trip equals the
+simulation, foreign names, units and hall-only logs find every event, bad logs get a line."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from drillsense import load_scenario, simulate
+from drillsense.io.export import log_columns, write_log
+from drillsense.io.output import write_run
+from drillsense.observe import observe_log
+from drillsense.streaming import SampleError, StreamingObserver
+
+from .conftest import cli
+
+IDEAL = ["sim.log_dt=5e-5"]  # a log at the control rate: every sample the observer took
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    write_run(out, simulate(load_scenario("paper-torque", IDEAL)), figure=False)
+    return out
+
+
+@pytest.mark.parametrize("kind", ["pid", "dob", "eso", "kalman"])
+def test_the_streaming_observer_is_the_kernels(kind):
+    sc = load_scenario("paper-torque", IDEAL + [f"observer.kind={kind}"])
+    res = simulate(sc)
+    cols, events, _ = StreamingObserver(sc).run(res.t, res["i_a"], res["i_b"], res["theta_m"],
+                                                res["i_c"])  # fmt: skip
+    # the kernel's row k + 1 holds the estimate of the sample taken at row k
+    a, b = cols["T_hat"][:-1], res["T_hat"][1:]
+    assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b))
+    assert [(e["kind"], round(e["t"], 9)) for e in events] == [
+        (e["kind"], round(e["t"], 9)) for e in res.events
+    ]
+
+
+def test_update_equals_run_sample_for_sample_and_rejects_a_nan():
+    sc = load_scenario("paper-torque", IDEAL)
+    res = simulate(sc, metrics=False)
+    n = 3000
+    batch, _, _ = StreamingObserver(sc).run(res.t[:n], res["i_a"][:n], res["i_b"][:n],
+                                            res["theta_m"][:n])  # fmt: skip
+    obs = StreamingObserver(sc)
+    one = []
+    for k in range(n):
+        if k == 1000:
+            with pytest.raises(SampleError):
+                obs.update(res.t[k], math.nan, res["i_b"][k], res["theta_m"][k])
+        one.append(obs.update(res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k])[0])
+    assert np.array_equal(np.array(one), batch["T_hat"])
+
+
+def _events_within(metrics: dict, limit_ms: float = 200.0) -> bool:
+    d = metrics["detection"]
+    return d["missed"] == 0 and d["false_events"] == 0 and d["max_latency_ms"] <= limit_ms
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_round_trip_simulate_export_observe(run_dir, fmt):
+    path = write_log(log_columns(run_dir), run_dir / f"log.{fmt}", fmt)
+    sc = load_scenario(str(run_dir / "scenario.toml"))
+    obs = observe_log(path, sc)
+    sim = simulate(sc)
+    a, b = obs.columns["T_hat"][:-1], sim["T_hat"][1:]
+    # through files: timeseries.csv keeps 9 significant digits (the angle to 1e-6 rad) and
+    # the start's speed is read from the log, so 1e-3, not the in-memory 1e-9 (measured 2e-4)
+    assert np.max(np.abs(a - b)) <= 1e-3 * np.max(np.abs(b))
+    assert [e["kind"] for e in obs.events] == [e["kind"] for e in sim.events]
+    assert _events_within(obs.metrics)
+
+
+def test_foreign_names_in_ma_and_degrees_with_an_unknown_zero(run_dir, tmp_path):
+    cols = log_columns(run_dir)
+    zero = math.radians(40.0)  # the encoder's zero, in electrical degrees from the model's
+    foreign = {"time_ms": cols["t"] * 1e3, "IA": cols["i_a"] * 1e3, "IB": cols["i_b"] * 1e3,
+               "enc_deg": np.degrees(cols["theta_m"] - zero / 2) % 360.0}  # fmt: skip
+    path = write_log(foreign, tmp_path / "lab.csv", "csv")
+    sets = ["log.t=time_ms", "log.time_scale=0.001", "log.i_a=IA", "log.i_b=IB", 'log.i_c=""',
+            "log.current_scale=0.001", "log.theta_m=enc_deg",
+            "log.angle_scale=0.017453292519943295", "log.estimate_offset=true"]  # fmt: skip
+    obs = observe_log(path, load_scenario(str(run_dir / "scenario.toml"), sets))
+    assert abs(obs.metrics["log"]["offset_deg"] - 40.0) <= 5.0  # measured: 37
+    assert _events_within(obs.metrics)
+
+
+def test_a_hall_only_log(run_dir, tmp_path):
+    path = write_log(log_columns(run_dir, hall=True), tmp_path / "hall.csv", "csv")
+    sc = load_scenario(str(run_dir / "scenario.toml"), ["log.position=hall"])
+    assert _events_within(observe_log(path, sc).metrics)
+
+
+def test_a_gap_restarts_the_observer_and_is_listed(run_dir, tmp_path):
+    cols = log_columns(run_dir)
+    keep = (cols["t"] < 0.5) | (cols["t"] > 0.6)
+    path = write_log({k: v[keep] for k, v in cols.items()}, tmp_path / "gap.csv", "csv")
+    obs = observe_log(path, load_scenario(str(run_dir / "scenario.toml")))
+    assert len(obs.metrics["log"]["gaps"]) == 1
+    assert obs.metrics["log"]["gaps"][0]["t"] == pytest.approx(0.5, abs=1e-4)
+    assert _events_within(obs.metrics)
+
+
+def _bad_logs(run_dir, tmp_path):
+    cols = log_columns(run_dir)
+    short = {k: v[:4000] for k, v in cols.items()}
+    header = ",".join(short)
+
+    def csv(name, d):
+        return write_log(d, tmp_path / name, "csv")
+
+    yield "missing column", csv("m.csv", {k: v for k, v in short.items() if k != "i_b"}), "i_b"
+    rev = dict(short, t=short["t"].copy())
+    rev["t"][100] = rev["t"][99]
+    yield "time repeated", csv("r.csv", rev), "does not increase"
+    nan = dict(short, i_a=short["i_a"].copy())
+    nan["i_a"][50] = math.nan
+    yield "nan", csv("n.csv", nan), "non-finite"
+    yield "mA", csv("ma.csv", dict(short, i_a=short["i_a"] * 1e6)), "current_scale"
+    yield (
+        "degrees",
+        csv("deg.csv", dict(short, theta_m=np.degrees(short["theta_m"]))),
+        "angle_scale",
+    )
+    (tmp_path / "empty.csv").write_text("")
+    yield "empty", tmp_path / "empty.csv", "empty"
+    text = (tmp_path / "r.csv").read_text()
+    (tmp_path / "cut.csv").write_text(text[: len(text) // 2 - 7])
+    yield "truncated", tmp_path / "cut.csv", "truncated"
+    jitter = dict(short, t=short["t"] + 0.05 * 5e-5 * (np.arange(4000) % 2))  # 5 % of h
+    yield "rate", csv("j.csv", jitter), "wanders"
+    (tmp_path / "head.csv").write_text(header + "\n")
+    yield "no samples", tmp_path / "head.csv", "no samples"
+
+
+def test_every_bad_log_gets_one_line(run_dir, tmp_path):
+    for what, path, words in _bad_logs(run_dir, tmp_path):
+        r = cli("observe", str(path), "--scenario", str(run_dir / "scenario.toml"),
+                "--out", str(tmp_path / "o"), "--no-figure")  # fmt: skip
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1, (what, r.stderr)
+        assert words in lines[0], (what, lines[0])
+
+
+def test_observe_and_export_from_the_command_line(run_dir, tmp_path):
+    r = cli("export", str(run_dir), "--format", "parquet", "--out", str(tmp_path / "l.parquet"))
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "o"
+    r = cli("observe", str(tmp_path / "l.parquet"), "--scenario", str(run_dir / "scenario.toml"),
+            "--out", str(out))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    for f in ("estimates.csv", "events.json", "metrics.json", "observe.png"):
+        assert (out / f).exists(), f
+    assert _events_within(json.loads((out / "metrics.json").read_text()))
+    assert (out / "estimates.csv").read_text().splitlines()[0] == "t,omega,T_e,T_hat,B_hat"
