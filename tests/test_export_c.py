@@ -27,10 +27,12 @@ def _build(sc, tmp_path, float32: bool):
     return ctypes.CDLL(str(lib))
 
 
-def _run_c(lib, sc, res, float32: bool):
+def _run_c(lib, sc, res, float32: bool, wrapped: bool = False):
     real = np.float32 if float32 else np.float64
     n = len(res.t)
-    cols = [np.ascontiguousarray(res[k], real) for k in ("t", "i_a", "i_b", "i_c", "theta_m")]
+    cols = [np.ascontiguousarray(res[k], real) for k in ("t", "i_a", "i_b", "i_c")]
+    theta = np.mod(res["theta_m"], 2 * np.pi) if wrapped else res["theta_m"]
+    cols.append(np.ascontiguousarray(theta, real))  # a drive's encoder gives it within a turn
     out = np.zeros(n, real)
     state = ctypes.create_string_buffer(8 * 64)  # larger than ds_observer
     lib.ds_init(state)
@@ -49,14 +51,12 @@ def test_c_equals_the_streaming_observer(kind, tmp_path):
     scale = np.max(np.abs(ref["T_hat"]))
     out64, per_sample = _run_c(_build(sc, tmp_path, False), sc, res, False)
     assert np.max(np.abs(out64 - ref["T_hat"])) <= 1e-9 * scale
-    out32, _ = _run_c(_build(sc, tmp_path, True), sc, res, True)
-    err32 = np.abs(out32 - ref["T_hat"]) / scale
-    # float32 holds the unwrapped angle to 6e-5 rad at 520 rad (5 s): the observer's position
-    # error then carries that rounding. Measured: 1e-3 is held over the first second only
-    # (the README's misses); a wrapped angle would close it.
-    first = res.t < 1.0
-    assert np.max(err32[first]) <= 1e-3
-    assert np.max(err32) <= 1e-2
+    wrapped, _ = _run_c(_build(sc, tmp_path, False), sc, res, False, wrapped=True)
+    assert np.max(np.abs(wrapped - ref["T_hat"])) <= 1e-9 * scale  # the unwrapping is exact
+    # float32, fed the angle within a turn as an encoder gives it: the step keeps its own
+    # angles within a turn, so float32 keeps its resolution over the whole run
+    out32, _ = _run_c(_build(sc, tmp_path, True), sc, res, True, wrapped=True)
+    assert np.max(np.abs(out32 - ref["T_hat"])) <= 1e-3 * scale
     assert per_sample < 2e-6  # measured about 0.05 us; a loose bound for a noisy machine
 
 

@@ -69,9 +69,9 @@ def test_round_trip_simulate_export_observe(run_dir, fmt):
     obs = observe_log(path, sc)
     sim = simulate(sc)
     a, b = obs.columns["T_hat"][:-1], sim["T_hat"][1:]
-    # through files: timeseries.csv keeps 9 significant digits (the angle to 1e-6 rad) and
-    # the start's speed is read from the log, so 1e-3, not the in-memory 1e-9 (measured 2e-4)
-    assert np.max(np.abs(a - b)) <= 1e-3 * np.max(np.abs(b))
+    # export writes the run's signals at full precision (the run again, deterministic) and
+    # observe starts at the scenario's speed when the log starts there
+    assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b))
     assert [e["kind"] for e in obs.events] == [e["kind"] for e in sim.events]
     assert _events_within(obs.metrics)
 
@@ -129,8 +129,8 @@ def _bad_logs(run_dir, tmp_path):
     )
     (tmp_path / "empty.csv").write_text("")
     yield "empty", tmp_path / "empty.csv", "empty"
-    text = (tmp_path / "r.csv").read_text()
-    (tmp_path / "cut.csv").write_text(text[: len(text) // 2 - 7])
+    text = csv("whole.csv", short).read_text()
+    (tmp_path / "cut.csv").write_text(text[: text.index(",", len(text) // 2)])  # mid-row
     yield "truncated", tmp_path / "cut.csv", "truncated"
     jitter = dict(short, t=short["t"] + 0.05 * 5e-5 * (np.arange(4000) % 2))  # 5 % of h
     yield "rate", csv("j.csv", jitter), "wanders"
@@ -158,3 +158,36 @@ def test_observe_and_export_from_the_command_line(run_dir, tmp_path):
         assert (out / f).exists(), f
     assert _events_within(json.loads((out / "metrics.json").read_text()))
     assert (out / "estimates.csv").read_text().splitlines()[0] == "t,omega,T_e,T_hat,B_hat"
+
+
+def test_update_takes_counts_and_hall_states(run_dir):
+    sc = load_scenario(str(run_dir / "scenario.toml"), ["log.counts_per_rev=4096"])
+    cols = log_columns(run_dir, counts=4096)
+    hall = log_columns(run_dir, hall=True)
+    by_counts, by_hall = StreamingObserver(sc), StreamingObserver(sc)
+    n, first = 60000, []
+    for k in range(n):  # the first three seconds: two transitions
+        _, _, e = by_counts.update(cols["t"][k], cols["i_a"][k], cols["i_b"][k],
+                                   counts=cols["counts"][k])  # fmt: skip
+        _, _, f = by_hall.update(
+            hall["t"][k],
+            hall["i_a"][k],
+            hall["i_b"][k],
+            hall=(hall["hall_a"][k], hall["hall_b"][k], hall["hall_c"][k]),
+        )
+        first += [(x["kind"], round(x["t"], 1)) for x in (e, f) if x]
+    assert sorted(first) == sorted(2 * [("enter_cortical", 1.0), ("enter_cancellous", 2.0)])
+
+
+def test_the_truth_of_a_logged_load_scores_the_events(run_dir):
+    # no tissue.t in the scenario: the transitions come from the log's own T_L steps
+    sc = load_scenario(str(run_dir / "scenario.toml"), ["tissue.t=[]", "tissue.kind=[]"])
+    path = write_log(log_columns(run_dir), run_dir / "truth.csv", "csv")
+    d = observe_log(path, sc).metrics["detection"]
+    assert [r["kind"] for r in d["transitions"]] == [
+        "enter_cortical",
+        "enter_cancellous",
+        "enter_cortical",
+        "breakthrough",
+    ]
+    assert _events_within(observe_log(path, sc).metrics)

@@ -8,11 +8,14 @@ column, an encoder counter or the three hall states.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+from .motor import trapezoidal
 from .params import between, nonnegative, one_of, param, positive
 
 POSITIONS = ("angle", "counts", "hall")
+HALL_READ_AT = 0.25  # where in its sector a hall code is defined (its centre has a zero)
 
 
 def _name(v) -> str | None:
@@ -56,3 +59,14 @@ class LogParams:
         0.0, "s", "a gap in time longer than this resets the observer (0: 5 sample periods)",
         nonnegative,
     )  # fmt: skip
+
+
+def hall_table() -> dict[int, int]:
+    """Hall code (a b c as bits) of each sector: sensor x reads 1 while phase x's back-EMF
+    shape is positive, a quarter into the sector (at its centre one shape crosses zero)."""
+    table = {}
+    for k in range(6):
+        th = (k + HALL_READ_AT) * math.pi / 3.0
+        bits = [trapezoidal(th - s) > 0 for s in (0.0, 2 * math.pi / 3, 4 * math.pi / 3)]
+        table[(bits[0] << 2) | (bits[1] << 1) | bits[2]] = k
+    return table

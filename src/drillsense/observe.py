@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from . import drive
 from .drilling.outcome import outcome
 from .io.recorded import SPEED_LAG, RecordedLog, read_log
 from .metrics import detection_metrics
@@ -25,6 +26,7 @@ from .scenario import Scenario
 from .streaming import StreamingObserver
 
 OFFSET_GRID_DEG = 1.0
+START_MATCH = 0.01  # a log's first speed within this of the scenario's start is that start
 
 
 @dataclass
@@ -75,6 +77,9 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         th = log.theta_m[seg]
         lag = min(SPEED_LAG, b - a - 1)  # a quantised (hall) angle needs many samples
         omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else 0.0
+        start = drive.initial_speed(sc.drive, m.k_e, sc.sim.start)
+        if a == 0 and abs(omega0 - start) <= START_MATCH * max(abs(start), 1e-9):
+            omega0 = start  # the log starts where the scenario does: take its exact speed
         obs = StreamingObserver(sc, math.radians(offset_deg), omega0, float(th[0]), log.h)
         cols, ev, n = obs.run(log.t[seg], log.i_a[seg], log.i_b[seg], th, log.i_c[seg])
         parts.append(cols)
@@ -96,9 +101,33 @@ def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> dict | None:
     if "depth" in log.truth and sc.layers:
         depth = log.truth["depth"]
         return outcome(sc, log.t, depth, events, float(np.max(depth)), None)
+    t_end = float(log.t[-1])
     if sc.tissue.t:
-        t_end = float(log.t[-1])
         pairs = [(t, k) for t, k in zip(sc.tissue.t, sc.tissue.kind, strict=True) if t < t_end]
-        return detection_metrics(events, [p[0] for p in pairs], [p[1] for p in pairs],
-                                 sc.sim.feed_mm_s, t_end)  # fmt: skip
-    return None
+    elif "T_L" in log.truth:
+        pairs = transitions_of_load(log.t, log.truth["T_L"], sc.detector.cortices)
+    else:
+        return None
+    return detection_metrics(events, [p[0] for p in pairs], [p[1] for p in pairs],
+                             sc.sim.feed_mm_s, t_end)  # fmt: skip
+
+
+STEP_SHARE = 0.25  # a load step: a change of this share of the load's range within a sample
+
+
+def transitions_of_load(t: np.ndarray, T_L: np.ndarray, cortices: int) -> list[tuple]:
+    """The true transitions of a logged load: each step up enters a cortex; each step down
+    leaves one, into cancellous bone until ``cortices`` have been entered, else through."""
+    span = float(np.max(T_L) - np.min(T_L))
+    if span == 0.0:
+        return []
+    jumps = np.nonzero(np.abs(np.diff(T_L)) > STEP_SHARE * span)[0]
+    out, entered = [], 0
+    for k in jumps:
+        if T_L[k + 1] > T_L[k]:
+            entered += 1
+            out.append((float(t[k + 1]), "enter_cortical"))
+        else:
+            kind = "breakthrough" if entered >= cortices else "enter_cancellous"
+            out.append((float(t[k + 1]), kind))
+    return out

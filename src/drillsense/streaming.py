@@ -20,6 +20,7 @@ from numba import njit
 
 from . import detection, drive
 from .errors import DrillsenseError
+from .logformat import hall_table
 from .motor import electrical_torque, emf_shapes
 from .observers import dispatch, estimates
 from .observers.registry import pack as pack_observer
@@ -94,13 +95,49 @@ class StreamingObserver:
         detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand")
         detection.init_state(self._ds)
         self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), float(theta0))
+        self._hall = {"count": None, "edges": []}  # the hall tracker: sector count, edge times
 
-    def update(self, t: float, i_a: float, i_b: float, theta_m: float,
-               i_c: float | None = None) -> tuple[float, float, dict | None]:  # fmt: skip
+    def _hall_angle(self, t: float, hall: tuple) -> float:
+        """The rotor angle from one sample of hall states, causally (see update)."""
+        code = (int(round(hall[0])) << 2) | (int(round(hall[1])) << 1) | int(round(hall[2]))
+        sector = hall_table().get(code)
+        if sector is None:
+            raise SampleError(f"hall states {hall} at t = {t!r} are no sector")
+        st, pp = self._hall, self.scenario.motor.pole_pairs
+        width = math.pi / 3.0 / pp
+        if st["count"] is None:
+            st["count"], st["sector"] = sector, sector
+        move = ((sector - st["sector"] + 3) % 6) - 3
+        if move:
+            st["count"] += move
+            st["sector"] = sector
+            st["edges"] = (st["edges"] + [(t, move)])[-2:]
+        base = st["count"] * width
+        if len(st["edges"]) < 2:
+            return base
+        (t0, _), (t1, m1) = st["edges"]
+        rate = math.copysign(width / (t1 - t0), m1)
+        top = width if rate < 0 else 0.0
+        return base + top + max(-width, min(width, rate * (t - t1)))
+
+    def update(self, t: float, i_a: float, i_b: float, theta_m: float | None = None,
+               i_c: float | None = None, *, counts: float | None = None,
+               hall: tuple | None = None) -> tuple[float, float, dict | None]:  # fmt: skip
         """One control sample: returns (T_hat, B_hat, event or None). i_c defaults to
-        -(i_a + i_b). A non-finite sample raises :class:`SampleError` and changes nothing."""
+        -(i_a + i_b). The position is ``theta_m`` (rad), or an encoder's ``counts``
+        (``log.counts_per_rev`` per turn), or ``hall`` = (a, b, c), interpolated from the
+        last two edges as :func:`.io.recorded.hall_angle` does. A non-finite sample raises
+        :class:`SampleError` and changes nothing."""
         if i_c is None:
             i_c = -(i_a + i_b)
+        if counts is not None:
+            if self.scenario.log.counts_per_rev <= 0:
+                raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
+            theta_m = counts * 2.0 * math.pi / self.scenario.log.counts_per_rev
+        elif hall is not None:
+            theta_m = self._hall_angle(t, hall)
+        if theta_m is None:
+            raise SampleError("update needs theta_m, counts or hall")
         if not all(math.isfinite(v) for v in (t, i_a, i_b, i_c, theta_m)):
             raise SampleError(
                 f"sample at t = {t!r}: i_a = {i_a!r}, i_b = {i_b!r}, i_c = {i_c!r}, "

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrillsenseError
+from ..logformat import HALL_READ_AT
 from ..motor import trapezoidal
 from .atomic import atomic
 from .output import read_timeseries
-from .recorded import HALL_READ_AT
 from .toml_text import load_scenario
 
 FORMATS = ("csv", "parquet")
@@ -32,7 +32,7 @@ def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool
     if not series.is_file() or not scen.is_file():
         raise DrillsenseError(f"export: {run_dir} holds no timeseries.csv and scenario.toml "
                               "(a folder written by drillsense run)")  # fmt: skip
-    data = read_timeseries(series)
+    data = _exact(read_timeseries(series), load_scenario(str(scen)))
     sc = load_scenario(str(scen))
     rng = np.random.default_rng(seed)
     cols = {"t": data["t"]}
@@ -57,6 +57,28 @@ def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool
     for truth in ("T_L", "depth", "T_hat"):
         cols[truth] = data[truth]
     return cols
+
+
+def _exact(data: dict, sc) -> dict:
+    """The run's signals at full precision: the run again from its scenario.toml (the
+    simulation is deterministic), checked against the file's 9 digits; the file's own
+    columns if it does not match (a file from elsewhere, or edited)."""
+    from ..simulation import simulate
+
+    if len(data["t"]) > EXACT_MAX_ROWS:
+        return data
+    res = simulate(sc, metrics=False)
+    again = {name: res[name] for name in data if name in res.columns}
+    if len(again.get("t", ())) != len(data["t"]):
+        return data
+    for name in ("i_a", "theta_m"):
+        scale = max(1e-30, float(np.max(np.abs(data[name]))))
+        if np.max(np.abs(again[name] - data[name])) > 1e-7 * scale:
+            return data
+    return {**data, **again}
+
+
+EXACT_MAX_ROWS = 2_000_000  # beyond, the file's 9 digits are used as they are
 
 
 def write_log(cols: dict[str, np.ndarray], path: Path, fmt: str) -> Path:

@@ -17,13 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrillsenseError
-from ..logformat import LogParams
-from ..motor import trapezoidal
+from ..logformat import LogParams, hall_table
 
 MAX_CURRENT_A = 1000.0  # no drill motor's phase carries more: a bigger number is mA
 RATE_TOLERANCE = 0.01  # the sample period may wander by this fraction of its median
 SPEED_LAG = 200  # samples over which the angle's speed is read for the unit check
-HALL_READ_AT = 0.25  # where in its sector a hall code is defined (its centre has a zero)
 
 
 class LogError(DrillsenseError):
@@ -153,17 +151,6 @@ def hall_angle(
     early = np.arange(len(t)) < k1
     theta[early] = count[k1] * width + np.where(rate < 0, width, 0.0) + rate * (t[early] - t[k1])
     return theta
-
-
-def hall_table() -> dict[int, int]:
-    """Hall code (a b c as bits) of each sector: sensor x reads 1 while phase x's back-EMF
-    shape is positive, a quarter into the sector (at its centre one shape crosses zero)."""
-    table = {}
-    for k in range(6):
-        th = (k + HALL_READ_AT) * math.pi / 3.0
-        bits = [trapezoidal(th - s) > 0 for s in (0.0, 2 * math.pi / 3, 4 * math.pi / 3)]
-        table[(bits[0] << 2) | (bits[1] << 1) | bits[2]] = k
-    return table
 
 
 def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float) -> RecordedLog:
