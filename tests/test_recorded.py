@@ -136,6 +136,9 @@ def _bad_logs(run_dir, tmp_path):
     yield "rate", csv("j.csv", jitter), "wanders"
     (tmp_path / "head.csv").write_text(header + "\n")
     yield "no samples", tmp_path / "head.csv", "no samples"
+    (tmp_path / "twice.csv").write_text("t,t\n0,0\n")
+    yield "a name twice", tmp_path / "twice.csv", "twice"
+    yield "ms read as s", csv("ms.csv", dict(short, t=short["t"] * 1e3)), "time_scale"
 
 
 def test_every_bad_log_gets_one_line(run_dir, tmp_path):

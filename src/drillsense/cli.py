@@ -300,16 +300,22 @@ def export(
     seed: Annotated[int, typer.Option(help="Seed of the added noise.")] = 0,
 ) -> None:
     """Write a simulated run as a recorded log in the form observe reads."""
-    from .io.atomic import check_writable
+    import math
 
-    dest = out or str(Path(run_dir) / f"log.{format}")
-    dest_path = _guard(lambda: check_writable(dest, "--out", folder=False))
+    from .io.atomic import check_writable
+    from .io.export import check_export
+
+    def checks() -> Path:
+        # the run folder and the options first: a wrong folder is not an --out fault
+        check_export(Path(run_dir), format, out, math.isfinite(noise) and noise >= 0,
+                     counts, hall, seed)  # fmt: skip
+        return check_writable(out or str(Path(run_dir) / f"log.{format}"), "--out", folder=False)
+
+    dest_path = _guard(checks)
 
     def job():
         from .io.export import log_columns, write_log
 
-        if noise < 0 or counts < 0:
-            raise DrillsenseError("export: --noise and --counts must be >= 0")
         return write_log(log_columns(Path(run_dir), noise, counts, hall, seed), dest_path, format)
 
     path = _guard(job)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from . import detection, drive
+from .errors import DrillsenseError
 from .io.atomic import write_text
 from .observers import dispatch, estimates, pid, statespace
 from .observers.kind import ENGINE_PID
@@ -282,7 +283,10 @@ def angle_shift(op: np.ndarray, h: float) -> np.ndarray:
     rhs = -np.concatenate([b_theta - base, [d_theta - y0]])
     v, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
     if np.max(np.abs(lhs @ v - rhs)) > 1e-9 * max(1.0, np.max(np.abs(rhs))):
-        raise ValueError("the observer is not invariant under a shift of the angle")
+        raise DrillsenseError(
+            "export-c: this observer changes under a shift of the angle, so its C cannot keep "
+            "its angles within a turn"
+        )
     shift = np.zeros(dispatch.S_SIZE)
     shift[estimates.S_HEAD :] = v
     shift[estimates.S_THETA_PREV] = 1.0

@@ -19,13 +19,14 @@ from numba import njit
 
 from . import drive
 from .drilling.outcome import outcome
-from .io.recorded import SPEED_LAG, RecordedLog, read_log
+from .io.recorded import SPEED_LAG, LogError, RecordedLog, read_log
 from .metrics import detection_metrics
 from .motor import electrical_torque, emf_shapes
 from .scenario import Scenario
 from .streaming import StreamingObserver
 
-OFFSET_GRID_DEG = 1.0
+OFFSET_GRID_DEG = 1.0  # the zero's estimate is searched on this grid (electrical degrees)
+RATE_SPAN = 100.0  # a log sampled 100 times faster or slower than the drive: a unit slip
 START_MATCH = 0.01  # a log's first speed within this of the scenario's start is that start
 
 
@@ -68,6 +69,12 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     m = sc.motor
     top = sc.drive.v_dc / m.k_e
     log = read_log(Path(path), sc.log, m.pole_pairs, top)
+    rate, control = 1.0 / log.h, sc.drive.control_hz
+    if not control / RATE_SPAN <= rate <= control * RATE_SPAN:
+        raise LogError(
+            f"log: {rate:.4g} samples/s against a drive controlled at {control:g} Hz: time "
+            "in ms or us read as s? set log.time_scale (0.001 for ms), or drive.control_hz"
+        )
     offset_deg = estimate_offset(log, m.k_e, m.pole_pairs) if sc.log.estimate_offset \
         else sc.log.offset_deg  # fmt: skip
     starts = [0] + [int(np.searchsorted(log.t, g["t"])) + 1 for g in log.gaps] + [len(log.t)]

@@ -140,7 +140,7 @@ def reproduce(
     """
     out = prepare_out_dir(out)
     run = run or (lambda name, sets: simulate(load_scenario(name, sets)))
-    draw = draw or Background(preload=lambda: None) if figures else None
+    draw = (draw or Background(preload=lambda: None)) if figures else None
     runs = {}
     for key, (name, sets) in CASES.items():
         runs[key] = res = run(name, sets)

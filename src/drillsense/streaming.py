@@ -89,7 +89,9 @@ class StreamingObserver:
         self.scenario, self.h = sc, h
         self._op, self._os = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
         pack_observer(sc, self._op, self._os, self.h, omega0)
-        if theta0 != 0.0:  # the speed filter's previous angle: a start that is already steady
+        # a log that starts mid-run: the speed filter's previous angle one period back, so its
+        # first speed is omega0 (drillsense's own runs start at 0 and keep the kernel's start)
+        if theta0 != 0.0:
             self._os[estimates.S_THETA_PREV] = -omega0 * self.h
         self._dp, self._ds = np.zeros(detection.P_SIZE), np.zeros(detection.S_SIZE)
         detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand")

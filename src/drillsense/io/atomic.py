@@ -76,6 +76,7 @@ def atomic(path: Path) -> Iterator[Path]:
 
 
 def write_text(path: Path, text: str) -> None:
+    """Write text to path whole or not at all (see :func:`atomic`)."""
     with atomic(path) as tmp:
         tmp.write_text(text)
 

@@ -22,6 +22,31 @@ from .output import read_timeseries
 from .toml_text import load_scenario
 
 FORMATS = ("csv", "parquet")
+EXACT_MAX_ROWS = 2_000_000  # beyond, the file's 9 digits are used as they are
+
+
+def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, counts: int,
+                 hall: bool, seed: int) -> None:  # fmt: skip
+    """Refuse, before any work, an export that cannot be what was asked."""
+    if not (run_dir / "timeseries.csv").is_file() or not (run_dir / "scenario.toml").is_file():
+        raise DrillsenseError(f"export: {run_dir} holds no timeseries.csv and scenario.toml; "
+                              "allowed: a folder written by drillsense run")  # fmt: skip
+    if fmt not in FORMATS:
+        raise DrillsenseError(f"export: --format {fmt}; allowed: {', '.join(FORMATS)}")
+    named = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}.get(
+        Path(out).suffix.lower() if out else "", fmt
+    )
+    if named != fmt:
+        raise DrillsenseError(
+            f"export: --out {out} names a {named} file for --format {fmt}; allowed: the "
+            "format's own suffix (observe reads a log by it)"
+        )
+    if not noise_ok:
+        raise DrillsenseError("export: --noise must be a finite number >= 0 (A)")
+    if counts < 0 or seed < 0:
+        raise DrillsenseError("export: --counts and --seed must be >= 0")
+    if counts and hall:
+        raise DrillsenseError("export: --counts and --hall together; allowed: one position")
 
 
 def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool = False,
@@ -32,8 +57,8 @@ def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool
     if not series.is_file() or not scen.is_file():
         raise DrillsenseError(f"export: {run_dir} holds no timeseries.csv and scenario.toml "
                               "(a folder written by drillsense run)")  # fmt: skip
-    data = _exact(read_timeseries(series), load_scenario(str(scen)))
     sc = load_scenario(str(scen))
+    data = _exact(read_timeseries(series), sc)  # re-runs the whole simulation (seconds)
     rng = np.random.default_rng(seed)
     cols = {"t": data["t"]}
     for ph in ("i_a", "i_b", "i_c"):
@@ -76,9 +101,6 @@ def _exact(data: dict, sc) -> dict:
         if np.max(np.abs(again[name] - data[name])) > 1e-7 * scale:
             return data
     return {**data, **again}
-
-
-EXACT_MAX_ROWS = 2_000_000  # beyond, the file's 9 digits are used as they are
 
 
 def write_log(cols: dict[str, np.ndarray], path: Path, fmt: str) -> Path:

@@ -63,13 +63,16 @@ def read_table(path: Path) -> dict[str, np.ndarray]:
             for name in table.column_names
         }
     try:
-        with open(path) as fh:
+        with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
             header = [h.strip() for h in fh.readline().strip().split(",")]
             text = fh.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log: cannot read '{path}': {exc}") from None
     if not header or header == [""]:
         raise LogError(f"log: '{path}' is empty; expected a header row and samples")
+    twice = sorted({h for h in header if header.count(h) > 1})
+    if twice:
+        raise LogError(f"log: '{path}': column names {', '.join(twice)} appear twice")
     rows = [r for r in text.splitlines() if r.strip()]
     if not rows:
         raise LogError(f"log: '{path}' has a header and no samples")
@@ -117,6 +120,10 @@ def hall_angle(
     """The rotor angle (rad) from hall states, causally: each code is a sixth of an electrical
     turn; within it the angle runs on from the last edge at the speed of the last two edges
     (held within the sector), as a drive interpolates its halls."""
+    for name, x in (("hall_a", a), ("hall_b", b), ("hall_c", c)):
+        if not np.isin(x, (0.0, 1.0)).all():
+            k = int(np.argmax(~np.isin(x, (0.0, 1.0))))
+            raise LogError(f"log: {name} = {x[k]:g} at data row {k + 1}; allowed: 0 or 1")
     codes = (
         (np.round(a).astype(int) << 2) | (np.round(b).astype(int) << 1) | np.round(c).astype(int)
     )
@@ -168,6 +175,11 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float) -> R
             "s); allowed: strictly increasing time (a repeated or reordered row?)"
         )
     h = float(np.median(dt))
+    if log.max_gap_s and log.max_gap_s < h:
+        raise LogError(
+            f"log: log.max_gap_s = {log.max_gap_s:g} s is below the sample period "
+            f"{h:g} s (every step a gap); allowed: 0 (5 periods) or >= {h:g}"
+        )
     gap_limit = log.max_gap_s or 5.0 * h
     gaps = [{"t": float(t[k]), "length_s": float(dt[k])} for k in np.nonzero(dt > gap_limit)[0]]
     steady = dt[dt <= gap_limit]
@@ -179,7 +191,9 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float) -> R
             "log, or raise log.max_gap_s to treat it as a gap)"
         )
     cur = [_column(cols, k, getattr(log, k)) * log.current_scale for k in ("i_a", "i_b")]
-    i_c = _column(cols, "i_c", log.i_c) * log.current_scale if log.i_c else -(cur[0] + cur[1])
+    # no i_c column under the default name: the star sum, as for log.i_c = ""
+    star = not log.i_c or (log.i_c == "i_c" and "i_c" not in cols)
+    i_c = -(cur[0] + cur[1]) if star else _column(cols, "i_c", log.i_c) * log.current_scale
     peak = max(float(np.max(np.abs(x))) for x in (*cur, i_c))
     if peak > MAX_CURRENT_A:
         raise LogError(

@@ -27,8 +27,8 @@ def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> 
     params[P_KIND:] = 0.0  # the kind's block is sized for the largest engine
     state[S_KIND:] = 0.0
     if sc.continuous:
-        # every kind as its continuous system, sampled at the kernel's step, driven by the
-        # step's mean torque and angle (so the angle of a steady start is offset by h/2)
+        # every kind as its continuous system, sampled at the kernel's step: the torque held at
+        # the step's mean (zero-order hold), the angle linear over the step (first-order hold)
         pack_head(sc, params, state, ENGINE_STATE_SPACE, h, omega0)
         Ac, Bc, C, D = kind.continuous(sc)
         A, B_zoh, _ = sampled((Ac, Bc, C, D), h)[:3]
