@@ -31,7 +31,7 @@ LAYERS = [
     ["metrics"],
     ["simulation", "streaming"],
     ["io"],
-    ["reproduce", "linear_column", "compare", "bench", "observe", "export_c"],
+    ["reproduce", "linear_column", "compare", "bench", "observe", "export_c", "campaign"],
     ["cli", "__main__", "__init__"],
 ]
 RANK = {name: k for k, layer in enumerate(LAYERS) for name in layer}

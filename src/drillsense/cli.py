@@ -343,6 +343,60 @@ def export_c_command(
 
 
 @app.command()
+def campaign(
+    spec: Annotated[str, typer.Argument(help="A campaign spec (TOML): base, runs, seed, [draw].")],
+    runs: Annotated[int | None, typer.Option(help="Runs (default: the spec's).")] = None,
+    out: Annotated[str, typer.Option(help="Output folder.")] = "results/campaign",
+    resume: Annotated[bool, typer.Option(help="Skip the runs already stored in --out.")] = False,
+    dry_run: Annotated[bool, typer.Option(help="Print the first drawn scenarios only.")] = False,
+) -> None:
+    """Many varied drillings of one base scenario: one Parquet row per run, campaign.json."""
+    out_dir = _out_dir(out)
+
+    def job():
+        from .campaign import draw_values, load_spec, run_campaign, summary
+
+        sp = load_spec(spec)
+        if runs is not None and runs < 1:
+            raise DrillsenseError(f"campaign: --runs {runs}; allowed: >= 1")
+        if dry_run:
+            return sp, [draw_values(sp, k) for k in range(min(5, runs or sp["runs"]))], None
+        with _progress() as bar:
+            task = bar.add_task(escape(sp["name"]), total=1.0, sim=0.0)
+
+            def tick(k: int, n: int) -> None:
+                bar.update(task, completed=k / n, sim=k / n)
+
+            rows = run_campaign(sp, out_dir, runs, resume, done=tick)
+        result = summary(rows)
+        from .io.output import write_json
+
+        write_json(out_dir / "campaign.json", {"spec": sp, "summary": result})
+        return sp, rows, result
+
+    sp, rows, result = _guard(job)
+    if result is None:
+        for k, values in enumerate(rows):
+            out_console.print(escape(f"run {k}: {values}"), highlight=False)
+        return
+    t = _table(f"{sp['name']}: {result['runs']} runs", ("figure", "value"), right=("value",))
+    for kind, d in result["detection"].items():
+        lo, hi = d["ci95"]
+        ci = "-" if lo is None else f"{d['rate']:.3f} ({lo:.3f}-{hi:.3f})"
+        t.add_row(f"detected {kind} (95 % CI)", f"{d['detected']}/{d['reached']}  {ci}")
+    t.add_row("false events per run", _fmt(result["false_events_per_run"], 3))
+    t.add_row("runs with a false event", str(result["runs_with_false_events"]))
+    for q, v in result.get("plunge_mm", {}).items():
+        t.add_row(f"plunge {q} (mm)", f"{v:.2f}")
+    if "breakthrough_complete" in result:
+        t.add_row("full diameter through", str(result["breakthrough_complete"]))
+    t.add_row("runs that failed", str(result["errors"]))
+    out_console.print(t)
+    out_console.print(escape(f"wrote {out_dir}/part-*.parquet, {out_dir}/campaign.json"),
+                      highlight=False)  # fmt: skip
+
+
+@app.command()
 def bench(
     quick: Annotated[bool, typer.Option(help="Shorter scipy runs and batch.")] = False,
     json_file: Annotated[
