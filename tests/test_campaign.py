@@ -36,6 +36,17 @@ def test_a_run_is_drawn_from_seed_and_number_alone(spec):
     assert all(v["sensors.current_noise_std"] <= 0.05 for v in later)
 
 
+def test_rank_correlation_finds_the_driver():
+    from drillsense.campaign import drivers
+
+    rows = [{"draw:a": float(k), "draw:b": float((7 * k) % 5), "plunge_mm": 0.1 * k,
+             "reached:breakthrough": 1, "detected:breakthrough": int(k < 6)}
+            for k in range(10)]  # fmt: skip
+    d = drivers(rows)
+    assert d["a"]["plunge"] == pytest.approx(1.0) and d["a"]["missed"] > 0.7
+    assert abs(d["b"]["plunge"]) < 0.5
+
+
 def test_wilson_interval_against_its_formula():
     lo, hi = wilson(98, 100)
     assert lo == pytest.approx(0.9300, abs=1e-4) and hi == pytest.approx(0.9945, abs=1e-4)
@@ -52,6 +63,7 @@ def test_resume_after_a_lost_batch_equals_an_uninterrupted_campaign(spec, tmp_pa
     assert resumed == whole
     s = summary(whole)
     assert s["runs"] == 4 and s["errors"] == 0
+    assert set(s["drivers"]) <= {"sensors.current_noise_std"}  # numeric draws only
     assert s["detection"]["breakthrough"]["reached"] == 4
 
 

@@ -245,4 +245,31 @@ def summary(rows: list[dict]) -> dict:
         out["plunge_mm"] = {q: float(np.percentile(plunge, p)) for q, p in
                             (("p50", 50), ("p95", 95), ("p99", 99), ("max", 100))}  # fmt: skip
         out["breakthrough_complete"] = sum(bool(r.get("breakthrough_complete")) for r in ok)
+    out["drivers"] = drivers(ok)
+    return out
+
+
+def drivers(rows: list[dict]) -> dict[str, dict]:
+    """Which drawn values go with the plunge and with misses: Spearman's rank correlation of
+    each numeric drawn key with the plunge and with a run's missed transitions (scipy)."""
+    from scipy.stats import spearmanr
+
+    keys = sorted({k for r in rows for k in r if k.startswith("draw:") and k != "draw:sim.seed"})
+    missed = np.array([sum(int(r.get(f"reached:{x}") or 0) - int(r.get(f"detected:{x}") or 0)
+                           for x in KINDS) for r in rows], float)  # fmt: skip
+    plunge = np.array([r.get("plunge_mm") if r.get("plunge_mm") is not None else np.nan
+                       for r in rows], float)  # fmt: skip
+    out = {}
+    for key in keys:
+        x = np.array([r.get(key) if isinstance(r.get(key), int | float) else np.nan
+                      for r in rows], float)  # fmt: skip
+        ok = np.isfinite(x)
+        if ok.sum() < 3 or np.ptp(x[ok]) == 0:
+            continue
+        row = {}
+        for name, y in (("plunge", plunge), ("missed", missed)):
+            both = ok & np.isfinite(y)
+            if both.sum() >= 3 and np.ptp(y[both]) > 0:
+                row[name] = float(spearmanr(x[both], y[both]).statistic)
+        out[key[len("draw:") :]] = row
     return out

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
@@ -361,11 +362,29 @@ def campaign(
             raise DrillsenseError(f"campaign: --runs {runs}; allowed: >= 1")
         if dry_run:
             return sp, [draw_values(sp, k) for k in range(min(5, runs or sp["runs"]))], None
-        with _progress() as bar:
-            task = bar.add_task(escape(sp["name"]), total=1.0, sim=0.0)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,  # fmt: skip
+        )
+
+        columns = (
+            TextColumn("{task.description}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("runs, {task.fields[rate]:.2f}/s"),
+            TimeRemainingColumn(),
+        )
+        with Progress(*columns, console=err_console, transient=True,
+                      disable=not err_console.is_terminal) as bar:  # fmt: skip
+            total = runs or sp["runs"]
+            task = bar.add_task(escape(sp["name"]), total=total, rate=0.0)
+            start = time.perf_counter()
 
             def tick(k: int, n: int) -> None:
-                bar.update(task, completed=k / n, sim=k / n)
+                bar.update(task, completed=k, rate=k / max(1e-9, time.perf_counter() - start))
 
             rows = run_campaign(sp, out_dir, runs, resume, done=tick)
         result = summary(rows)
@@ -391,6 +410,10 @@ def campaign(
     if "breakthrough_complete" in result:
         t.add_row("full diameter through", str(result["breakthrough_complete"]))
     t.add_row("runs that failed", str(result["errors"]))
+    for key, rho in result.get("drivers", {}).items():
+        cells = ", ".join(f"{name} {v:+.2f}" for name, v in rho.items())
+        if cells:
+            t.add_row(f"rank correlation: {key}", cells)
     out_console.print(t)
     out_console.print(escape(f"wrote {out_dir}/part-*.parquet, {out_dir}/campaign.json"),
                       highlight=False)  # fmt: skip
