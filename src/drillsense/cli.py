@@ -47,6 +47,11 @@ def escape(text: str) -> str:
     return rich_escape(text)
 
 
+def _wrote(files) -> None:
+    """The files a command wrote, as they are named (a path is text, not markup)."""
+    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
+
+
 def _fail(msg: str) -> None:
     err_console.print(f"[bold red]error:[/] {escape(msg)}", highlight=False, soft_wrap=True)
     raise typer.Exit(2)
@@ -247,7 +252,7 @@ def run(
         m.add_row(key, _fmt(value))
     m.add_row("energy balance residual", f"{res.metrics['energy']['residual_rel']:.2e}")
     out_console.print(m)
-    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
+    _wrote(files)
 
 
 @app.command()
@@ -283,7 +288,7 @@ def observe(
     )  # fmt: skip
     for e in obs.events:
         out_console.print(escape(f"  {e['t']:.4f} s  {e['kind']}"), highlight=False)
-    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
+    _wrote(files)
 
 
 @app.command()
@@ -340,7 +345,7 @@ def export_c_command(
         return export_c(load_scenario(scenario, set_ or []), out_dir, float32)
 
     files = _guard(job)
-    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
+    _wrote(files)
 
 
 @app.command()
@@ -579,7 +584,7 @@ def compare(
                       "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}", lat,
                       str(r["false_events"]))  # fmt: skip
         out_console.print(t)
-    out_console.print(escape(f"wrote {', '.join(str(f) for f in files)}"), highlight=False)
+    _wrote(files)
 
 
 def _spread(x: dict, fmt: str = ".1f") -> str:

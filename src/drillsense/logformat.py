@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .motor import trapezoidal
 from .params import between, nonnegative, one_of, param, positive
 
@@ -59,6 +61,11 @@ class LogParams:
         0.0, "s", "a gap in time longer than this resets the observer (0: 5 sample periods)",
         nonnegative,
     )  # fmt: skip
+
+
+def hall_code(a, b, c):
+    """The hall states (0 or 1, scalars or arrays) as one code, a b c as bits."""
+    return (np.round(a).astype(int) << 2) | (np.round(b).astype(int) << 1) | np.round(c).astype(int)
 
 
 def hall_table() -> dict[int, int]:

@@ -20,7 +20,7 @@ from numba import njit
 
 from . import detection, drive
 from .errors import DrillsenseError
-from .logformat import hall_table
+from .logformat import hall_code, hall_table
 from .motor import electrical_torque, emf_shapes
 from .observers import dispatch, estimates
 from .observers.registry import pack as pack_observer
@@ -32,15 +32,23 @@ class SampleError(DrillsenseError):
     """A sample the observer cannot take (NaN, Inf); the state is left as it was."""
 
 
-@njit(cache=True)
-def _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m):
+@njit(cache=True, inline="always")
+def _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, ev, n_ev):
+    """One sample: T_e (eq 14), the observer, the detector's watch as the kernel runs it.
+    Returns (T_e, T_hat, B_hat, omega, n_ev, code)."""
     fa, fb, fc = emf_shapes(pp * theta_m + offset)
     T_e = electrical_torque(k_e, fa, fb, fc, i_a, i_b, i_c)
     # the observers are the same for any angle's origin: they start at theta_ref
     t_hat, b_hat = dispatch.observe(op, os, T_e, theta_m - theta_ref, h)
-    x = t_hat if dp[detection.P_SIGNAL] == detection.SIGNAL_TORQUE else b_hat
-    code = detection.step(dp, ds, t, x)
-    return T_e, t_hat, b_hat, os[estimates.S_OMEGA_F], code
+    n_ev, code = detection.watch(dp, ds, t, t_hat, b_hat, math.nan, ev, n_ev)
+    return T_e, t_hat, b_hat, os[estimates.S_OMEGA_F], n_ev, code
+
+
+@njit(cache=True)
+def _one(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, ev):
+    _, t_hat, b_hat, _, _, code = _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t,
+                                          i_a, i_b, i_c, theta_m, ev, 0)  # fmt: skip
+    return t_hat, b_hat, code
 
 
 @njit(cache=True)
@@ -49,13 +57,10 @@ def _run(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_
     Returns the number of events (counted beyond ev's room too)."""
     n_ev = 0
     for k in range(len(t)):
-        T_e, t_hat, b_hat, w, code = _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h,
-                                             t[k], i_a[k], i_b[k], i_c[k], theta_m[k])  # fmt: skip
+        T_e, t_hat, b_hat, w, n_ev, _ = _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h,
+                                                t[k], i_a[k], i_b[k], i_c[k], theta_m[k], ev,
+                                                n_ev)  # fmt: skip
         out[k, 0], out[k, 1], out[k, 2], out[k, 3] = T_e, t_hat, b_hat, w
-        if code != 0:
-            if n_ev < ev.shape[0]:
-                ev[n_ev, 0], ev[n_ev, 1], ev[n_ev, 2] = t[k], code, t_hat
-            n_ev += 1
     return n_ev
 
 
@@ -98,11 +103,11 @@ class StreamingObserver:
         detection.init_state(self._ds)
         self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), float(theta0))
         self._hall = {"count": None, "edges": []}  # the hall tracker: sector count, edge times
+        self._ev = np.zeros((1, 3))  # the one event a sample can give, as the kernel writes it
 
     def _hall_angle(self, t: float, hall: tuple) -> float:
         """The rotor angle from one sample of hall states, causally (see update)."""
-        code = (int(round(hall[0])) << 2) | (int(round(hall[1])) << 1) | int(round(hall[2]))
-        sector = hall_table().get(code)
+        sector = hall_table().get(int(hall_code(*hall)))
         if sector is None:
             raise SampleError(f"hall states {hall} at t = {t!r} are no sector")
         st, pp = self._hall, self.scenario.motor.pole_pairs
@@ -145,11 +150,9 @@ class StreamingObserver:
                 f"sample at t = {t!r}: i_a = {i_a!r}, i_b = {i_b!r}, i_c = {i_c!r}, "
                 f"theta_m = {theta_m!r}; expected finite numbers (the state is unchanged)"
             )
-        _, t_hat, b_hat, _, code = _sample(self._op, self._os, self._dp, self._ds, *self._motor,
-                                           self.h, t, i_a, i_b, i_c, theta_m)  # fmt: skip
-        event = None
-        if code:
-            event = {"t": t, "kind": detection.EVENT_KINDS[code], "value": t_hat}
+        t_hat, b_hat, code = _one(self._op, self._os, self._dp, self._ds, *self._motor, self.h,
+                                  t, i_a, i_b, i_c, theta_m, self._ev)  # fmt: skip
+        event = detection.events_from_array(self._ev)[0] if code else None
         return t_hat, b_hat, event
 
     def run(self, t, i_a, i_b, theta_m, i_c=None, max_events: int = 256):

@@ -15,10 +15,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrillsenseError
-from ..logformat import HALL_READ_AT
-from ..motor import trapezoidal
+from ..logformat import hall_table
 from .atomic import atomic
-from .output import read_timeseries
+from .output import csv_text, read_timeseries
 from .toml_text import load_scenario
 
 FORMATS = ("csv", "parquet")
@@ -65,16 +64,12 @@ def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool
         cols[ph] = data[ph] + (noise_a * rng.standard_normal(len(data["t"])) if noise_a else 0.0)
     theta = data["theta_m"]
     if hall:
-        theta_e = sc.motor.pole_pairs * theta
-        for name, shift in (
-            ("hall_a", 0.0),
-            ("hall_b", 2 * math.pi / 3),
-            ("hall_c", 4 * math.pi / 3),
-        ):
-            sector_centre = (np.floor(theta_e / (math.pi / 3)) + HALL_READ_AT) * (math.pi / 3)
-            cols[name] = np.array(
-                [1.0 if trapezoidal(a - shift) > 0 else 0.0 for a in sector_centre]
-            )
+        # the sector of each sample, written as the code that observe reads back
+        code_of = {sector: code for code, sector in hall_table().items()}
+        sector = np.floor(sc.motor.pole_pairs * theta / (math.pi / 3)).astype(int) % 6
+        codes = np.array([code_of[k] for k in range(6)])[sector]
+        for bit, name in ((2, "hall_a"), (1, "hall_b"), (0, "hall_c")):
+            cols[name] = ((codes >> bit) & 1).astype(float)
     elif counts:
         cols["counts"] = np.floor(theta / (2 * math.pi) * counts)
     else:
@@ -110,10 +105,7 @@ def write_log(cols: dict[str, np.ndarray], path: Path, fmt: str) -> Path:
     path = Path(path)
     with atomic(path) as tmp:
         if fmt == "csv":
-            names = list(cols)
-            table = np.column_stack([cols[n] for n in names])
-            row = ",".join(["%.17g"] * len(names)) + "\n"
-            tmp.write_text(",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist()))
+            tmp.write_text(csv_text(cols, list(cols), "%.17g"))
         else:
             try:
                 import pyarrow as pa

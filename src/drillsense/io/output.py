@@ -42,12 +42,17 @@ def write_json(path: Path, obj: Any) -> None:
     write_text(path, json.dumps(_clean(obj), indent=2) + "\n")
 
 
+def csv_text(cols, names, fmt: str = "%.9g") -> str:
+    """A header row of names, then one row per sample (np.savetxt's format, a quarter
+    faster); ``cols`` maps each name to its array."""
+    table = np.column_stack([cols[n] for n in names])
+    row = ",".join([fmt] * len(names)) + "\n"
+    return ",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist())
+
+
 def write_timeseries(path: Path, res: SimulationResult) -> None:
     """``timeseries.csv``: a header row of signal names, SI units, one row per log step."""
-    names = res.columns
-    table = np.column_stack([res[n] for n in names])
-    row = ",".join(["%.9g"] * len(names)) + "\n"  # np.savetxt's format, a quarter faster
-    text = ",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist())
+    text = csv_text(res, res.columns)
     write_text(path, text)
 
 
@@ -85,16 +90,13 @@ def write_estimates(out: Path, obs, sc, figure: bool = True) -> list[Path]:
     metrics.json, scenario.toml and observe.png."""
     out = prepare_out_dir(out)
     names = ("t", "omega", "T_e", "T_hat", "B_hat")
-    cols = {"t": obs.t, **obs.columns}
-    table = np.column_stack([cols[n] for n in names])
-    row = ",".join(["%.9g"] * len(names)) + "\n"
     files = [
         out / "estimates.csv",
         out / "events.json",
         out / "metrics.json",
         out / "scenario.toml",
     ]
-    write_text(files[0], ",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist()))
+    write_text(files[0], csv_text({"t": obs.t, **obs.columns}, names))
     write_json(files[1], obs.events)
     write_json(files[2], obs.metrics)
     write_text(files[3], to_toml(sc))

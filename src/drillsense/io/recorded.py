@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrillsenseError
-from ..logformat import LogParams, hall_table
+from ..logformat import LogParams, hall_code, hall_table
 
 MAX_CURRENT_A = 1000.0  # no drill motor's phase carries more: a bigger number is mA
 RATE_TOLERANCE = 0.01  # the sample period may wander by this fraction of its median
@@ -124,9 +124,7 @@ def hall_angle(
         if not np.isin(x, (0.0, 1.0)).all():
             k = int(np.argmax(~np.isin(x, (0.0, 1.0))))
             raise LogError(f"log: {name} = {x[k]:g} at data row {k + 1}; allowed: 0 or 1")
-    codes = (
-        (np.round(a).astype(int) << 2) | (np.round(b).astype(int) << 1) | np.round(c).astype(int)
-    )
+    codes = hall_code(a, b, c)
     table = hall_table()
     sector = np.array([table.get(int(code), -1) for code in codes])
     if (sector < 0).any():
