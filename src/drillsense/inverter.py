@@ -39,6 +39,7 @@ S_V_A, S_V_B, S_V_C, S_V_N, S_SECTOR, S_VOLT_S = range(
     6
 )  # S_VOLT_S: line volt-seconds since the last log row
 S_SIZE = 6
+S_VOLTAGES = slice(S_V_A, S_V_C + 1)  # the three terminal voltages, a view the kernel updates
 
 
 def pack(block, d: DriveParams) -> None:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from . import detection, drive, inverter, motor, sensors, tissue
@@ -125,8 +124,10 @@ def _load(s):
     r, ms = _block(s, L.S_RUN, L.S_RUN_SIZE), _block(s, L.S_MOTOR, motor.S_SIZE)
     vs, ts = _block(s, L.S_INVERTER, inverter.S_SIZE), _block(s, L.S_TISSUE, tissue.S_SIZE)
     run = (int(r[L.S_STEP]), int(r[L.S_ROWS]), int(r[L.S_EVENTS]), STATUS_OK)
-    i = np.array([ms[motor.S_I_A], ms[motor.S_I_B], ms[motor.S_I_C]])
-    v = np.array([vs[inverter.S_V_A], vs[inverter.S_V_B], vs[inverter.S_V_C]])
+    # views into the state, not copies: the kernel compiles without NRT (no allocation, no
+    # reference counting per step: 1.47x faster), and the store below is then a no-op for them
+    i = ms[motor.S_CURRENTS]
+    v = vs[inverter.S_VOLTAGES]
     mech = (ms[motor.S_OMEGA], ms[motor.S_THETA_M], ms[motor.S_THETA_E], ms[motor.S_OMEGA_PREV])
     ds = _block(s, L.S_DRIVE, drive.S_SIZE)
     ctrl = (ds[drive.S_U], ds[drive.S_INTEGRAL])
@@ -209,29 +210,31 @@ def advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, e
 
 # a kernel for each PWM kind and each kind of control, both constants of the compiled code:
 # switching code in the averaged kernel, even on a branch never taken, made its step 27 %
-# slower (numba 0.68). Each is compiled when first used.
-@njit(cache=True, nogil=True, fastmath={"contract"})
+# slower (numba 0.68). Each is compiled when first used, without numba's reference counting
+# (_nrt=False): the arrays handed to the inlined helpers were counted in and out at every
+# step, a third of its time (68 -> 46 ns a step on femur-human-robot).
+@njit(cache=True, nogil=True, fastmath={"contract"}, _nrt=False)
 def _averaged_discrete(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
     return _advance(
         p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, False, False
     )
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"})
+@njit(cache=True, nogil=True, fastmath={"contract"}, _nrt=False)
 def _switching_discrete(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
     return _advance(
         p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, True, False
     )
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"})
+@njit(cache=True, nogil=True, fastmath={"contract"}, _nrt=False)
 def _averaged_continuous(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
     return _advance(
         p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, False, True
     )
 
 
-@njit(cache=True, nogil=True, fastmath={"contract"})
+@njit(cache=True, nogil=True, fastmath={"contract"}, _nrt=False)
 def _switching_continuous(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
     return _advance(
         p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev, True, True

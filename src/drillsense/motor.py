@@ -30,6 +30,7 @@ P_SIZE = 6
 # S_OMEGA_PREV: the speed one step earlier, for the mid-step speed of the next step
 S_I_A, S_I_B, S_I_C, S_OMEGA, S_THETA_M, S_THETA_E, S_OMEGA_PREV = range(7)
 S_SIZE = 7
+S_CURRENTS = slice(S_I_A, S_I_C + 1)  # the three phase currents, a view the kernel updates
 
 
 # the keys a preset sets (the keys a scenario gives itself win). maxon gives R and L between

@@ -46,6 +46,8 @@ class BoneParams:
 def strength_field(bone: BoneParams, z0: float, z1: float, seed: int) -> np.ndarray:
     """The factors on [z0, z1] (m) every STEP_M, from the seed (numpy's PCG64): row 0 the
     torque's, row 1 the thrust's."""
+    from scipy.signal import lfilter  # here: the command line's start loads no scipy
+
     n = int(math.ceil((z1 - z0) / STEP_M)) + 2
     if bone.strength_std == 0.0:
         return np.ones((2, n))
@@ -54,8 +56,10 @@ def strength_field(bone: BoneParams, z0: float, z1: float, seed: int) -> np.ndar
     g = np.empty((2, n))
     g[:, 0] = xi[:, 0]
     scale = math.sqrt(1.0 - rho * rho)
-    for k in range(1, n):  # the exact update of the Ornstein-Uhlenbeck process over STEP_M
-        g[:, k] = rho * g[:, k - 1] + scale * xi[:, k]
+    # the exact update of the Ornstein-Uhlenbeck process over STEP_M, g[k] = rho g[k-1] +
+    # scale xi[k], as scipy's first-order filter (the same products and sums as the loop it
+    # replaces, so the same bits; a Python loop took 12 ms a run)
+    g[:, 1:] = lfilter([scale], [1.0, -rho], xi[:, 1:], axis=1, zi=rho * g[:, :1])[0]
     c = bone.torque_thrust_correlation
     thrust = c * g[0] + math.sqrt(1.0 - c * c) * g[1]
     # 0.2: a Gaussian factor can go negative (a cutting force that pushes), which no bone
