@@ -94,3 +94,168 @@ def test_campaign_from_the_command_line(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "o" / "campaign.json").exists() and "detected breakthrough" in r.stdout
     assert not math.isnan(summary(read_rows(tmp_path / "o"))["false_events_per_run"])
+
+
+# --- issue 12, second part: variants, the sweep, executors, kill and resume ---------------
+
+VARIANTS = """
+base = "femur-human-robot"
+runs = 4
+seed = 3
+[draw]
+"feed" = { dist = "choice", values = [{ "feed.mode" = "robot" },
+                                      { "feed.mode" = "hand", "feed.push_n" = 160.0 }] }
+"layer.2.scale" = { dist = "uniform", low = 0.7, high = 1.3 }
+"sim.t_end" = { dist = "fixed", value = 3.0 }
+"""
+
+
+def test_a_variant_sets_several_keys_and_a_scale_scales_the_law(tmp_path):
+    from drillsense import load_scenario
+
+    path = tmp_path / "v.toml"
+    path.write_text(VARIANTS)
+    spec = load_spec(path)
+    drawn = [draw_values(spec, k) for k in range(8)]
+    assert {v["feed.mode"] for v in drawn} == {"robot", "hand"}
+    assert all(v["feed.push_n"] == 160.0 for v in drawn if v["feed.mode"] == "hand")
+    assert all("feed" not in v for v in drawn)
+    law = load_scenario("femur-human-robot", ["layer.2.scale=1.3"]).layers[1].law()
+    plain = load_scenario("femur-human-robot").layers[1].law()
+    assert law.torque_nmm == pytest.approx(1.3 * plain.torque_nmm)
+    assert law.thrust_n == pytest.approx(1.3 * plain.thrust_n)
+    bad = VARIANTS.replace('{ "feed.mode" = "robot" }', '"robot"')
+    path.write_text(bad)
+    with pytest.raises(Exception, match="all values or all"):
+        load_spec(path)
+    path.write_text(VARIANTS.replace('"feed.push_n" = 160.0', '"feed.pushh" = 1.0'))
+    with pytest.raises(Exception, match="pushh"):  # a bad key in a variant, before any run
+        load_spec(path)
+
+
+def _trace(drop: float) -> dict:
+    """A synthetic record at 1 kHz: soft tissue, a cortex entered at 1 s, its exit at 15 s
+    (the baseline has converged, e^-14) where the torque falls by ``drop`` (relative) and
+    stays there; the tip at 1 mm/s."""
+    import json
+
+    import numpy as np
+
+    t = 1e-3 * np.arange(20000)
+    x = np.where(t < 1.0, 0.0, 0.01)
+    x = np.where(t >= 15.0, 0.01 * (1 - drop), x)
+    truth = [(1e-3, "enter_cortical", 1.0), (15e-3, "breakthrough", 15.0)]
+    det = {"kind": "cusum", "cortices": 1, "floor": 0.005}
+    return {"run": 0, "trace:dt": 1e-3, "trace:x": x.astype(np.float32).tobytes(),
+            "trace:depth": (1e-3 * t).astype(np.float32).tobytes(),
+            "trace:truth": json.dumps(truth), "trace:detector": json.dumps(det),
+            "trace:hand": False, "trace:stop_t": None}  # fmt: skip
+
+
+def test_the_sweep_finds_a_drop_below_the_drift_and_not_above_it():
+    """The analytic threshold: a sustained relative drop d is an exit when d > drift."""
+    from drillsense.campaign import sweep
+
+    out = sweep([_trace(0.35)], "drift", [0.2, 0.3, 0.34, 0.36, 0.5])
+    rate = {p["value"]: p["detection_rate"] for p in out["points"]}
+    assert rate[0.2] == rate[0.3] == rate[0.34] == 1.0
+    assert rate[0.36] == rate[0.5] == 0.5  # the cortex's entry alone
+    assert all(p["false_stop_rate"] == 0.0 for p in out["points"])
+
+
+@pytest.fixture(scope="module")
+def variants_campaign(tmp_path_factory):
+    from drillsense.campaign import read_traces, write_outputs
+
+    folder = tmp_path_factory.mktemp("variants")
+    path = folder / "v.toml"
+    path.write_text(VARIANTS)
+    spec = load_spec(path)
+    rows = run_campaign(spec, folder / "local")
+    return spec, folder, rows, write_outputs(spec, folder / "local", rows), read_traces(
+        folder / "local")  # fmt: skip
+
+
+def test_the_sweep_at_the_nominal_value_agrees_with_the_runs_own_detector(variants_campaign):
+    _, folder, rows, result, traces = variants_campaign
+    assert len(traces) == 4 and (folder / "local" / "campaign.html").exists()
+    check = result["threshold_sweep"]["check"]
+    assert check["runs_agreeing"] == check["runs"] == 4  # run by run, as the runs' own
+    point = next(p for p in result["threshold_sweep"]["points"] if p["value"] == 0.2)
+    assert set(point["by_feed"]) == {"hand", "robot"}
+    names = {a["name"] for a in result["acceptance"]}
+    assert "detection rate, every transition" in names and "false stops" in " ".join(names)
+
+
+def test_a_dask_local_cluster_gives_the_identical_table(variants_campaign):
+    pytest.importorskip("distributed")
+    spec, folder, rows, _, _ = variants_campaign
+    assert run_campaign(spec, folder / "dask", workers=2) == rows
+
+
+def test_a_failed_run_is_a_row_with_its_error_and_the_campaign_goes_on(tmp_path):
+    path = tmp_path / "f.toml"
+    # a load that drives the motor beyond what the step resolves: that run stops with an error
+    load = ('"load" = { dist = "choice", values = [{ "load.t" = [0.0], "load.value" = [0.0] }, '
+            '{ "load.t" = [0.0], "load.value" = [-50.0] }] }\n')  # fmt: skip
+    path.write_text(SPEC.replace('"sim.t_end"', load + '"sim.t_end"'))
+    rows = run_campaign(load_spec(path), tmp_path / "o")
+    failed = [r for r in rows if r["error"]]
+    assert len(rows) == 4 and failed and all("step" in r["error"] for r in failed)
+    assert summary(rows)["errors"] == len(failed)
+
+
+def test_killed_mid_way_then_resumed_equals_an_uninterrupted_campaign(tmp_path):
+    """The command line killed (SIGKILL) as soon as its first batch is stored, then resumed."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    path = tmp_path / "k.toml"
+    path.write_text(VARIANTS.replace("runs = 4", "runs = 12").replace("3.0", "5.0"))
+    exe = Path(sys.executable).with_name("drillsense")
+    proc = subprocess.Popen([str(exe), "campaign", str(path), "--out", str(tmp_path / "k")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 300
+    while not list((tmp_path / "k").glob("part-*.parquet")) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = read_rows(tmp_path / "k")
+    assert 0 < len(kept) < 12, "the kill came too late to test a resume"
+    r = cli("campaign", str(path), "--out", str(tmp_path / "k"), "--resume")
+    assert r.returncode == 0, r.stderr
+    whole = run_campaign(load_spec(path), tmp_path / "whole")
+    assert read_rows(tmp_path / "k") == whole
+
+
+def test_a_batch_lost_with_its_worker_is_run_again(variants_campaign):
+    """A worker process killed mid-campaign (an existing cluster, --scheduler): its batch is
+    re-run by another, and the table is the local one."""
+    pytest.importorskip("distributed")
+    import os
+    import signal
+
+    from dask.distributed import Client, LocalCluster
+
+    spec, folder, rows, _, _ = variants_campaign
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                           dashboard_address=None)  # fmt: skip
+    with cluster, Client(cluster) as client:
+        pids = client.run(os.getpid)
+        killed: list[str] = []
+
+        def kill_one(k: int, n: int) -> None:  # once the first batch is stored
+            if k > 0 and not killed:
+                busy = [w for w, tasks in client.processing().items() if tasks]
+                if busy:
+                    os.kill(pids[busy[0]], signal.SIGKILL)  # its nanny starts another
+                    killed.append(busy[0])
+
+        got = run_campaign(spec, folder / "lost", batch=1, scheduler=cluster.scheduler_address,
+                           done=kill_one)  # fmt: skip
+    assert killed, "no worker was busy when the first batch came back"
+    assert got == rows

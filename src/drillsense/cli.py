@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import os
 import sys
@@ -91,8 +92,6 @@ def _warn_if_long(sc) -> None:
 def _locked(out_dir: Path, job: Callable[[], Any]) -> Any:
     """Run a command that writes a set of files into out_dir while holding its lock, so two
     commands into one folder take turns."""
-    import contextlib
-
     from .io.atomic import LOCK_NAME, folder_lock
     from .io.output import prepare_out_dir
 
@@ -353,65 +352,91 @@ def campaign(
     spec: Annotated[str, typer.Argument(help="A campaign spec (TOML): base, runs, seed, [draw].")],
     runs: Annotated[int | None, typer.Option(help="Runs (default: the spec's).")] = None,
     out: Annotated[str, typer.Option(help="Output folder.")] = "results/campaign",
+    workers: Annotated[int | None, typer.Option(
+        help="Run on a Dask LocalCluster of this many worker processes (default: threads on "
+             "the local cores, no server).")] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        help="Run on an existing Dask cluster, tcp://HOST:PORT.")] = None,
     resume: Annotated[bool, typer.Option(help="Skip the runs already stored in --out.")] = False,
     dry_run: Annotated[bool, typer.Option(help="Print the first drawn scenarios only.")] = False,
-) -> None:
-    """Many varied drillings of one base scenario: one Parquet row per run, campaign.json."""
+) -> None:  # fmt: skip
+    """Many varied drillings of one base scenario: one Parquet row per run, campaign.json and
+    campaign.html (the summary, the threshold sweep, the figures)."""
     out_dir = _out_dir(out)
 
     def job():
-        from .campaign import draw_values, load_spec, run_campaign, summary
+        from .campaign import draw_values, load_spec, run_campaign, write_outputs
 
         sp = load_spec(spec)
-        if runs is not None and runs < 1:
-            raise DrillsenseError(f"campaign: --runs {runs}; allowed: >= 1")
+        for name, v in (("--runs", runs), ("--workers", workers)):
+            if v is not None and v < 1:
+                raise DrillsenseError(f"campaign: {name} {v}; allowed: >= 1")
+        if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
+            raise DrillsenseError(f"campaign: --scheduler {scheduler!r}; allowed: an address "
+                                  "like tcp://HOST:PORT")  # fmt: skip
         if dry_run:
             return sp, [draw_values(sp, k) for k in range(min(5, runs or sp["runs"]))], None
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeRemainingColumn,  # fmt: skip
-        )
-
-        columns = (
-            TextColumn("{task.description}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("runs, {task.fields[rate]:.2f}/s"),
-            TimeRemainingColumn(),
-        )
-        with Progress(*columns, console=err_console, transient=True,
-                      disable=not err_console.is_terminal) as bar:  # fmt: skip
-            total = runs or sp["runs"]
-            task = bar.add_task(escape(sp["name"]), total=total, rate=0.0)
-            start = time.perf_counter()
-
-            def tick(k: int, n: int) -> None:
-                bar.update(task, completed=k, rate=k / max(1e-9, time.perf_counter() - start))
-
-            rows = run_campaign(sp, out_dir, runs, resume, done=tick)
-        result = summary(rows)
-        from .io.output import write_json
-
-        write_json(out_dir / "campaign.json", {"spec": sp, "summary": result})
-        return sp, rows, result
+        with _campaign_bar(sp["name"], runs or sp["runs"]) as tick:
+            rows = run_campaign(sp, out_dir, runs, resume, workers=workers, scheduler=scheduler,
+                                done=tick)  # fmt: skip
+        return sp, rows, write_outputs(sp, out_dir, rows)
 
     sp, rows, result = _guard(job)
     if result is None:
         for k, values in enumerate(rows):
             out_console.print(escape(f"run {k}: {values}"), highlight=False)
         return
+    out_console.print(_campaign_table(sp, result))
+    out_console.print(escape(f"wrote {out_dir}/part-*.parquet, {out_dir}/campaign.json, "
+                             f"{out_dir}/campaign.html"), highlight=False)  # fmt: skip
+
+
+@contextlib.contextmanager
+def _campaign_bar(name: str, total: int):
+    """A progress bar of runs done, runs per second and the time left; yields its callback."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeRemainingColumn,  # fmt: skip
+    )
+
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("runs, {task.fields[rate]:.2f}/s"), TimeRemainingColumn())  # fmt: skip
+    with Progress(*columns, console=err_console, transient=True,
+                  disable=not err_console.is_terminal) as bar:  # fmt: skip
+        task = bar.add_task(escape(name), total=total, rate=0.0)
+        start = time.perf_counter()
+        before: list[int] = []  # the runs stored before this process started (the first call)
+
+        def tick(k: int, n: int) -> None:
+            before.append(k) if not before else None
+            bar.update(task, completed=k,
+                       rate=(k - before[0]) / max(1e-9, time.perf_counter() - start))  # fmt: skip
+
+        yield tick
+
+
+def _campaign_table(sp: dict, result: dict):
     t = _table(f"{sp['name']}: {result['runs']} runs", ("figure", "value"), right=("value",))
     for kind, d in result["detection"].items():
         lo, hi = d["ci95"]
-        ci = "-" if lo is None else f"{d['rate']:.3f} ({lo:.3f}-{hi:.3f})"
+        ci = "-" if lo is None else f"{d['rate']:.4f} ({lo:.4f}-{hi:.4f})"
         t.add_row(f"detected {kind} (95 % CI)", f"{d['detected']}/{d['reached']}  {ci}")
     t.add_row("false events per run", _fmt(result["false_events_per_run"], 3))
+    t.add_row("false events per 10 mm drilled", _fmt(result["false_events_per_10mm"], 3))
     t.add_row("runs with a false event", str(result["runs_with_false_events"]))
-    for q, v in result.get("plunge_mm", {}).items():
+    t.add_row("false stops (stopped before the exit)", str(result["false_stops"]))
+    for q, v in (result.get("plunge_mm") or {}).items():
         t.add_row(f"plunge {q} (mm)", f"{v:.2f}")
+    for mode, feed in result.get("by_feed", {}).items():
+        p = feed["plunge_mm"]
+        t.add_row(f"{mode} ({feed['runs']} runs): plunge p50 / p99 / max (mm)",
+                  f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.2f}")  # fmt: skip
+    for kind, lat in result.get("latency_mm", {}).items():
+        t.add_row(f"latency {kind} p50 / p95 / max (mm)",
+                  f"{lat['p50']:.2f} / {lat['p95']:.2f} / {lat['max']:.2f}")  # fmt: skip
     if "breakthrough_complete" in result:
         t.add_row("full diameter through", str(result["breakthrough_complete"]))
     t.add_row("runs that failed", str(result["errors"]))
@@ -419,9 +444,20 @@ def campaign(
         cells = ", ".join(f"{name} {v:+.2f}" for name, v in rho.items())
         if cells:
             t.add_row(f"rank correlation: {key}", cells)
-    out_console.print(t)
-    out_console.print(escape(f"wrote {out_dir}/part-*.parquet, {out_dir}/campaign.json"),
-                      highlight=False)  # fmt: skip
+    sw = result.get("threshold_sweep", {})
+    for p in sw.get("points", []):
+        rate = "-" if p["detection_rate"] is None else f"{100 * p['detection_rate']:.2f} %"
+        t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
+                  f"detected {rate} ({p['beyond_record']} after the stop), false stops "
+                  f"{100 * p['false_stop_rate']:.2f} %")  # fmt: skip
+    agree = sw.get("check", {})
+    if agree.get("runs"):
+        t.add_row("sweep at the nominal value, runs as their own detector",
+                  f"{agree['runs_agreeing']}/{agree['runs']}")  # fmt: skip
+    for a in result["acceptance"]:
+        verdict = "-" if a["met"] is None else ("met" if a["met"] else "MISSED")
+        t.add_row(f"target: {a['name']} {a['target']}", f"{a['value']}  {verdict}")
+    return t
 
 
 @app.command()

@@ -310,6 +310,46 @@ def streaming(n: int, say: Say) -> dict:
     return out
 
 
+def campaign_throughput(n: int, say: Say) -> dict:
+    """Runs per second of the built-in femur-variability campaign (its first n runs): on 1
+    and on every local core (threads), and on a Dask LocalCluster of 1 and 2 workers after it
+    started and each worker ran a batch (its start is timed apart)."""
+    import tempfile
+
+    from ..campaign import load_spec, run_batch, run_campaign
+
+    spec = load_spec("femur-variability")
+    cores = os.cpu_count() or 1
+    run_batch(spec, [0])  # compile
+    out: dict = {"campaign_runs": n}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, threads in (("1", 1), ("cores", cores)):
+            t0 = time.perf_counter()
+            run_campaign(spec, Path(tmp) / name, n, threads=threads)
+            out[f"campaign_runs_per_s_{name}"] = n / (time.perf_counter() - t0)
+    try:
+        from dask.distributed import Client, LocalCluster, wait
+    except ImportError:
+        say("campaign on Dask: skipped (pip install 'drillsense[cluster]')")
+        return out
+    for workers in (1, 2):
+        t0 = time.perf_counter()
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)  # fmt: skip
+        with cluster, Client(cluster) as client:
+            wait([client.submit(run_batch, spec, [k], pure=False) for k in range(workers)])
+            out[f"campaign_dask_start_s_{workers}"] = time.perf_counter() - t0
+            size = max(1, n // (4 * workers))
+            t1 = time.perf_counter()
+            wait([client.submit(run_batch, spec, list(range(k, min(n, k + size))), pure=False)
+                  for k in range(0, n, size)])  # fmt: skip
+            out[f"campaign_runs_per_s_dask_{workers}"] = n / (time.perf_counter() - t1)
+    out["campaign_dask_scaling"] = out["campaign_runs_per_s_dask_2"] / out[
+        "campaign_runs_per_s_dask_1"]  # fmt: skip
+    say(f"campaign of {n} runs: " + ", ".join(f"{k} {v:.3g}" for k, v in out.items()))
+    return out
+
+
 def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     """All figures of the benchmark; ``quick`` shortens the runs (for the tests)."""
     repeat = 2 if quick else 5
@@ -322,6 +362,7 @@ def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     results.update(batch(4 if quick else 8, 1.0 if quick else 5.0, say))
     results.update(memory(say))
     results.update(streaming(20000 if quick else 200000, say))
+    results.update(campaign_throughput(4 if quick else 24, say))
     results.update(growth(repeat, say) if not quick else {})
     results.update(command_line(say, n=2 if quick else 5, cold=not quick))
     return results
@@ -364,6 +405,13 @@ TARGETS = [
      "<= 1", lambda v: v <= 1.0),
     ("stream_python_us", "  called from Python (per sample; 10 kHz loop: 100 us)", "us", 1.0,
      "<= 10", lambda v: v <= 10.0),
+    ("campaign_runs_per_s_1", "campaign femur-variability, 1 thread", "runs/s", 1.0, "", None),
+    ("campaign_runs_per_s_cores", "  every local core (1000 runs in 5 min)", "runs/s", 1.0,
+     ">= 3.33", lambda v: v >= 1000 / 300),
+    ("campaign_runs_per_s_dask_1", "  Dask LocalCluster, 1 worker", "runs/s", 1.0, "", None),
+    ("campaign_runs_per_s_dask_2", "  Dask LocalCluster, 2 workers", "runs/s", 1.0, "", None),
+    ("campaign_dask_scaling", "  2 workers over 1", "x", 1.0, ">= 1.8", lambda v: v >= 1.8),
+    ("campaign_dask_start_s_2", "  the cluster's start, 2 workers (apart)", "s", 1.0, "", None),
     ("cli_help_s", "drillsense --help", "s", 1.0, "<= 0.15", lambda v: v <= 0.15),
     ("cli_run_s", "drillsense run paper-torque --no-figure", "s", 1.0, "<= 1.0",
      lambda v: v <= 1.0),

@@ -56,13 +56,23 @@ class LayerParams:
         "human-cortical", "-", "a preset name or a table of its own law", material_check
     )
     thickness_mm: float = param(7.0, "mm", "thickness along the drill's axis", positive)
+    scale: float = param(
+        1.0, "-", "multiplier of the material's torque and thrust: a specimen harder or softer "
+        "than its law", positive,
+    )  # fmt: skip
 
     def law(self) -> Material:
-        """The layer's cutting law: its preset, or a Material from its own table."""
+        """The layer's cutting law: its preset, or a Material from its own table, with its
+        torque and thrust times ``scale``."""
         if isinstance(self.material, str):
-            return MATERIALS[self.material]
-        given = {k: (float(v) if isinstance(v, int) else v) for k, v in self.material.items()}
-        return Material(**{"feed_exponent": FEED_EXPONENT, **given})
+            law = MATERIALS[self.material]
+        else:
+            given = {k: (float(v) if isinstance(v, int) else v) for k, v in self.material.items()}
+            law = Material(**{"feed_exponent": FEED_EXPONENT, **given})
+        if self.scale == 1.0:
+            return law
+        return dataclasses.replace(law, torque_nmm=law.torque_nmm * self.scale,
+                                   thrust_n=law.thrust_n * self.scale)  # fmt: skip
 
 
 def bounds(layers: tuple[LayerParams, ...]) -> list[tuple[float, float]]:

@@ -41,10 +41,16 @@ def _depth_at(t: np.ndarray, depth: np.ndarray, when: float) -> float:
     return float(np.interp(when, t, depth))
 
 
-def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: float,
-            stop_t: float | None) -> dict[str, Any]:  # fmt: skip
-    """The drilling figures of a run (see the module's docstring); depths in mm."""
-    true = [(z, kind, _time_at(t, depth, z)) for z, kind in transitions(sc.layers)]
+Truth = list[tuple[float, str, float | None]]
+"""The true transitions: each boundary's depth (m), its kind and when the tip reached it."""
+
+
+def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
+                 events: list[dict]) -> tuple[list[dict], list[bool]]:  # fmt: skip
+    """Each true transition (depth z in m, kind, the time the tip reached it or None) with the
+    event that detects it (see the module's docstring); returns the rows and, for each event,
+    whether it matched (an unmatched event is false). Also used offline, over a campaign's
+    stored estimates (:mod:`.campaign_sweep`)."""
     used = [False] * len(events)
     rows = []
     for n, (z, kind, t_true) in enumerate(true):
@@ -64,6 +70,18 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
                            latency_mm=1e3 * (z_ev - z), path_mm=1e3 * (z_ev - z))  # fmt: skip
                 break
         rows.append(row)
+    return rows, used
+
+
+def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
+    """The layer boundaries on the path (m), their kinds and when the tip reached each."""
+    return [(z, kind, _time_at(t, depth, z)) for z, kind in transitions(sc.layers)]
+
+
+def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: float,
+            stop_t: float | None) -> dict[str, Any]:  # fmt: skip
+    """The drilling figures of a run (see the module's docstring); depths in mm."""
+    rows, used = match_events(true_transitions(sc, t, depth), t, depth, events)
     reached = [r for r in rows if r["t_true"] is not None]
     far = far_cortex(sc.layers)
     tip = sc.bit.tip_length

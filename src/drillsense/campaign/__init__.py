@@ -1,0 +1,36 @@
+"""Campaigns: many varied drillings of one base scenario, stored as they finish, summarised.
+
+* :mod:`.spec`: the spec and run k's draw, from (seed, k) alone;
+* :mod:`.runs`: one batch of runs, each a row with its compact trace;
+* :mod:`.executors`: the local cores or a Dask cluster, Parquet parts, resume;
+* :mod:`.summary`: rates with Wilson intervals, plunge and latency, drivers, acceptance;
+* :mod:`.sweep`: the detector re-scored offline over the stored traces;
+* :mod:`.outputs`: ``campaign.json`` and ``campaign.html``.
+"""
+
+from .executors import ClusterError, read_rows, read_traces, run_campaign, stored_runs
+from .outputs import write_outputs
+from .runs import row_of, run_batch
+from .spec import KINDS, SpecError, draw_values, load_spec, scenario_of
+from .summary import drivers, summary, wilson
+from .sweep import sweep
+
+__all__ = [
+    "KINDS",
+    "ClusterError",
+    "SpecError",
+    "draw_values",
+    "drivers",
+    "load_spec",
+    "read_rows",
+    "read_traces",
+    "row_of",
+    "run_batch",
+    "run_campaign",
+    "scenario_of",
+    "stored_runs",
+    "summary",
+    "sweep",
+    "wilson",
+    "write_outputs",
+]

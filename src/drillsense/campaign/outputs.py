@@ -1,0 +1,26 @@
+"""A finished campaign's files: ``campaign.json`` (the spec and the summary, the threshold
+sweep in it) and ``campaign.html`` (the report a surgeon-engineer reads)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..io.campaign_report import write_report
+from ..io.output import write_json
+from .executors import read_traces
+from .summary import summary
+from .sweep import check, sweep
+
+
+def write_outputs(spec: dict, out: Path, rows: list[dict]) -> dict:
+    """Summarise the stored rows, sweep the detector over the stored traces, write both files;
+    returns the summary."""
+    result = summary(rows, spec["name"])
+    options = spec.get("sweep", {})
+    result["threshold_sweep"] = sweep(read_traces(out), options.get("parameter", "drift"),
+                                      options.get("values"))  # fmt: skip
+    result["threshold_sweep"]["check"] = check(result["threshold_sweep"], rows)
+    plain = {k: v for k, v in spec.items() if k != "text"}
+    write_json(out / "campaign.json", {"spec": plain, "summary": result})
+    write_report(out / "campaign.html", spec.get("text", ""), result, rows)
+    return result

@@ -1,0 +1,101 @@
+"""One batch of a campaign's runs: each simulated, scored as a row, with its compact trace.
+
+A batch is the unit of work an executor hands out (a thread, or a Dask task on a worker that
+compiled the kernel once): it is a pure function of the spec and the runs' numbers, so a batch
+lost with a worker is simply run again. A run that fails is a row with its error; the batch
+goes on.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+import numpy as np
+
+from ..drilling.outcome import true_transitions
+from ..simulation import simulate
+from .spec import KINDS, SpecError, draw_values, scenario_of
+
+SIGNAL_COLUMNS = {"torque": "T_hat", "friction": "B_hat"}
+"""The logged estimate each detector signal watches (a force sensor's reading is not logged,
+so a thrust detector has no trace and no sweep)."""
+
+
+def run_batch(spec: dict, ks: list[int]) -> list[dict]:
+    """Simulate runs ``ks`` of ``spec`` one after the other; their rows, trace included."""
+    rows = []
+    for k in ks:
+        values = draw_values(spec, k)
+        try:
+            sc = scenario_of(spec, values)
+            res = simulate(sc)
+        except SpecError as exc:
+            rows.append(row_of(k, values, None, str(exc)))
+            continue
+        except Exception as exc:  # noqa: BLE001 - a failed run is recorded, the campaign goes on
+            rows.append(row_of(k, values, None, f"{type(exc).__name__}: {exc}"))
+            continue
+        rows.append({**row_of(k, values, res, ""), **trace_of(res)})
+    return rows
+
+
+def row_of(k: int, values: dict, res, error: str) -> dict:
+    """One stored row: the run's number, its drawn values and what it achieved."""
+    row: dict[str, Any] = {"run": k, **{f"draw:{key}": v for key, v in values.items()},
+                           "error": error}  # fmt: skip
+    if res is None:
+        return row
+    sc = res.scenario
+    row["feed_mode"] = sc.feed.mode
+    d = res.metrics.get("drilling") or res.metrics["detection"]
+    for kind in KINDS:
+        hits = [t for t in d["transitions"] if t["kind"] == kind
+                and t.get("t_true") is not None]  # fmt: skip
+        row[f"reached:{kind}"] = len(hits)
+        row[f"detected:{kind}"] = sum(t["t_event"] is not None for t in hits)
+        lat = [t.get("latency_mm", t.get("path_mm")) for t in hits]
+        lat = [x for x in lat if x is not None]
+        # the worse of a kind's transitions (two cortices are entered)
+        row[f"latency_mm:{kind}"] = max(lat) if lat else None
+    row["false_events"] = d["false_events"]
+    if "plunge_mm" in d:
+        row["plunge_mm"] = d["plunge_mm"]
+        row["breakthrough_complete"] = bool(d["breakthrough_complete"])
+        row["drilled_mm"] = 1e3 * float(np.max(res["depth"]))
+        row["false_stop"] = _false_stop(d)
+    lat = [t.get("latency_mm", t.get("path_mm")) for t in d["transitions"]]
+    row["max_latency_mm"] = max((x for x in lat if x is not None), default=None)
+    return row
+
+
+def _false_stop(d: dict) -> bool:
+    """The drill stopped before the tip reached the far cortex's exit (a false breakthrough):
+    the surgeon must start again, the cortex still to cut."""
+    if d.get("stop_t") is None:
+        return False
+    exits = [t for t in d["transitions"] if t["kind"] == "breakthrough"]
+    t_exit = exits[-1]["t_true"] if exits else None
+    return t_exit is None or d["stop_t"] < t_exit
+
+
+def trace_of(res) -> dict:
+    """What the offline threshold sweep needs of a run, compactly: the watched estimate and the
+    tip's depth at the log step (float32), the true transitions, the detector's parameters,
+    the feed and the stop."""
+    sc = res.scenario
+    column = SIGNAL_COLUMNS.get(sc.detector.signal)
+    if column is None or sc.feed.mode == "none":
+        return {}
+    t, depth = res["t"], res["depth"]
+    truth = [(z, kind, t_true) for z, kind, t_true in true_transitions(sc, t, depth)]
+    detector = {f: getattr(sc.detector, f) for f in sc.detector.__dataclass_fields__}
+    return {
+        "trace:dt": float(sc.sim.log_dt),
+        "trace:x": res[column].astype(np.float32).tobytes(),
+        "trace:depth": depth.astype(np.float32).tobytes(),
+        "trace:truth": json.dumps(truth),
+        "trace:detector": json.dumps(detector),
+        "trace:hand": sc.feed.mode == "hand",
+        "trace:stop_t": res.final.get("stop_t"),
+    }

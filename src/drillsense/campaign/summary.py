@@ -1,0 +1,149 @@
+"""A campaign's summary: detection rates with their intervals, false events and stops, the
+plunge and latency distributions, what drives them, and the issue's acceptance figures."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .spec import KINDS
+
+PERCENTILES = (("p50", 50), ("p95", 95), ("p99", 99), ("max", 100))
+
+# issue 12's acceptance figures, with the default observer and detector
+TARGET_DETECTION = 0.995
+TARGET_FALSE_STOPS = 0.005
+TARGET_NOT_COMPLETE = 0.99
+TARGET_PLUNGE_P99_MM = {"robot": 0.8, "hand": 2.0}
+
+
+def wilson(k: int, n: int, z: float = 1.96) -> tuple[float | None, float | None]:
+    """The Wilson score interval of a rate k/n (95 % by default)."""
+    if n == 0:
+        return None, None
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return mid - half, mid + half
+
+
+def _rate(k: int, n: int) -> dict:
+    lo, hi = wilson(k, n)
+    return {"count": k, "of": n, "rate": k / n if n else None, "ci95": [lo, hi]}
+
+
+def _percentiles(x: list[float]) -> dict[str, float] | None:
+    if not x:
+        return None
+    return {q: float(np.percentile(x, p)) for q, p in PERCENTILES}
+
+
+def summary(rows: list[dict], name: str = "") -> dict:
+    """Detection rate per kind with its 95 % interval, false events and stops, plunge and
+    latency percentiles (overall and per feed), drivers and the acceptance figures."""
+    ok = [r for r in rows if not r.get("error")]
+    out: dict[str, Any] = {"name": name, "runs": len(rows), "errors": len(rows) - len(ok),
+                           "detection": {}}  # fmt: skip
+    reached = detected = 0
+    for kind in KINDS:
+        n = sum(int(r.get(f"reached:{kind}") or 0) for r in ok)
+        k = sum(int(r.get(f"detected:{kind}") or 0) for r in ok)
+        reached, detected = reached + n, detected + k
+        lo, hi = wilson(k, n)
+        out["detection"][kind] = {"reached": n, "detected": k,
+                                  "rate": k / n if n else None, "ci95": [lo, hi]}  # fmt: skip
+    out["detection_all"] = _rate(detected, reached)
+    false = [int(r.get("false_events") or 0) for r in ok]
+    out["false_events_per_run"] = float(np.mean(false)) if false else None
+    out["runs_with_false_events"] = sum(f > 0 for f in false)
+    drilled = sum(float(r.get("drilled_mm") or 0.0) for r in ok)
+    out["false_events_per_10mm"] = 10.0 * sum(false) / drilled if drilled else None
+    drilling = [r for r in ok if r.get("plunge_mm") is not None]
+    out["false_stops"] = sum(bool(r.get("false_stop")) for r in drilling)
+    out["false_stop_rate"] = _rate(out["false_stops"], len(drilling))
+    if drilling:
+        out["plunge_mm"] = _percentiles([r["plunge_mm"] for r in drilling])
+        out["breakthrough_complete"] = sum(bool(r.get("breakthrough_complete")) for r in drilling)
+        out["by_feed"] = {}
+        for mode in sorted({str(r.get("feed_mode")) for r in drilling}):
+            mine = [r for r in drilling if str(r.get("feed_mode")) == mode]
+            out["by_feed"][mode] = {
+                "runs": len(mine),
+                "plunge_mm": _percentiles([r["plunge_mm"] for r in mine]),
+                "breakthrough_complete": sum(bool(r.get("breakthrough_complete")) for r in mine),
+                "false_stops": sum(bool(r.get("false_stop")) for r in mine),
+            }  # fmt: skip
+    out["latency_mm"] = {}
+    for kind in KINDS:
+        lat = [r[f"latency_mm:{kind}"] for r in ok if r.get(f"latency_mm:{kind}") is not None]
+        p = _percentiles(lat)
+        if p is not None:
+            out["latency_mm"][kind] = {"n": len(lat), **p}
+    out["drivers"] = drivers(ok)
+    out["acceptance"] = acceptance(out)
+    return out
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.2f} %"
+
+
+def _target(name: str, target: str, value: str, met: bool | None) -> dict:
+    return {"name": name, "target": target, "value": value, "met": met}
+
+
+def acceptance(s: dict) -> list[dict]:
+    """Issue 12's figures against their targets (value as text; met None where the campaign
+    has no run to say)."""
+    det, fs = s["detection_all"], s["false_stop_rate"]
+    rows = [
+        _target("detection rate, every transition", f">= {_pct(TARGET_DETECTION)}",
+                f"{_pct(det['rate'])} ({det['count']}/{det['of']})",
+                None if det["rate"] is None else det["rate"] >= TARGET_DETECTION),
+        _target("false stops (stopped before the exit)", f"<= {_pct(TARGET_FALSE_STOPS)} of runs",
+                f"{_pct(fs['rate'])} ({fs['count']}/{fs['of']})",
+                None if fs["rate"] is None else fs["rate"] <= TARGET_FALSE_STOPS),
+    ]  # fmt: skip
+    if fs["of"]:
+        whole = 1.0 - s["breakthrough_complete"] / fs["of"]
+        rows.append(_target("no complete breakthrough", f">= {_pct(TARGET_NOT_COMPLETE)} of runs",
+                            _pct(whole), whole >= TARGET_NOT_COMPLETE))  # fmt: skip
+    for mode, limit in TARGET_PLUNGE_P99_MM.items():
+        feed = s.get("by_feed", {}).get(mode)
+        if feed and feed["plunge_mm"]:
+            p99 = feed["plunge_mm"]["p99"]
+            rows.append(_target(f"{mode} plunge p99", f"<= {limit} mm",
+                                f"{p99:.2f} mm ({feed['runs']} runs)", p99 <= limit))  # fmt: skip
+    return rows
+
+
+def drivers(rows: list[dict]) -> dict[str, dict]:
+    """Which drawn values go with the plunge, the misses and the false stops: Spearman's rank
+    correlation of each numeric drawn key with the plunge, a run's missed transitions and
+    whether it stopped falsely (scipy)."""
+    from scipy.stats import spearmanr
+
+    keys = sorted({k for r in rows for k in r if k.startswith("draw:") and k != "draw:sim.seed"})
+    missed = np.array([sum(int(r.get(f"reached:{x}") or 0) - int(r.get(f"detected:{x}") or 0)
+                           for x in KINDS) for r in rows], float)  # fmt: skip
+    plunge = np.array([r.get("plunge_mm") if r.get("plunge_mm") is not None else np.nan
+                       for r in rows], float)  # fmt: skip
+    false_stop = np.array([float(r["false_stop"]) if r.get("false_stop") is not None
+                           else np.nan for r in rows])  # fmt: skip
+    out = {}
+    for key in keys:
+        x = np.array([r.get(key) if isinstance(r.get(key), int | float) else np.nan
+                      for r in rows], float)  # fmt: skip
+        ok = np.isfinite(x)
+        if ok.sum() < 3 or np.ptp(x[ok]) == 0:
+            continue
+        row = {}
+        for name, y in (("plunge", plunge), ("missed", missed), ("false_stop", false_stop)):
+            both = ok & np.isfinite(y)
+            if both.sum() >= 3 and np.ptp(y[both]) > 0:
+                row[name] = float(spearmanr(x[both], y[both]).statistic)
+        out[key[len("draw:") :]] = row
+    return out

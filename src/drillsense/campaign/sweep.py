@@ -1,0 +1,126 @@
+"""The threshold sweep: the detector re-scored offline over a campaign's stored estimates, for
+the curve of detection rate against false stops, without simulating again.
+
+Each run stored its watched estimate and the tip's depth at the log step (:func:`.runs.
+trace_of`). For each value of the swept parameter (``drift`` by default: the smaller, the
+earlier and the more often falsely it stops) the same compiled detector runs over every trace
+(:func:`.detection.detect_offline`, at the log step instead of the control step) and its
+events are matched to the true transitions as a run's own are (:func:`.drilling.outcome.
+match_events`).
+
+What it cannot know: the record is the run's own, stopped on the nominal detector's event. A
+detector that would have stopped the drill earlier is scored exactly (the record before the
+stop is the same); one whose breakthrough comes after the recorded stop cannot be scored (the
+drill was already braking): it counts as a miss, and each point says how many of its misses
+are such (``beyond_record``), so the detection rate at a less sensitive setting is a lower
+bound (events up to ``LATE_S`` after the stop are scored: the offline detector, sampled at the
+log step, lags the run's own). The sweep's
+figures at the nominal value are set beside the online ones (``check``), so the offline
+rescoring is measured, not assumed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+
+from ..detection import DetectorParams, detect_offline
+from ..drilling.outcome import match_events
+
+LATE_S = 0.02
+"""How long after the recorded stop an offline event is still scored: the offline detector
+samples at the log step (1 ms) where the run's own sampled at the control step, so it crosses
+its alarm a few ms later (2-3 ms measured); 20 ms is far shorter than the observer's response
+to the brake."""
+
+FACTORS = (0.4, 0.5, 0.6, 0.75, 1.0, 1.25, 1.5, 2.0)
+"""The default values: these multiples of the nominal one."""
+
+
+def _score(trace: dict, params: DetectorParams) -> tuple[dict[str, tuple[int, int]], bool, bool]:
+    """Per transition kind (reached, detected), whether the drill stopped falsely, and whether
+    the breakthrough went undetected only because the record ends (the run's own detector
+    stopped the drill first), of one trace under the detector ``params``."""
+    x = np.frombuffer(trace["trace:x"], np.float32).astype(float)
+    depth = np.frombuffer(trace["trace:depth"], np.float32).astype(float)
+    t = trace["trace:dt"] * np.arange(len(x))
+    truth = [tuple(z) for z in json.loads(trace["trace:truth"])]
+    events = detect_offline(t, x, params, bool(trace["trace:hand"]))
+    stop_t = trace["trace:stop_t"]
+    if stop_t is not None:  # after the recorded stop the drill was braking: not scorable
+        events = [ev for ev in events if ev["t"] <= stop_t + LATE_S]
+    rows, _ = match_events(truth, t, depth, events)
+    kinds: dict[str, tuple[int, int]] = {}
+    for r in rows:
+        if r["t_true"] is not None:
+            n, k = kinds.get(r["kind"], (0, 0))
+            kinds[r["kind"]] = (n + 1, k + (r["t_event"] is not None))
+    exit_row = next((r for r in reversed(rows) if r["kind"] == "breakthrough"), None)
+    t_exit = None if exit_row is None else exit_row["t_true"]
+    first_stop = next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
+    false_stop = first_stop is not None and (t_exit is None or first_stop < t_exit)
+    beyond = (stop_t is not None and t_exit is not None and not false_stop
+              and exit_row["t_event"] is None)  # fmt: skip
+    return kinds, false_stop, beyond
+
+
+def _point(scores: list[tuple[dict, bool]]) -> dict:
+    """Detection rate (every transition, and per kind) and false stops over some runs."""
+    by_kind: dict[str, list[int]] = {}
+    for kinds, _, _ in scores:
+        for kind, (n, k) in kinds.items():
+            tally = by_kind.setdefault(kind, [0, 0])
+            tally[0], tally[1] = tally[0] + n, tally[1] + k
+    reached, detected = sum(n for n, _ in by_kind.values()), sum(k for _, k in by_kind.values())
+    false_stops = sum(f for _, f, _ in scores)
+    return {"detection_rate": detected / reached if reached else None,
+            "beyond_record": sum(b for _, _, b in scores),
+            "false_stop_rate": false_stops / len(scores) if scores else None,
+            "runs_with_false_stops": false_stops, "runs": len(scores),
+            "by_kind": {kind: k / n if n else None
+                        for kind, (n, k) in by_kind.items()}}  # fmt: skip
+
+
+def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | None = None,
+          factors: tuple[float, ...] = FACTORS) -> dict:  # fmt: skip
+    """Detection rate and false-stop rate at each value of the detector's ``parameter``,
+    over every run and per feed (a hand's and a robot's runs trade differently)."""
+    if not traces:
+        return {"parameter": f"detector.{parameter}", "points": [], "runs": 0}
+    nominal_params = [DetectorParams(**json.loads(tr["trace:detector"])) for tr in traces]
+    nominal = getattr(nominal_params[0], parameter)
+    if values is None:
+        values = [round(nominal * f, 12) for f in factors]
+    feeds = ["hand" if tr["trace:hand"] else "robot" for tr in traces]
+    points, at_nominal = [], []
+    for value in sorted(set(values) | {nominal}):
+        scores = [_score(tr, dataclasses.replace(p, **{parameter: value}))
+                  for tr, p in zip(traces, nominal_params, strict=True)]  # fmt: skip
+        point = {"value": value, **_point(scores)}
+        if len(set(feeds)) > 1:
+            point["by_feed"] = {
+                mode: _point([s for s, f in zip(scores, feeds, strict=True) if f == mode])
+                for mode in sorted(set(feeds))
+            }
+        points.append(point)
+        if value == nominal:
+            at_nominal = scores
+    return {"parameter": f"detector.{parameter}", "nominal": nominal, "runs": len(traces),
+            "points": points, "_nominal_scores": at_nominal,
+            "_runs": [tr["run"] for tr in traces]}  # fmt: skip
+
+
+def check(result: dict, rows: list[dict]) -> dict:
+    """The sweep at the nominal value against the runs' own detector, run by run: the runs
+    whose detected transitions and false stop are the same offline as online."""
+    scores, runs = result.pop("_nominal_scores", []), result.pop("_runs", [])
+    online = {r["run"]: r for r in rows}
+    same = 0
+    for run, (kinds, false_stop, _) in zip(runs, scores, strict=True):
+        r = online[run]
+        detected = all(int(r.get(f"detected:{kind}") or 0) == k for kind, (_, k) in kinds.items())
+        same += detected and bool(r.get("false_stop")) == false_stop
+    return {"runs": len(runs), "runs_agreeing": same,
+            "agreement": same / len(runs) if runs else None}  # fmt: skip
