@@ -259,3 +259,40 @@ def test_a_batch_lost_with_its_worker_is_run_again(variants_campaign):
                            done=kill_one)  # fmt: skip
     assert killed, "no worker was busy when the first batch came back"
     assert got == rows
+
+
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        ('"motor.R" = { dist = "normal", mean = 1.0, std = -1 }\n', "std"),
+        ('"motor.R" = { dist = "lognormal", median = "a", sigma = 1 }\n', "median"),
+        ('"observer.kind" = { dist = "choice", values = ["pid", "pdi"] }\n', "pdi"),
+        ('"motor.R" = { dist = "uniform", low = -1.0, high = 2.0 }\n', "motor.R"),
+        ('"sim.seed" = { dist = "fixed", value = 3 }\n', "sim.seed"),
+    ],
+)
+def test_every_value_a_run_can_meet_is_tried_before_any_run(extra, words, tmp_path):
+    """Not run 0's draw only: each choice and each bound, so no run fails on a bad value."""
+    path = tmp_path / "bad.toml"
+    path.write_text(SPEC.replace('"observer.kind"', "#").replace("[draw]\n", "[draw]\n" + extra))
+    with pytest.raises(Exception, match=words) as err:
+        load_spec(path)
+    assert type(err.value).__name__ == "SpecError"
+
+
+def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(spec, tmp_path):
+    from drillsense.campaign import ClusterError, SpecError
+
+    out = tmp_path / "o"
+    first = run_campaign(spec, out, 2)
+    other = dict(spec, text=spec["text"] + "\n# changed\n")
+    with pytest.raises(SpecError, match="another campaign"):
+        run_campaign(other, out, 4, resume=True)
+    pytest.importorskip("distributed")
+    with pytest.raises(ClusterError, match="cannot start or reach"):
+        run_campaign(spec, out, 4, scheduler="tcp://127.0.0.1:9")  # nothing listens there
+    assert read_rows(out) == first  # the stored runs untouched
+    (out / "part-000000.parquet").write_bytes(b"not parquet")
+    r = cli("campaign", str(tmp_path / "spec.toml"), "--out", str(out), "--resume")
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "part-000000" in lines[0], r.stderr

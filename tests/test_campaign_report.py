@@ -43,6 +43,7 @@ def synthetic_rows(n: int = 30) -> list[dict]:
             "run": k,
             "draw:feed.rate_mm_s": rate,
             "draw:feed.mode": "robot" if k % 2 == 0 else "hand",
+            "feed_mode": "robot" if k % 2 == 0 else "hand",
             "draw:bone.strength_std": float(rng.uniform(0.05, 0.15)),
             "draw:sim.seed": 1000 + k,
             "error": "",

@@ -7,7 +7,7 @@ import dataclasses
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -371,9 +371,12 @@ def campaign(
         for name, v in (("--runs", runs), ("--workers", workers)):
             if v is not None and v < 1:
                 raise DrillsenseError(f"campaign: {name} {v}; allowed: >= 1")
-        if scheduler is not None and not scheduler.startswith(("tcp://", "tls://", "inproc://")):
+        if scheduler is not None and not scheduler.startswith(("tcp://", "tls://")):
             raise DrillsenseError(f"campaign: --scheduler {scheduler!r}; allowed: an address "
                                   "like tcp://HOST:PORT")  # fmt: skip
+        if scheduler is not None and workers is not None:
+            raise DrillsenseError("campaign: --workers and --scheduler together; allowed: one "
+                                  "(--workers starts a cluster, --scheduler uses one)")  # fmt: skip
         if dry_run:
             return sp, [draw_values(sp, k) for k in range(min(5, runs or sp["runs"]))], None
         with _campaign_bar(sp["name"], runs or sp["runs"]) as tick:
@@ -381,7 +384,7 @@ def campaign(
                                 done=tick)  # fmt: skip
         return sp, rows, write_outputs(sp, out_dir, rows)
 
-    sp, rows, result = _guard(job)
+    sp, rows, result = _guard(lambda: _locked(out_dir, job) if not dry_run else job())
     if result is None:
         for k, values in enumerate(rows):
             out_console.print(escape(f"run {k}: {values}"), highlight=False)
@@ -392,7 +395,7 @@ def campaign(
 
 
 @contextlib.contextmanager
-def _campaign_bar(name: str, total: int):
+def _campaign_bar(name: str, total: int) -> Iterator[Callable[[int, int], None]]:
     """A progress bar of runs done, runs per second and the time left; yields its callback."""
     from rich.progress import (
         BarColumn,
@@ -411,7 +414,8 @@ def _campaign_bar(name: str, total: int):
         before: list[int] = []  # the runs stored before this process started (the first call)
 
         def tick(k: int, n: int) -> None:
-            before.append(k) if not before else None
+            if not before:
+                before.append(k)
             bar.update(task, completed=k,
                        rate=(k - before[0]) / max(1e-9, time.perf_counter() - start))  # fmt: skip
 
@@ -432,7 +436,9 @@ def _campaign_table(sp: dict, result: dict):
         t.add_row(f"plunge {q} (mm)", f"{v:.2f}")
     for mode, feed in result.get("by_feed", {}).items():
         p = feed["plunge_mm"]
-        t.add_row(f"{mode} ({feed['runs']} runs): plunge p50 / p99 / max (mm)",
+        if p is None:  # none of its runs reached the far cortex's exit
+            continue
+        t.add_row(f"{mode} ({feed['plunge_runs']} runs to the exit): plunge p50 / p99 / max (mm)",
                   f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.2f}")  # fmt: skip
     for kind, lat in result.get("latency_mm", {}).items():
         t.add_row(f"latency {kind} p50 / p95 / max (mm)",
@@ -448,8 +454,8 @@ def _campaign_table(sp: dict, result: dict):
     for p in sw.get("points", []):
         rate = "-" if p["detection_rate"] is None else f"{100 * p['detection_rate']:.2f} %"
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
-                  f"detected {rate} ({p['beyond_record']} after the stop), false stops "
-                  f"{100 * p['false_stop_rate']:.2f} %")  # fmt: skip
+                  f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
+                  f"({p['unscorable']} runs undecided)")  # fmt: skip
     agree = sw.get("check", {})
     if agree.get("runs"):
         t.add_row("sweep at the nominal value, runs as their own detector",

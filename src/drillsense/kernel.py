@@ -125,7 +125,7 @@ def _load(s):
     vs, ts = _block(s, L.S_INVERTER, inverter.S_SIZE), _block(s, L.S_TISSUE, tissue.S_SIZE)
     run = (int(r[L.S_STEP]), int(r[L.S_ROWS]), int(r[L.S_EVENTS]), STATUS_OK)
     # views into the state, not copies: the kernel compiles without NRT (no allocation, no
-    # reference counting per step: 1.47x faster), and the store below is then a no-op for them
+    # reference counting per step), and the store below is then a no-op for them
     i = ms[motor.S_CURRENTS]
     v = vs[inverter.S_VOLTAGES]
     mech = (ms[motor.S_OMEGA], ms[motor.S_THETA_M], ms[motor.S_THETA_E], ms[motor.S_OMEGA_PREV])
@@ -212,7 +212,7 @@ def advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, e
 # switching code in the averaged kernel, even on a branch never taken, made its step 27 %
 # slower (numba 0.68). Each is compiled when first used, without numba's reference counting
 # (_nrt=False): the arrays handed to the inlined helpers were counted in and out at every
-# step, a third of its time (68 -> 46 ns a step on femur-human-robot).
+# step (50 -> 34 ns a step on femur-human-robot, measured in interleaved runs).
 @njit(cache=True, nogil=True, fastmath={"contract"}, _nrt=False)
 def _averaged_discrete(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, ev):
     return _advance(

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..drilling.outcome import true_transitions
+from ..result import SimulationResult
 from ..simulation import simulate
 from .spec import KINDS, SpecError, draw_values, scenario_of
 
@@ -26,10 +27,10 @@ def run_batch(spec: dict, ks: list[int]) -> list[dict]:
     """Simulate runs ``ks`` of ``spec`` one after the other; their rows, trace included."""
     rows = []
     for k in ks:
-        values = draw_values(spec, k)
+        values: dict = {}
         try:
-            sc = scenario_of(spec, values)
-            res = simulate(sc)
+            values = draw_values(spec, k)
+            res = simulate(scenario_of(spec, values))
         except SpecError as exc:
             rows.append(row_of(k, values, None, str(exc)))
             continue
@@ -40,7 +41,7 @@ def run_batch(spec: dict, ks: list[int]) -> list[dict]:
     return rows
 
 
-def row_of(k: int, values: dict, res, error: str) -> dict:
+def row_of(k: int, values: dict, res: SimulationResult | None, error: str) -> dict:
     """One stored row: the run's number, its drawn values and what it achieved."""
     row: dict[str, Any] = {"run": k, **{f"draw:{key}": v for key, v in values.items()},
                            "error": error}  # fmt: skip
@@ -54,8 +55,7 @@ def row_of(k: int, values: dict, res, error: str) -> dict:
                 and t.get("t_true") is not None]  # fmt: skip
         row[f"reached:{kind}"] = len(hits)
         row[f"detected:{kind}"] = sum(t["t_event"] is not None for t in hits)
-        lat = [t.get("latency_mm", t.get("path_mm")) for t in hits]
-        lat = [x for x in lat if x is not None]
+        lat = [t["path_mm"] for t in hits if t.get("path_mm") is not None]
         # the worse of a kind's transitions (two cortices are entered)
         row[f"latency_mm:{kind}"] = max(lat) if lat else None
     row["false_events"] = d["false_events"]
@@ -64,8 +64,6 @@ def row_of(k: int, values: dict, res, error: str) -> dict:
         row["breakthrough_complete"] = bool(d["breakthrough_complete"])
         row["drilled_mm"] = 1e3 * float(np.max(res["depth"]))
         row["false_stop"] = _false_stop(d)
-    lat = [t.get("latency_mm", t.get("path_mm")) for t in d["transitions"]]
-    row["max_latency_mm"] = max((x for x in lat if x is not None), default=None)
     return row
 
 
@@ -79,7 +77,7 @@ def _false_stop(d: dict) -> bool:
     return t_exit is None or d["stop_t"] < t_exit
 
 
-def trace_of(res) -> dict:
+def trace_of(res: SimulationResult) -> dict:
     """What the offline threshold sweep needs of a run, compactly: the watched estimate and the
     tip's depth at the log step (float32), the true transitions, the detector's parameters,
     the feed and the stop."""

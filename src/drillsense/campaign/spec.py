@@ -34,7 +34,8 @@ from typing import Any
 import numpy as np
 
 from ..errors import DrillsenseError, ScenarioError
-from ..io.toml_text import load_scenario
+from ..io.toml_text import builtin_names, builtin_text, scenario_from_text
+from ..scenario import Scenario
 
 DISTS = {
     "uniform": ("low", "high"),
@@ -76,20 +77,72 @@ def load_spec(path: str | Path) -> dict:
     draws = spec.setdefault("draw", {})
     for key, d in draws.items():
         _check_draw(key, d)
+    _check_keys(draws)
     _check_sweep(spec.get("sweep"))
-    for k in range(_first_runs(spec)):  # each variant's first scenario: a bad key is refused now
-        scenario_of(spec, draw_values(spec, k))
+    spec["base_text"] = _base_text(str(spec["base"]), path.parent)
     spec.setdefault("name", path.stem)
     spec["text"] = path.read_text()
+    for values in _candidates(spec):  # every value a run can meet: a bad one is refused now
+        scenario_of(spec, values)
     return spec
 
 
-def _first_runs(spec: dict) -> int:
-    """Runs enough to meet every table of a choice at least once, in all likelihood (a bad
-    key in a variant is refused before the campaign, not at its run)."""
-    tables = [len(d["values"]) for d in spec["draw"].values()
-              if d["dist"] == "choice" and isinstance(d["values"][0], dict)]  # fmt: skip
-    return min(spec["runs"], 1 + 8 * max(tables, default=0))
+def _base_text(base: str, folder: Path) -> str:
+    """The base scenario's TOML text: a built-in's, or a file's (beside the spec first, then
+    from here). The runs are built from it, so a cluster's workers read no file."""
+    if base in builtin_names():
+        return builtin_text(base)
+    for path in (folder / base, Path(base)):
+        if path.is_file():
+            try:
+                return path.read_text()
+            except (OSError, UnicodeDecodeError) as exc:
+                raise SpecError(f"campaign: cannot read base '{path}': {exc}") from None
+    raise SpecError(f"campaign: base = {base!r} is neither a built-in nor a file (looked beside "
+                    f"the spec and here); built-ins: {', '.join(builtin_names())}")  # fmt: skip
+
+
+def _check_keys(draws: dict) -> None:
+    """A key drawn twice (a variant's and a draw of its own), or the run's own seed, would be
+    overridden silently: both are refused."""
+    seen: dict[str, str] = {}
+    for name, d in draws.items():
+        keys = [name]
+        if d["dist"] == "choice" and isinstance(d["values"][0], dict):
+            keys = sorted({k for table in d["values"] for k in table})
+        for key in keys:
+            if key == "sim.seed":
+                raise SpecError(f"campaign: draw {name!r} sets sim.seed; each run's seed comes "
+                                "from (seed, run); set the spec's seed instead")  # fmt: skip
+            if key in seen and seen[key] != name:
+                raise SpecError(f"campaign: {key!r} is drawn by both {seen[key]!r} and {name!r}; "
+                                "expected one draw per key")  # fmt: skip
+            seen[key] = name
+
+
+def _candidates(spec: dict) -> list[dict]:
+    """Run 0's draw, and beside it each value that any run can take at an edge: every choice
+    (every variant's table), each finite bound, a fixed value."""
+    first = draw_values(spec, 0)
+    out = [first]
+    for key, d in spec["draw"].items():
+        if d["dist"] == "choice":
+            picks = d["values"]
+        elif d["dist"] == "fixed":
+            continue
+        else:
+            picks = [v for v in (d.get("low"), d.get("high")) if v is not None]
+        for pick in picks:
+            values = dict(first)
+            if isinstance(pick, dict):
+                for table in d["values"]:  # the other variants' keys leave with their table
+                    for k in table:
+                        values.pop(k, None)
+                values.update(pick)
+            else:
+                values[key] = pick
+            out.append(values)
+    return out
 
 
 SWEEP_PARAMETERS = ("drift", "alarm_s", "threshold", "surge")
@@ -131,9 +184,17 @@ def _check_draw(key: str, d: Any) -> None:
         if any(tables) and not (all(tables) and all(values)):
             raise SpecError(f"campaign: draw {key!r}: values must be all values or all "
                             "non-empty tables of scenario keys")  # fmt: skip
+    for name in ("low", "high", "mean", "std", "median", "sigma"):
+        v = d.get(name, 0.0)
+        if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)):
+            raise SpecError(f"campaign: draw {key!r}: {name} = {v!r}; expected a finite number")
+    for name in ("std", "median", "sigma"):
+        if name in d and d[name] <= 0:
+            raise SpecError(f"campaign: draw {key!r}: {name} = {d[name]!r}; expected > 0")
     lo, hi = d.get("low", -math.inf), d.get("high", math.inf)
-    if not (isinstance(lo, int | float) and isinstance(hi, int | float) and lo <= hi):
-        raise SpecError(f"campaign: draw {key!r}: low = {lo!r} > high = {hi!r}")
+    if lo > hi or (d["dist"] == "uniform" and lo == hi):
+        raise SpecError(f"campaign: draw {key!r}: low = {lo!r}, high = {hi!r}; expected "
+                        "low < high")  # fmt: skip
 
 
 def draw_values(spec: dict, k: int) -> dict[str, Any]:
@@ -178,10 +239,10 @@ def _toml(v: Any) -> str:
     return repr(v)
 
 
-def scenario_of(spec: dict, values: dict):
-    """Run's scenario: the base with the drawn values set."""
+def scenario_of(spec: dict, values: dict) -> Scenario:
+    """Run's scenario: the base's text with the drawn values set."""
     sets = [f"{k}={_toml(v)}" for k, v in values.items()]
     try:
-        return load_scenario(spec["base"], sets)
+        return scenario_from_text(spec["base_text"], str(spec["base"]), sets)
     except ScenarioError as exc:
         raise SpecError(f"campaign: {exc}") from None

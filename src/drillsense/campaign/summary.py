@@ -41,6 +41,10 @@ def _percentiles(x: list[float]) -> dict[str, float] | None:
     return {q: float(np.percentile(x, p)) for q, p in PERCENTILES}
 
 
+def _plunges(rows: list[dict]) -> list[float]:
+    return [r["plunge_mm"] for r in rows if int(r.get("reached:breakthrough") or 0) > 0]
+
+
 def summary(rows: list[dict], name: str = "") -> dict:
     """Detection rate per kind with its 95 % interval, false events and stops, plunge and
     latency percentiles (overall and per feed), drivers and the acceptance figures."""
@@ -65,14 +69,18 @@ def summary(rows: list[dict], name: str = "") -> dict:
     out["false_stops"] = sum(bool(r.get("false_stop")) for r in drilling)
     out["false_stop_rate"] = _rate(out["false_stops"], len(drilling))
     if drilling:
-        out["plunge_mm"] = _percentiles([r["plunge_mm"] for r in drilling])
+        # the plunge over the runs whose tip reached the far cortex's exit: a run stopped
+        # before it (a false stop, counted apart) plunged nowhere, and its 0 mm would hide
+        # the tail
+        out["plunge_mm"] = _percentiles(_plunges(drilling))
+        out["plunge_runs"] = len(_plunges(drilling))
         out["breakthrough_complete"] = sum(bool(r.get("breakthrough_complete")) for r in drilling)
         out["by_feed"] = {}
         for mode in sorted({str(r.get("feed_mode")) for r in drilling}):
             mine = [r for r in drilling if str(r.get("feed_mode")) == mode]
             out["by_feed"][mode] = {
-                "runs": len(mine),
-                "plunge_mm": _percentiles([r["plunge_mm"] for r in mine]),
+                "runs": len(mine), "plunge_runs": len(_plunges(mine)),
+                "plunge_mm": _percentiles(_plunges(mine)),
                 "breakthrough_complete": sum(bool(r.get("breakthrough_complete")) for r in mine),
                 "false_stops": sum(bool(r.get("false_stop")) for r in mine),
             }  # fmt: skip
@@ -115,8 +123,9 @@ def acceptance(s: dict) -> list[dict]:
         feed = s.get("by_feed", {}).get(mode)
         if feed and feed["plunge_mm"]:
             p99 = feed["plunge_mm"]["p99"]
-            rows.append(_target(f"{mode} plunge p99", f"<= {limit} mm",
-                                f"{p99:.2f} mm ({feed['runs']} runs)", p99 <= limit))  # fmt: skip
+            rows.append(_target(f"{mode} plunge p99, of the runs that reached the exit",
+                                f"<= {limit} mm", f"{p99:.2f} mm ({feed['plunge_runs']} runs)",
+                                p99 <= limit))  # fmt: skip
     return rows
 
 

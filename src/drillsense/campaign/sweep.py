@@ -9,14 +9,13 @@ events are matched to the true transitions as a run's own are (:func:`.drilling.
 match_events`).
 
 What it cannot know: the record is the run's own, stopped on the nominal detector's event. A
-detector that would have stopped the drill earlier is scored exactly (the record before the
-stop is the same); one whose breakthrough comes after the recorded stop cannot be scored (the
-drill was already braking): it counts as a miss, and each point says how many of its misses
-are such (``beyond_record``), so the detection rate at a less sensitive setting is a lower
-bound (events up to ``LATE_S`` after the stop are scored: the offline detector, sampled at the
-log step, lags the run's own). The sweep's
-figures at the nominal value are set beside the online ones (``check``), so the offline
-rescoring is measured, not assumed.
+setting that stops the drill earlier is scored exactly (the record before the stop is the
+same). A setting that has not stopped by the end of the record (events up to ``LATE_S`` after
+the stop are scored: the offline detector, sampled at the log step, lags the run's own)
+cannot be scored past it: the run is ``unscorable`` at that point, its exit counted as
+reached and missed and no false stop counted, so on the less sensitive side both the
+detection rate and the false-stop rate are lower bounds; each point says how many runs. The
+sweep at the nominal value is checked against the runs' own detector, run by run (``check``).
 """
 
 from __future__ import annotations
@@ -29,20 +28,23 @@ import numpy as np
 from ..detection import DetectorParams, detect_offline
 from ..drilling.outcome import match_events
 
-LATE_S = 0.02
+LATE_S = 0.005
 """How long after the recorded stop an offline event is still scored: the offline detector
 samples at the log step (1 ms) where the run's own sampled at the control step, so it crosses
-its alarm a few ms later (2-3 ms measured); 20 ms is far shorter than the observer's response
-to the brake."""
+its alarm a few ms later (2-3 ms measured on femur-variability); 5 ms keeps the braking, which
+the observer sees within milliseconds, out of the score."""
 
 FACTORS = (0.4, 0.5, 0.6, 0.75, 1.0, 1.25, 1.5, 2.0)
 """The default values: these multiples of the nominal one."""
 
 
-def _score(trace: dict, params: DetectorParams) -> tuple[dict[str, tuple[int, int]], bool, bool]:
-    """Per transition kind (reached, detected), whether the drill stopped falsely, and whether
-    the breakthrough went undetected only because the record ends (the run's own detector
-    stopped the drill first), of one trace under the detector ``params``."""
+Score = tuple[dict[str, tuple[int, int]], bool, bool]
+"""Per transition kind (reached, detected), a false stop, and whether the record ended before
+the setting decided (unscorable)."""
+
+
+def _score(trace: dict, params: DetectorParams) -> Score:
+    """The :data:`Score` of one trace under the detector ``params``."""
     x = np.frombuffer(trace["trace:x"], np.float32).astype(float)
     depth = np.frombuffer(trace["trace:depth"], np.float32).astype(float)
     t = trace["trace:dt"] * np.arange(len(x))
@@ -61,12 +63,16 @@ def _score(trace: dict, params: DetectorParams) -> tuple[dict[str, tuple[int, in
     t_exit = None if exit_row is None else exit_row["t_true"]
     first_stop = next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
     false_stop = first_stop is not None and (t_exit is None or first_stop < t_exit)
-    beyond = (stop_t is not None and t_exit is not None and not false_stop
-              and exit_row["t_event"] is None)  # fmt: skip
-    return kinds, false_stop, beyond
+    # the record ended (the run's own detector stopped the drill) before this setting
+    # decided: its exit counts as reached and missed, so the rates are lower bounds
+    unscorable = stop_t is not None and first_stop is None
+    if unscorable and exit_row is not None and exit_row["t_true"] is None:
+        n, k = kinds.get("breakthrough", (0, 0))
+        kinds["breakthrough"] = (n + 1, k)
+    return kinds, false_stop, unscorable
 
 
-def _point(scores: list[tuple[dict, bool]]) -> dict:
+def _point(scores: list[Score]) -> dict:
     """Detection rate (every transition, and per kind) and false stops over some runs."""
     by_kind: dict[str, list[int]] = {}
     for kinds, _, _ in scores:
@@ -76,7 +82,7 @@ def _point(scores: list[tuple[dict, bool]]) -> dict:
     reached, detected = sum(n for n, _ in by_kind.values()), sum(k for _, k in by_kind.values())
     false_stops = sum(f for _, f, _ in scores)
     return {"detection_rate": detected / reached if reached else None,
-            "beyond_record": sum(b for _, _, b in scores),
+            "unscorable": sum(b for _, _, b in scores),
             "false_stop_rate": false_stops / len(scores) if scores else None,
             "runs_with_false_stops": false_stops, "runs": len(scores),
             "by_kind": {kind: k / n if n else None

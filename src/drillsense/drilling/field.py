@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..params import between, nonnegative, param, positive
 
@@ -43,23 +44,28 @@ class BoneParams:
     )  # fmt: skip
 
 
+@njit(cache=True)
+def _ornstein_uhlenbeck(xi: np.ndarray, rho: float, scale: float) -> np.ndarray:
+    """The exact update of the Ornstein-Uhlenbeck process over STEP_M, g[k] = rho g[k-1] +
+    scale xi[k] from g[0] = xi[0], row by row (compiled: a Python loop took 12-19 ms a run,
+    and scipy's lfilter, the same bits, loads 46 MB of scipy.signal into every run)."""
+    g = np.empty_like(xi)
+    for r in range(xi.shape[0]):
+        g[r, 0] = xi[r, 0]
+        for k in range(1, xi.shape[1]):
+            g[r, k] = rho * g[r, k - 1] + scale * xi[r, k]
+    return g
+
+
 def strength_field(bone: BoneParams, z0: float, z1: float, seed: int) -> np.ndarray:
     """The factors on [z0, z1] (m) every STEP_M, from the seed (numpy's PCG64): row 0 the
     torque's, row 1 the thrust's."""
-    from scipy.signal import lfilter  # here: the command line's start loads no scipy
-
     n = int(math.ceil((z1 - z0) / STEP_M)) + 2
     if bone.strength_std == 0.0:
         return np.ones((2, n))
     rho = math.exp(-STEP_M / (1e-3 * bone.correlation_mm))
     xi = np.random.default_rng(seed).standard_normal((2, n))
-    g = np.empty((2, n))
-    g[:, 0] = xi[:, 0]
-    scale = math.sqrt(1.0 - rho * rho)
-    # the exact update of the Ornstein-Uhlenbeck process over STEP_M, g[k] = rho g[k-1] +
-    # scale xi[k], as scipy's first-order filter (the same products and sums as the loop it
-    # replaces, so the same bits; a Python loop took 12 ms a run)
-    g[:, 1:] = lfilter([scale], [1.0, -rho], xi[:, 1:], axis=1, zi=rho * g[:, :1])[0]
+    g = _ornstein_uhlenbeck(xi, rho, math.sqrt(1.0 - rho * rho))
     c = bone.torque_thrust_correlation
     thrust = c * g[0] + math.sqrt(1.0 - c * c) * g[1]
     # 0.2: a Gaussian factor can go negative (a cutting force that pushes), which no bone

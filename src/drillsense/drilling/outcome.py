@@ -50,7 +50,7 @@ def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
     """Each true transition (depth z in m, kind, the time the tip reached it or None) with the
     event that detects it (see the module's docstring); returns the rows and, for each event,
     whether it matched (an unmatched event is false). Also used offline, over a campaign's
-    stored estimates (:mod:`.campaign_sweep`)."""
+    stored estimates (:mod:`drillsense.campaign.sweep`)."""
     used = [False] * len(events)
     rows = []
     for n, (z, kind, t_true) in enumerate(true):

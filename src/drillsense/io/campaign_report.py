@@ -201,7 +201,7 @@ def _plunge_table(summary: dict) -> str:
         rows.append(
             (
                 "all",
-                (_value(summary.get("runs")), "num"),
+                (_value(summary.get("plunge_runs", summary.get("runs"))), "num"),
                 *_quantile_cells(summary["plunge_mm"]),
                 (_value(summary.get("breakthrough_complete")), "num"),
             )
@@ -211,7 +211,7 @@ def _plunge_table(summary: dict) -> str:
         rows.append(
             (
                 f"{mode}",
-                (_value(d.get("runs")), "num"),
+                (_value(d.get("plunge_runs", d.get("runs"))), "num"),
                 *_quantile_cells(d.get("plunge_mm")),
                 (_value(d.get("breakthrough_complete")), "num"),
             )
@@ -219,7 +219,7 @@ def _plunge_table(summary: dict) -> str:
     return _table(
         [
             "feed",
-            "runs (count)",
+            "runs that reached the exit (count)",
             "p50 (mm)",
             "p95 (mm)",
             "p99 (mm)",
@@ -233,11 +233,12 @@ def _plunge_table(summary: dict) -> str:
 
 def _plunge_figure(rows: list[dict]) -> str:
     groups: dict[str, list[float]] = {}
-    by_mode = any(r.get("draw:feed.mode") is not None for r in rows)
+    by_mode = any(r.get("feed_mode") is not None for r in rows)
     for r in rows:
         x = _float(r.get("plunge_mm"))
-        if x is not None:
-            mode = r.get("draw:feed.mode")
+        reached = r.get("reached:breakthrough")
+        if x is not None and (reached is None or _float(reached)):  # stopped before: apart
+            mode = r.get("feed_mode")
             name = (
                 "all runs" if not by_mode else "feed not drawn" if mode is None else f"{mode} feed"
             )
@@ -245,12 +246,16 @@ def _plunge_figure(rows: list[dict]) -> str:
     if not groups:
         return NONE
     names = sorted(groups)
-    edges = np.histogram_bin_edges(np.concatenate([groups[n] for n in names]), bins="auto")
+    every = np.concatenate([groups[n] for n in names])
+    # at most 30 bins over the whole range: the tail (the late stops) must show
+    k = min(30, len(np.histogram_bin_edges(every, bins="auto")) - 1)
+    edges = np.linspace(every.min(), every.max() if every.max() > every.min() else every.min() + 1,
+                        k + 1)  # fmt: skip
     fig = Figure(figsize=(6.4, 3.0))
     ax = fig.subplots()
     ax.hist(
         [groups[n] for n in names],
-        bins=edges[: min(len(edges), 31)],
+        bins=edges,
         color=[COLOURS[k % len(COLOURS)] for k in range(len(names))],
         label=[_label(n) for n in names],
     )
@@ -317,7 +322,7 @@ def _sweep(summary: dict) -> str:
             "detection rate (%)",
             "false stops (% of runs)",
             "runs stopped falsely (count)",
-            "breakthroughs after the recorded stop, counted missed (count)",
+            "runs not decided by the end of the record, counted missed (count)",
         ],
         [
             (
@@ -325,7 +330,7 @@ def _sweep(summary: dict) -> str:
                 (_pct(p.get("detection_rate")), "num"),
                 (_pct(p.get("false_stop_rate")), "num"),
                 (_value(p.get("runs_with_false_stops")), "num"),
-                (_value(p.get("beyond_record")), "num"),
+                (_value(p.get("unscorable")), "num"),
             )
             for p in points
         ],
@@ -372,9 +377,10 @@ def _sweep(summary: dict) -> str:
         fig,
         f"Detection rate in % against false stops in % of runs, over {_label(name)}.",
         f"Each point is one value of {name} (its label); {where}. Up and to the left is better. "
-        "Re-scored offline over the stored estimates: a breakthrough that a less sensitive "
-        "setting would detect after the run's own stop counts as missed (the table says how "
-        "many), so the rate on that side is a lower bound.",
+        "Re-scored offline over the stored estimates: a run whose record ended (its own "
+        "detector stopped the drill) before a setting decided counts as a missed breakthrough "
+        "and no false stop (the table says how many), so on that side both rates are lower "
+        "bounds.",
     )
 
 

@@ -55,6 +55,12 @@ def load_scenario(source: str | Path, overrides: list[str] | None = None) -> Sce
         except (OSError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"scenario: cannot read '{src}': {exc}") from None
         origin = src
+    return scenario_from_text(text, origin, overrides)
+
+
+def scenario_from_text(text: str, origin: str, overrides: list[str] | None = None) -> Scenario:
+    """A scenario from its TOML text (``origin`` names it in messages), with ``overrides``
+    applied: what a campaign's workers build their runs from, with no file to read."""
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
