@@ -2,16 +2,18 @@
 
 * :mod:`.spec`: the spec and run k's draw, from (seed, k) alone;
 * :mod:`.runs`: one batch of runs, each a row with its compact trace;
-* :mod:`.executors`: the local cores or a Dask cluster, Parquet parts, resume;
+* :mod:`.executors`: the local cores or a Dask cluster, resume;
+* :mod:`.storage`: the Parquet parts, the campaign's identity, rows and traces read back;
 * :mod:`.summary`: rates with Wilson intervals, plunge and latency, drivers, acceptance;
 * :mod:`.sweep`: the detector re-scored offline over the stored traces;
 * :mod:`.outputs`: ``campaign.json`` and ``campaign.html``.
 """
 
-from .executors import ClusterError, read_rows, read_traces, run_campaign, stored_runs
+from .executors import ClusterError, run_campaign
 from .outputs import write_outputs
 from .runs import row_of, run_batch
 from .spec import KINDS, SpecError, draw_values, load_spec, scenario_of
+from .storage import read_rows, read_traces, stored_runs
 from .summary import drivers, summary, wilson
 from .sweep import sweep
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..io.campaign_report import write_report
 from ..io.output import write_json
-from .executors import read_traces
+from .storage import read_traces
 from .summary import summary
 from .sweep import check, sweep
 
@@ -17,9 +17,10 @@ def write_outputs(spec: dict, out: Path, rows: list[dict]) -> dict:
     returns the summary."""
     result = summary(rows, spec["name"])
     options = spec.get("sweep", {})
-    result["threshold_sweep"] = sweep(read_traces(out), options.get("parameter", "drift"),
+    traces = read_traces(out)
+    result["threshold_sweep"] = sweep(traces, options.get("parameter", "drift"),
                                       options.get("values"))  # fmt: skip
-    result["threshold_sweep"]["check"] = check(result["threshold_sweep"], rows)
+    result["threshold_sweep"]["check"] = check(traces, rows)
     plain = {k: v for k, v in spec.items() if k != "text"}
     write_json(out / "campaign.json", {"spec": plain, "summary": result})
     write_report(out / "campaign.html", spec.get("text", ""), result, rows)

@@ -100,10 +100,9 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
     if values is None:
         values = [round(nominal * f, 12) for f in factors]
     feeds = ["hand" if tr["trace:hand"] else "robot" for tr in traces]
-    points, at_nominal = [], []
+    points = []
     for value in sorted(set(values) | {nominal}):
-        scores = [_score(tr, dataclasses.replace(p, **{parameter: value}))
-                  for tr, p in zip(traces, nominal_params, strict=True)]  # fmt: skip
+        scores = _scores(traces, nominal_params, parameter, value)
         point = {"value": value, **_point(scores)}
         if len(set(feeds)) > 1:
             point["by_feed"] = {
@@ -111,22 +110,27 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
                 for mode in sorted(set(feeds))
             }
         points.append(point)
-        if value == nominal:
-            at_nominal = scores
     return {"parameter": f"detector.{parameter}", "nominal": nominal, "runs": len(traces),
-            "points": points, "_nominal_scores": at_nominal,
-            "_runs": [tr["run"] for tr in traces]}  # fmt: skip
+            "points": points}  # fmt: skip
 
 
-def check(result: dict, rows: list[dict]) -> dict:
-    """The sweep at the nominal value against the runs' own detector, run by run: the runs
-    whose detected transitions and false stop are the same offline as online."""
-    scores, runs = result.pop("_nominal_scores", []), result.pop("_runs", [])
+def _scores(traces: list[dict], params: list[DetectorParams], parameter: str,
+            value: float | None) -> list[Score]:  # fmt: skip
+    """Every trace scored with ``parameter`` at ``value`` (None: each run's own detector)."""
+    return [_score(tr, p if value is None else dataclasses.replace(p, **{parameter: value}))
+            for tr, p in zip(traces, params, strict=True)]  # fmt: skip
+
+
+def check(traces: list[dict], rows: list[dict]) -> dict:
+    """The offline re-scoring with each run's own detector against that run's own events, run
+    by run: the runs whose detected transitions and false stop are the same offline."""
+    params = [DetectorParams(**json.loads(tr["trace:detector"])) for tr in traces]
     online = {r["run"]: r for r in rows}
     same = 0
-    for run, (kinds, false_stop, _) in zip(runs, scores, strict=True):
-        r = online[run]
+    for tr, (kinds, false_stop, _) in zip(traces, _scores(traces, params, "drift", None),
+                                          strict=True):  # fmt: skip
+        r = online[tr["run"]]
         detected = all(int(r.get(f"detected:{kind}") or 0) == k for kind, (_, k) in kinds.items())
         same += detected and bool(r.get("false_stop")) == false_stop
-    return {"runs": len(runs), "runs_agreeing": same,
-            "agreement": same / len(runs) if runs else None}  # fmt: skip
+    return {"runs": len(traces), "runs_agreeing": same,
+            "agreement": same / len(traces) if traces else None}  # fmt: skip

@@ -1,0 +1,113 @@
+"""A campaign's folder: one Parquet part per finished batch, written whole and atomically,
+the identity of the campaign its runs came from, and the rows and traces read back.
+
+Every row read back has every column, whichever part it came from (a part whose runs all lack
+a key has no such column); a part that cannot be read is said in one line.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from ..io.atomic import atomic, write_text
+from .spec import SpecError
+
+TRACE_PREFIX = "trace:"
+IDENTITY = "campaign-spec.json"
+
+
+def _identity(spec: dict) -> dict:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        ours = version("drillsense")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        ours = "unknown"
+    return {"spec": spec.get("text", ""), "base": spec.get("base_text", ""),
+            "drillsense": ours}  # fmt: skip
+
+
+def write_identity(out: Path, spec: dict) -> None:
+    """What the stored runs were drawn from: the spec's and the base's text, the version."""
+    import json
+
+    write_text(out / IDENTITY, json.dumps(_identity(spec), indent=1))
+
+
+def check_same_campaign(out: Path, spec: dict) -> None:
+    """Refuse to resume runs stored from another spec, base scenario or drillsense version."""
+    import json
+
+    path = out / IDENTITY
+    if not path.exists():
+        if _parts(out):
+            raise SpecError(f"campaign: {out} holds runs of unknown origin (no {IDENTITY}); "
+                            "allowed: another --out, or no --resume to start afresh")  # fmt: skip
+        return
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise SpecError(f"campaign: cannot read {path}: {exc}") from None
+    now = _identity(spec)
+    for key, what in (("spec", "the spec"), ("base", "the base scenario"),
+                      ("drillsense", "the drillsense version")):  # fmt: skip
+        if stored.get(key) != now[key]:
+            raise SpecError(f"campaign: {out} holds runs of another campaign ({what} changed); "
+                            "allowed: another --out, or no --resume to start afresh")  # fmt: skip
+
+
+def write_part(out: Path, ks: list[int], rows: list[dict]) -> None:
+    """Store one finished batch (its first run names the part), atomically."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    # every row gets every column (pyarrow takes the columns from the first row alone): a
+    # failed run has no metrics
+    names = list(dict.fromkeys(k for r in rows for k in r))
+    rows = sorted(rows, key=lambda r: r["run"])
+    table = pa.Table.from_pylist([{k: r.get(k) for k in names} for r in rows])
+    with atomic(out / f"part-{ks[0]:06d}.parquet") as tmp:
+        pq.write_table(table, tmp, compression="zstd")
+
+
+def stored_runs(out: Path) -> set[int]:
+    """The numbers of the runs stored in ``out``."""
+    return {int(r["run"]) for r in read_rows(out)}
+
+
+def _read(part: Path, columns: Callable[[list[str]], list[str]]) -> list[dict]:
+    """One part's rows, those columns; a part that cannot be read is said in one line."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(part, columns=columns(pq.read_schema(part).names)).to_pylist()
+    except (OSError, pa.ArrowException) as exc:
+        raise SpecError(f"campaign: cannot read {part}: {exc}; allowed: delete it and "
+                        "--resume to run its batch again") from None  # fmt: skip
+
+
+def _parts(out: Path) -> list[Path]:
+    return sorted(out.glob("part-*.parquet"))
+
+
+def read_rows(out: Path) -> list[dict]:
+    """The stored rows, by run, without their traces."""
+    rows: list[dict] = []
+    for part in _parts(out):
+        rows += _read(part, lambda names: [c for c in names if not c.startswith(TRACE_PREFIX)])
+    # every row gets every column, whichever part it came from: a part whose runs all lack a
+    # key (a variant's key, a failed run's metrics) has no such column
+    names = list(dict.fromkeys(k for r in rows for k in r))
+    return sorted(({k: r.get(k) for k in names} for r in rows), key=lambda r: r["run"])
+
+
+def read_traces(out: Path) -> list[dict]:
+    """The stored traces, by run: ``run`` and the ``trace:`` columns (runs without a trace,
+    failed or watching a force sensor, are left out)."""
+    traces: list[dict] = []
+    for part in _parts(out):
+        got = _read(part, lambda names: ["run"] + [c for c in names if c.startswith(TRACE_PREFIX)])
+        traces += [r for r in got if r.get("trace:x") is not None]
+    return sorted(traces, key=lambda r: r["run"])
