@@ -91,6 +91,10 @@ def summary(rows: list[dict], name: str = "") -> dict:
         if p is not None:
             out["latency_mm"][kind] = {"n": len(lat), **p}
     out["drivers"] = drivers(ok)
+    modes = sorted({str(r.get("feed_mode")) for r in ok if r.get("feed_mode") is not None})
+    if len(modes) > 1:  # pooled, a feed's own draws (a robot's rate, a hand's push) blur
+        out["drivers_by_feed"] = {m: drivers([r for r in ok if r.get("feed_mode") == m])
+                                  for m in modes}  # fmt: skip
     out["acceptance"] = acceptance(out)
     return out
 

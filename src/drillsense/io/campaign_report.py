@@ -385,11 +385,19 @@ def _sweep(summary: dict) -> str:
 
 
 def _drivers(summary: dict) -> str:
+    """The drivers over every run, then per feed (a feed's own draws drive it alone)."""
+    out = _drivers_table(_dict(summary.get("drivers")))
+    for mode, drivers in _dict(summary.get("drivers_by_feed")).items():
+        out += f"<h3>{html.escape(str(mode))} feed</h3>" + _drivers_table(_dict(drivers))
+    return out
+
+
+def _drivers_table(drivers: dict) -> str:
     def order(item: tuple[str, Any]) -> tuple[bool, float]:
         rho = _float(_dict(item[1]).get("plunge"))
         return rho is None, -abs(rho or 0.0)  # the strongest first, those without rho last
 
-    items = sorted(_dict(summary.get("drivers")).items(), key=order)
+    items = sorted(drivers.items(), key=order)
     rows = [
         (
             _unit(str(k).removeprefix("draw:")),
