@@ -260,7 +260,8 @@ def _plunge_figure(rows: list[dict]) -> str:
         label=[_label(n) for n in names],
     )
     ax.set_xlabel("plunge past the far cortex (mm)")
-    ax.set_ylabel("runs (count)")
+    ax.set_ylabel("runs (count, log scale)")
+    ax.set_yscale("log")  # the few late stops of the tail stay visible beside the hundreds
     if len(names) > 1:
         ax.legend()
     parts = ", ".join(f"{n}: {len(groups[n])} runs" for n in names)
@@ -277,7 +278,9 @@ def _latency(summary: dict, rows: list[dict]) -> str:
         d = _dict(d)
         quantiles = [(_num(d.get(k)), "num") for k in ("p50", "p95", "max")]
         lines.append((KIND_WORDS.get(kind, kind), (_value(d.get("n")), "num"), *quantiles))
-    headers = ["transition", "detected (count)", "p50 (mm)", "p95 (mm)", "max (mm)"]
+    # per run, the worse of a kind's transitions (two cortices are entered): runs, not
+    # transitions
+    headers = ["transition", "runs (count)", "p50 (mm)", "p95 (mm)", "max (mm)"]
     table = _table(headers, lines, "latency")
     # the known kinds in the order the bit meets them, then any other the rows carry
     seen = {k.removeprefix("latency_mm:") for r in rows for k in r if k.startswith("latency_mm:")}
@@ -294,7 +297,7 @@ def _latency(summary: dict, rows: list[dict]) -> str:
     ax.boxplot([values[k] for k in kinds])
     ax.set_xticks(
         range(1, len(kinds) + 1),
-        [_label(f"{_wrap(KIND_WORDS.get(k, k))}\n({len(values[k])} detected)") for k in kinds],
+        [_label(f"{_wrap(KIND_WORDS.get(k, k))}\n({len(values[k])} runs)") for k in kinds],
     )
     ax.set_ylabel("depth from the transition\nto its detection (mm)")
     text = ", ".join(f"{KIND_WORDS.get(k, k)}: median {np.median(values[k]):.2f} mm" for k in kinds)
@@ -303,7 +306,8 @@ def _latency(summary: dict, rows: list[dict]) -> str:
         _figure(
             fig,
             f"Box plot of the detection latency in mm per transition; {text}.",
-            "Detection latency in depth: the box spans the middle half of the "
+            "Detection latency in depth, per run the worse of a kind's transitions (of the two "
+            "cortices' entries, the slower): the box spans the middle half of the "
             "runs, the line is the median, the whiskers reach 1.5 box lengths, "
             "circles are runs beyond them.",
         ),
