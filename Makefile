@@ -18,6 +18,7 @@ demo: venv
 	$(BIN)/drillsense reproduce
 
 test: venv
+	bash .ci/chromium
 	$(BIN)/python -m pytest
 
 lint: venv

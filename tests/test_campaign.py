@@ -188,7 +188,6 @@ def test_the_sweep_at_the_nominal_value_agrees_with_the_runs_own_detector(varian
 
 
 def test_a_dask_local_cluster_gives_the_identical_table(variants_campaign):
-    pytest.importorskip("distributed")
     spec, folder, rows, _, _ = variants_campaign
     assert run_campaign(spec, folder / "dask", workers=2) == rows
 
@@ -235,7 +234,6 @@ def test_killed_mid_way_then_resumed_equals_an_uninterrupted_campaign(tmp_path):
 def test_a_batch_lost_with_its_worker_is_run_again(variants_campaign):
     """A worker process killed mid-campaign (an existing cluster, --scheduler): its batch is
     re-run by another, and the table is the local one."""
-    pytest.importorskip("distributed")
     import os
     import signal
 
@@ -288,7 +286,6 @@ def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(sp
     other = dict(spec, text=spec["text"] + "\n# changed\n")
     with pytest.raises(SpecError, match="another campaign"):
         run_campaign(other, out, 4, resume=True)
-    pytest.importorskip("distributed")
     with pytest.raises(ClusterError, match="cannot start or reach"):
         run_campaign(spec, out, 4, scheduler="tcp://127.0.0.1:9")  # nothing listens there
     assert read_rows(out) == first  # the stored runs untouched

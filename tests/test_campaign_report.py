@@ -215,12 +215,10 @@ def test_missing_optional_keys_say_none(tmp_path, campaign):
 def test_report_reads_in_headless_chromium(tmp_path, campaign):
     """The file as a reader's browser shows it: no console error, every figure decoded, the
     main tables filled. Takes about 2 s (Chromium's start)."""
-    try:
-        from playwright.sync_api import sync_playwright
-    except ImportError:
-        pytest.skip("playwright is not installed (pip install -e '.[dev]')")
-    if not CHROMIUM.exists():
-        pytest.skip(f"{CHROMIUM} is missing (Debian: apt-get install chromium)")
+    from playwright.sync_api import sync_playwright  # the dev set (pip install -e '.[dev]')
+
+    # make test installs it (.ci/chromium); where it cannot, this test says what is missing
+    assert CHROMIUM.exists(), f"{CHROMIUM} is missing (Debian: apt-get install chromium)"
     summary, rows = campaign
     path = tmp_path / "report.html"
     write_report(path, SPEC, summary, rows)

@@ -16,7 +16,12 @@ from drillsense.export_c import export_c
 from drillsense.streaming import StreamingObserver
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc, gcc, clang) found")
+
+
+@pytest.fixture(autouse=True)
+def _a_compiler():
+    """Every machine of this project has one (gcc); a test without it fails, saying so."""
+    assert CC is not None, "no C compiler (cc, gcc, clang) found"
 
 
 def _build(sc, tmp_path, float32: bool):

@@ -33,8 +33,9 @@ from typing import Any
 
 import numpy as np
 
+from ..detection import EVENT_KINDS
 from ..errors import DrillsenseError, ScenarioError
-from ..io.toml_text import builtin_names, builtin_text, scenario_from_text
+from ..io.toml_text import builtin_names, builtin_text, scenario_from_text, toml_value
 from ..scenario import Scenario
 
 DISTS = {
@@ -44,7 +45,7 @@ DISTS = {
     "choice": ("values",),
     "fixed": ("value",),
 }
-KINDS = ("enter_cortical", "enter_cancellous", "breakthrough")
+KINDS = EVENT_KINDS[1:]  # the transitions a run is scored on ("none" is no event)
 
 
 class SpecError(DrillsenseError):
@@ -59,7 +60,8 @@ def load_spec(path: str | Path) -> dict:
     builtin = resources.files("drillsense") / "campaigns" / f"{path}.toml"
     path = Path(str(builtin)) if not Path(path).exists() and builtin.is_file() else Path(path)
     try:
-        spec = tomllib.loads(path.read_text())
+        text = path.read_text()
+        spec = tomllib.loads(text)
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError(f"campaign: cannot read '{path}': {exc}") from None
     except tomllib.TOMLDecodeError as exc:
@@ -81,7 +83,7 @@ def load_spec(path: str | Path) -> dict:
     _check_sweep(spec.get("sweep"))
     spec["base_text"] = _base_text(str(spec["base"]), path.parent)
     spec.setdefault("name", path.stem)
-    spec["text"] = path.read_text()
+    spec["text"] = text
     for values in _candidates(spec):  # every value a run can meet: a bad one is refused now
         scenario_of(spec, values)
     return spec
@@ -231,17 +233,9 @@ def draw_values(spec: dict, k: int) -> dict[str, Any]:
     return out
 
 
-def _toml(v: Any) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace('"', '\\"') + '"'
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    return repr(v)
-
-
 def scenario_of(spec: dict, values: dict) -> Scenario:
     """Run's scenario: the base's text with the drawn values set."""
-    sets = [f"{k}={_toml(v)}" for k, v in values.items()]
+    sets = [f"{k}={toml_value(v)}" for k, v in values.items()]
     try:
         return scenario_from_text(spec["base_text"], str(spec["base"]), sets)
     except ScenarioError as exc:

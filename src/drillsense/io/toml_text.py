@@ -118,15 +118,16 @@ def _override_layer(raw: dict, key: str, sec: str, rest: str, value: str) -> Non
     items[int(index) - 1][name] = parse_value(value.strip())
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
+    """A value as TOML writes it (a scenario file, a --set, a campaign's drawn value)."""
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
     if isinstance(v, float):
         return repr(v)
     return str(v)
@@ -134,7 +135,7 @@ def _toml_value(v: Any) -> str:
 
 def to_toml(sc: Scenario) -> str:
     """The scenario as TOML with each key's unit and meaning as a comment."""
-    lines = [f"name = {_toml_value(sc.name)}", f"description = {_toml_value(sc.description)}"]
+    lines = [f"name = {toml_value(sc.name)}", f"description = {toml_value(sc.description)}"]
     for sec, cls in SECTIONS.items():
         lines += ["", f"[{sec}]"]
         obj = getattr(sc, sec)
@@ -145,11 +146,11 @@ def to_toml(sc: Scenario) -> str:
                 else f.metadata["unit"]
             )
             lines.append(
-                f"{f.name} = {_toml_value(getattr(obj, f.name))}  # {unit}: {f.metadata['doc']}"
+                f"{f.name} = {toml_value(getattr(obj, f.name))}  # {unit}: {f.metadata['doc']}"
             )
     for layer in sc.layers:
         lines += ["", "[[layer]]"]
         for f in dataclasses.fields(type(layer)):
-            value = _toml_value(getattr(layer, f.name))
+            value = toml_value(getattr(layer, f.name))
             lines.append(f"{f.name} = {value}  # {f.metadata['unit']}: {f.metadata['doc']}")
     return "\n".join(lines) + "\n"
