@@ -293,3 +293,27 @@ def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(sp
     r = cli("campaign", str(tmp_path / "spec.toml"), "--out", str(out), "--resume")
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and "part-000000" in lines[0], r.stderr
+
+
+def test_set_fixes_a_key_in_every_run_and_becomes_part_of_the_spec(tmp_path):
+    from drillsense.campaign import SpecError
+    from drillsense.campaign.spec import scenario_of
+
+    path = tmp_path / "spec.toml"
+    path.write_text(SPEC)
+    plain, fixed = load_spec(path), load_spec(path, ["detector.spread=3", "motor.R=1.2"])
+    assert draw_values(fixed, 2) == draw_values(plain, 2)  # the same draws
+    sc, sc0 = scenario_of(fixed, draw_values(fixed, 2)), scenario_of(plain, draw_values(plain, 2))
+    assert (sc.detector.spread, sc.motor.R) == (3.0, 1.2) != (sc0.detector.spread, sc0.motor.R)
+    assert fixed["text"] != plain["text"]  # --resume tells the two campaigns apart
+    assert "# --set detector.spread=3" in fixed["text"]
+    for sets, words in (
+        (["observer.kind=eso"], "drawn"),
+        (["sim.seed=1"], "sim.seed"),
+        (["detector.spread=-1"], "detector.spread"),
+        (["motor"], "KEY=VALUE"),
+    ):
+        with pytest.raises(SpecError, match=words):
+            load_spec(path, sets)
+    r = cli("campaign", str(path), "--set", "detector.spread=-1", "--dry-run")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr

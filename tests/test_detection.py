@@ -39,3 +39,45 @@ def test_detector_kinds_follow_the_cortex_count():
     x = np.where((t > 1) & (t < 2) | (t > 3) & (t < 4), 2.0, 0.0)
     kinds = [e["kind"] for e in detect_offline(t, x, DetectorParams())]
     assert kinds == ["enter_cortical", "enter_cancellous", "enter_cortical", "breakthrough"]
+
+
+def _cortex(sigma: float, t_end: float, seed: int = 0):
+    """0.5 s of soft tissue (below the floor), then a cortex at 20 mN*m whose level varies by
+    ``sigma`` (white, relative), sampled at 1 ms."""
+    t = np.arange(0.0, t_end, 1e-3)
+    noise = np.random.default_rng(seed).standard_normal(len(t))
+    return t, np.where(t < 0.5, 0.001, 0.02 * (1.0 + sigma * noise))
+
+
+def test_the_spread_band_is_the_cortex_own_variation():
+    """With spread = 3 the band measures the cortex's relative variation: its standard
+    deviation, against the one drawn (white noise of 0.1; the band's truncation at 3 standard
+    deviations makes it 1.3 % smaller, at 2 before it widens 12 %)."""
+    from drillsense import detection as dn
+
+    t, x = _cortex(0.1, 30.0)
+    dp, ds = np.zeros(dn.P_SIZE), np.zeros(dn.S_SIZE)
+    dn.pack(dp, DetectorParams(spread=3.0, cortices=1), 1e-3)
+    codes = [dn.step(dp, ds, t[k], x[k]) for k in range(len(t))]
+    assert [c for c in codes if c] == [1]  # the cortex entered, nothing else
+    s = np.sqrt(ds[dn.S_MEAN2] - ds[dn.S_MEAN] ** 2)
+    assert abs(s / 0.1 - 1.0) < 0.04
+    # counted: most of the cortex (the entry's hold lasts while white noise still crosses the
+    # unwidened band, seconds here), never the last one or two windows, held back
+    assert 20.0 < ds[dn.S_N] * 1e-3 < 29.5 - 0.2 - 0.5
+
+
+def test_the_spread_band_ignores_a_dip_the_fixed_band_stops_on():
+    """A sustained dip of 25 % in a cortex that varies by 10 %: the fixed band (drift 0.2)
+    reads it as the exit at 15 + alarm_s / (0.25 - 0.2) = 15.2 s, a false stop; the band of
+    3 standard deviations (0.3) does not, and the true exit at 25 s (a drop of 95 %) is seen at
+    25 + alarm_s / (0.95 - 0.3), 15 ms later, as the CUSUM accumulates."""
+    t, x = _cortex(0.1, 27.0)
+    x = np.where((t >= 15.0) & (t < 15.4), 0.75 * x, x)
+    x = np.where(t >= 25.0, 0.001, x)
+    fixed = detect_offline(t, x, DetectorParams(cortices=1))
+    wide = detect_offline(t, x, DetectorParams(cortices=1, spread=3.0))
+    assert [e["kind"] for e in fixed][:2] == ["enter_cortical", "breakthrough"]
+    assert abs(fixed[1]["t"] - 15.2) < 0.06
+    assert [e["kind"] for e in wide] == ["enter_cortical", "breakthrough"]
+    assert 25.0 < wide[1]["t"] < 25.03

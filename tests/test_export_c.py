@@ -65,11 +65,13 @@ def test_c_equals_the_streaming_observer(kind, tmp_path):
     assert per_sample < 2e-6  # measured about 0.05 us; a loose bound for a noisy machine
 
 
-def test_c_detector_gives_the_same_events(tmp_path):
+@pytest.mark.parametrize("spread", [0.0, 3.0])
+def test_c_detector_gives_the_same_events(spread, tmp_path):
     sc = load_scenario("femur-human-robot", ["sim.log_dt=5e-5", "sim.t_end=12",
                                              "stop.action=none", "sensors.current_noise_std=0",
                                              "sensors.current_adc_bits=0",
-                                             "sensors.encoder_counts=0"])  # fmt: skip
+                                             "sensors.encoder_counts=0",
+                                             f"detector.spread={spread}"])  # fmt: skip
     res = simulate(sc, metrics=False)
     _, events, _ = StreamingObserver(sc).run(res.t, res["i_a"], res["i_b"], res["theta_m"],
                                              res["i_c"])  # fmt: skip

@@ -359,15 +359,17 @@ def campaign(
         help="Run on an existing Dask cluster, tcp://HOST:PORT.")] = None,
     resume: Annotated[bool, typer.Option(help="Skip the runs already stored in --out.")] = False,
     dry_run: Annotated[bool, typer.Option(help="Print the first drawn scenarios only.")] = False,
+    set_: SetOpt = None,
 ) -> None:  # fmt: skip
     """Many varied drillings of one base scenario: one Parquet row per run, campaign.json and
-    campaign.html (the summary, the threshold sweep, the figures)."""
+    campaign.html (the summary, the threshold sweep, the figures). --set fixes a key the spec
+    does not draw in every run (it becomes part of the spec)."""
     out_dir = _out_dir(out)
 
     def job():
         from .campaign import draw_values, load_spec, run_campaign, write_outputs
 
-        sp = load_spec(spec)
+        sp = load_spec(spec, set_)
         for name, v in (("--runs", runs), ("--workers", workers)):
             if v is not None and v < 1:
                 raise DrillsenseError(f"campaign: {name} {v}; allowed: >= 1")

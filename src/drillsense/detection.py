@@ -22,11 +22,18 @@ cortex (breakthrough).
   no event until the signal has stopped moving the event's way for ``hold_s`` (a move back the
   other way is watched at once); after the breakthrough, none at all.
 
-The baseline adapts only while |d| < drift. How to tune it (README, "Detecting a
-breakthrough"): ``floor`` above soft tissue's level and well below a cortex's; ``drift`` above
-the bone's own variation relative to a baseline that averages over ``baseline_tau_s`` (about
-2-2.5 standard deviations, 0.2 for the default 10 %); ``alarm_s`` as short as the noise
-allows. A smaller drift stops earlier and stops falsely more often.
+The baseline adapts only while |d| < drift. With ``spread`` > 0 the band in a cortex is the
+wider of ``drift`` and ``spread`` standard deviations of d as measured in the cortices so far:
+every sample while the band holds it, nothing accumulates and no hold runs, its mean removed
+(a hand's slowly rising push is no variation), counted in windows of ``spread_after_s`` with
+the last one or two windows held back and dropped at an event, so that a transition's own
+beginning does not widen its band; the band widens once ``spread_after_s`` has been counted.
+A bone that varies by 15 % gets a band that its dips cross less often, one that varies by 5 %
+keeps ``drift``. How to tune it (README, "Detecting a breakthrough"): ``floor`` above soft
+tissue's level and well below a cortex's; ``drift`` above the bone's own variation relative
+to a baseline that averages over ``baseline_tau_s`` (about 2-2.5 standard deviations, 0.2
+for the default 10 %); ``alarm_s`` as short as the noise allows. A smaller drift stops
+earlier and stops falsely more often.
 
 It is causal by construction: the decision at sample t uses only samples up to t. The same
 compiled step runs inside the simulation kernel and over a recorded log
@@ -53,11 +60,11 @@ KIND_LEVEL, KIND_CUSUM = range(2)
 
 # the detector's slots in the kernel's parameter and state vectors
 P_THRESHOLD, P_HOLD, P_ALPHA, P_CORTICES, P_ARM, P_SIGNAL = range(6)
-P_KIND, P_DRIFT, P_ALARM, P_FLOOR, P_DT, P_RISE, P_SURGE = range(6, 13)
-P_SIZE = 13
+P_KIND, P_DRIFT, P_ALARM, P_FLOOR, P_DT, P_RISE, P_SURGE, P_SPREAD, P_SPREAD_AFTER = range(6, 15)
+P_SIZE = 15
 (S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED, S_UP, S_DOWN, S_IN_CORTEX, S_DONE,
- S_DIR) = range(9)  # fmt: skip
-S_SIZE = 9
+ S_DIR, S_N, S_MEAN, S_MEAN2, S_AN, S_A1, S_A2, S_BN, S_B1, S_B2, S_WINDOW) = range(19)  # fmt: skip
+S_SIZE = 19
 
 
 @dataclass(frozen=True)
@@ -98,6 +105,16 @@ class DetectorParams:
     surge: float = param(
         0.2, "-", "cusum: the relative rise in the last cortex that is its exit (rise)", positive
     )
+    spread: float = param(
+        0.0, "-",
+        "cusum: in a cortex the band widens to this many standard deviations of the relative "
+        'deviation measured in the cortices so far (0: drift alone; 3: README, "An adaptive '
+        'band")', nonnegative,
+    )  # fmt: skip
+    spread_after_s: float = param(
+        0.5, "s", "cusum: the band widens after this much measured cortex; the last 1-2 such "
+        "windows are not yet counted (a transition's own beginning does not widen it)", positive,
+    )  # fmt: skip
     hold_s: float = param(
         0.2, "s", "after an event, no new event until the signal has been steady this long "
         "(level: this long after the event)", nonnegative,
@@ -124,6 +141,7 @@ def pack(dp, d: DetectorParams, h: float, hand: bool = False) -> None:
     dp[P_DRIFT], dp[P_ALARM], dp[P_FLOOR], dp[P_DT] = d.drift, d.alarm_s, d.floor, h
     dp[P_RISE] = d.rise == "breakthrough" or (d.rise == "auto" and hand)
     dp[P_SURGE] = d.surge
+    dp[P_SPREAD], dp[P_SPREAD_AFTER] = d.spread, d.spread_after_s
 
 
 def init_state(block) -> None:
@@ -165,8 +183,22 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
     base = ds[S_BASE]
     d = (x - base) / max(abs(base), dp[P_FLOOR])
     k = dp[P_DRIFT]
+    in_cortex = ds[S_IN_CORTEX] != 0.0
+    n = ds[S_N]
+    if in_cortex and dp[P_SPREAD] > 0.0 and n * dp[P_DT] >= dp[P_SPREAD_AFTER]:
+        mean = ds[S_MEAN]
+        k = max(k, dp[P_SPREAD] * math.sqrt(max(ds[S_MEAN2] - mean * mean, 0.0)))
     if abs(d) < k:
         ds[S_BASE] = base + dp[P_ALPHA] * (x - base)
+        # the bone's own variation: measured in a cortex, out of any hold and accumulation
+        if (dp[P_SPREAD] > 0.0 and in_cortex and ds[S_UP] == 0.0 and ds[S_DOWN] == 0.0
+                and t >= ds[S_HOLD_UNTIL] and abs(base) > dp[P_FLOOR]):  # fmt: skip
+            ds[S_BN] += 1.0
+            ds[S_B1] += d
+            ds[S_B2] += d * d
+    if dp[P_SPREAD] > 0.0 and t - ds[S_WINDOW] >= dp[P_SPREAD_AFTER]:
+        _commit(ds)
+        ds[S_WINDOW] = t
     if ds[S_DONE] != 0.0:
         return 0
     if t < ds[S_HOLD_UNTIL]:
@@ -204,10 +236,25 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
     if code == 3:
         ds[S_DONE] = 1.0
     if code != 0:
+        # the samples of the last one or two windows held the transition's beginning
+        ds[S_AN] = ds[S_A1] = ds[S_A2] = ds[S_BN] = ds[S_B1] = ds[S_B2] = 0.0
         ds[S_DIR] = 1.0 if ds[S_UP] > dp[P_ALARM] else -1.0
         ds[S_HOLD_UNTIL] = t + dp[P_HOLD]
         ds[S_UP] = ds[S_DOWN] = 0.0
     return code
+
+
+@njit(cache=True, inline="always")
+def _commit(ds) -> None:
+    """The older window's samples join the measured variation; the newer becomes the older
+    (running means: float32 keeps them, in the C export)."""
+    n, m = ds[S_N], ds[S_AN]
+    if m > 0.0:
+        ds[S_MEAN] += (ds[S_A1] - m * ds[S_MEAN]) / (n + m)
+        ds[S_MEAN2] += (ds[S_A2] - m * ds[S_MEAN2]) / (n + m)
+        ds[S_N] = n + m
+    ds[S_AN], ds[S_A1], ds[S_A2] = ds[S_BN], ds[S_B1], ds[S_B2]
+    ds[S_BN] = ds[S_B1] = ds[S_B2] = 0.0
 
 
 @njit(cache=True, inline="always")

@@ -40,8 +40,10 @@ def _defines() -> str:
         "SS": (statespace, ["MAX_N", "P_N_STATES", "P_A", "P_B", "P_C", "P_D", "S_X"]),
         "D": (detection, ["P_THRESHOLD", "P_HOLD", "P_ALPHA", "P_CORTICES", "P_ARM",
                           "P_KIND", "P_DRIFT", "P_ALARM", "P_FLOOR", "P_DT", "P_RISE",
-                          "P_SURGE", "S_BASE", "S_HOLD_UNTIL", "S_N_CORTEX", "S_STARTED",
-                          "S_UP", "S_DOWN", "S_IN_CORTEX", "S_DONE", "S_DIR", "KIND_CUSUM"]),
+                          "P_SURGE", "P_SPREAD", "P_SPREAD_AFTER", "S_BASE", "S_HOLD_UNTIL",
+                          "S_N_CORTEX", "S_STARTED", "S_UP", "S_DOWN", "S_IN_CORTEX", "S_DONE",
+                          "S_DIR", "S_N", "S_MEAN", "S_MEAN2", "S_AN", "S_A1", "S_A2", "S_BN",
+                          "S_B1", "S_B2", "S_WINDOW", "KIND_CUSUM"]),
     }  # fmt: skip
     lines = [f"#define {p}_{n} {getattr(mod, n)}" for p, (mod, ns) in names.items() for n in ns]
     lines.append(f"#define ENGINE_PID {ENGINE_PID}")
@@ -142,11 +144,37 @@ static ds_real friction_step(const ds_real *p, ds_real *s, ds_real t_hat, ds_rea
     return s[E_S_B_HAT];
 }}
 
+/* the older window's samples join the measured variation; the newer becomes the older */
+static void spread_commit(ds_real *ds) {{
+    ds_real n = ds[D_S_N], m = ds[D_S_AN];
+    if (m > 0.0) {{
+        ds[D_S_MEAN] += (ds[D_S_A1] - m * ds[D_S_MEAN]) / (n + m);
+        ds[D_S_MEAN2] += (ds[D_S_A2] - m * ds[D_S_MEAN2]) / (n + m);
+        ds[D_S_N] = n + m;
+    }}
+    ds[D_S_AN] = ds[D_S_BN]; ds[D_S_A1] = ds[D_S_B1]; ds[D_S_A2] = ds[D_S_B2];
+    ds[D_S_BN] = ds[D_S_B1] = ds[D_S_B2] = 0.0;
+}}
+
 static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
-    ds_real base = ds[D_S_BASE], k = dp[D_P_DRIFT], dt = dp[D_P_DT];
+    ds_real base = ds[D_S_BASE], k = dp[D_P_DRIFT], dt = dp[D_P_DT], n = ds[D_S_N];
     ds_real d = (x - base) / fmax(fabs(base), dp[D_P_FLOOR]);
-    int last, surge, code = 0;
-    if (fabs(d) < k) ds[D_S_BASE] = base + dp[D_P_ALPHA] * (x - base);
+    int in_cortex = ds[D_S_IN_CORTEX] != 0.0, last, surge, code = 0;
+    if (in_cortex && dp[D_P_SPREAD] > 0.0 && n * dt >= dp[D_P_SPREAD_AFTER]) {{
+        ds_real mean = ds[D_S_MEAN];
+        k = fmax(k, dp[D_P_SPREAD] * sqrt(fmax(ds[D_S_MEAN2] - mean * mean, 0.0)));
+    }}
+    if (fabs(d) < k) {{
+        ds[D_S_BASE] = base + dp[D_P_ALPHA] * (x - base);
+        if (dp[D_P_SPREAD] > 0.0 && in_cortex && ds[D_S_UP] == 0.0 && ds[D_S_DOWN] == 0.0
+            && t >= ds[D_S_HOLD_UNTIL] && fabs(base) > dp[D_P_FLOOR]) {{
+            ds[D_S_BN] += 1.0; ds[D_S_B1] += d; ds[D_S_B2] += d * d;
+        }}
+    }}
+    if (dp[D_P_SPREAD] > 0.0 && t - ds[D_S_WINDOW] >= dp[D_P_SPREAD_AFTER]) {{
+        spread_commit(ds);
+        ds[D_S_WINDOW] = t;
+    }}
     if (ds[D_S_DONE] != 0.0) return 0;
     if (t < ds[D_S_HOLD_UNTIL]) {{
         if (d * ds[D_S_DIR] >= k) {{
@@ -180,6 +208,7 @@ static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
     }}
     if (code == 3) ds[D_S_DONE] = 1.0;
     if (code != 0) {{
+        ds[D_S_AN] = ds[D_S_A1] = ds[D_S_A2] = ds[D_S_BN] = ds[D_S_B1] = ds[D_S_B2] = 0.0;
         ds[D_S_DIR] = ds[D_S_UP] > dp[D_P_ALARM] ? 1.0 : -1.0;
         ds[D_S_HOLD_UNTIL] = t + dp[D_P_HOLD];
         ds[D_S_UP] = ds[D_S_DOWN] = 0.0;

@@ -52,9 +52,11 @@ class SpecError(DrillsenseError):
     """A campaign spec that cannot be run; the message names the key."""
 
 
-def load_spec(path: str | Path) -> dict:
+def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     """Read and check a spec (a file, or a built-in's name: ``femur-variability``); every
-    drawn key is tried on the base before any run."""
+    drawn key is tried on the base before any run. ``sets`` ("KEY=VALUE", as ``drillsense run
+    --set``) fix keys the spec does not draw, in every run; they become part of the spec's text
+    (its identity for ``--resume``, and the report's spec)."""
     from importlib import resources
 
     builtin = resources.files("drillsense") / "campaigns" / f"{path}.toml"
@@ -79,11 +81,20 @@ def load_spec(path: str | Path) -> dict:
     draws = spec.setdefault("draw", {})
     for key, d in draws.items():
         _check_draw(key, d)
-    _check_keys(draws)
+    drawn = _check_keys(draws)
     _check_sweep(spec.get("sweep"))
     spec["base_text"] = _base_text(str(spec["base"]), path.parent)
     spec.setdefault("name", path.stem)
-    spec["text"] = text
+    spec["sets"] = list(sets or [])
+    for item in spec["sets"]:
+        key = item.split("=", 1)[0].strip()
+        if "=" not in item or not key:
+            raise SpecError(f"campaign: --set {item!r}; allowed: KEY=VALUE")
+        if key in drawn or key == "sim.seed":
+            why = "each run's seed comes from (seed, run)" if key == "sim.seed" else "drawn"
+            raise SpecError(f"campaign: --set {key}: {why}; allowed: a key the spec does not "
+                            "draw")  # fmt: skip
+    spec["text"] = text + "".join(f"\n# --set {item}" for item in spec["sets"])
     for values in _candidates(spec):  # every value a run can meet: a bad one is refused now
         scenario_of(spec, values)
     return spec
@@ -104,9 +115,9 @@ def _base_text(base: str, folder: Path) -> str:
                     f"the spec and here); built-ins: {', '.join(builtin_names())}")  # fmt: skip
 
 
-def _check_keys(draws: dict) -> None:
+def _check_keys(draws: dict) -> dict[str, str]:
     """A key drawn twice (a variant's and a draw of its own), or the run's own seed, would be
-    overridden silently: both are refused."""
+    overridden silently: both are refused. Returns each drawn key's draw."""
     seen: dict[str, str] = {}
     for name, d in draws.items():
         keys = [name]
@@ -120,6 +131,7 @@ def _check_keys(draws: dict) -> None:
                 raise SpecError(f"campaign: {key!r} is drawn by both {seen[key]!r} and {name!r}; "
                                 "expected one draw per key")  # fmt: skip
             seen[key] = name
+    return seen
 
 
 def _candidates(spec: dict) -> list[dict]:
@@ -235,7 +247,7 @@ def draw_values(spec: dict, k: int) -> dict[str, Any]:
 
 def scenario_of(spec: dict, values: dict) -> Scenario:
     """Run's scenario: the base's text with the drawn values set."""
-    sets = [f"{k}={toml_value(v)}" for k, v in values.items()]
+    sets = spec.get("sets", []) + [f"{k}={toml_value(v)}" for k, v in values.items()]
     try:
         return scenario_from_text(spec["base_text"], str(spec["base"]), sets)
     except ScenarioError as exc:
