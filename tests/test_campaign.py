@@ -308,12 +308,19 @@ def test_set_fixes_a_key_in_every_run_and_becomes_part_of_the_spec(tmp_path):
     assert fixed["text"] != plain["text"]  # --resume tells the two campaigns apart
     assert "# --set detector.spread=3" in fixed["text"]
     for sets, words in (
-        (["observer.kind=eso"], "drawn"),
+        (["observer.kind=eso"], "draws it"),
         (["sim.seed=1"], "sim.seed"),
         (["detector.spread=-1"], "detector.spread"),
         (["motor"], "KEY=VALUE"),
+        (["motor.R=1", "motor.R = 2"], "given twice"),
     ):
         with pytest.raises(SpecError, match=words):
             load_spec(path, sets)
     r = cli("campaign", str(path), "--set", "detector.spread=-1", "--dry-run")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    r = cli("campaign", str(path), "--set", "detector.spread=3", "--dry-run")
+    assert r.returncode == 0 and "every run: detector.spread=3" in r.stdout, r.stderr
+    out = tmp_path / "o"
+    run_campaign(plain, out, 1)
+    with pytest.raises(SpecError, match="--set"):  # the stored runs were drawn without it
+        run_campaign(fixed, out, 2, resume=True)

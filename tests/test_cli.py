@@ -208,7 +208,8 @@ def test_bench_quick_runs_and_reports_every_figure(tmp_path):
     data = json.loads(out.read_text())
     for key in ("kernel_steps_per_s_1us", "kernel_ns_per_step_1us", "kernel_steps_per_s_default",
                 "step_order_min", "ratio_discrete_overhead", "batch_scaling", "peak_mem_mb",
-                "cli_help_s", "cli_run_s", "cli_reproduce_s", "library_run_s"):  # fmt: skip
+                "cli_help_s", "cli_run_s", "cli_reproduce_s", "library_run_s",
+                "machine_scaling"):  # fmt: skip
         assert data[key] > 0, key
     assert "ratio_scipy_matched" in data and "scipy_matched" in data
     cont = data["continuous"]

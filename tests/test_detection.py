@@ -63,8 +63,30 @@ def test_the_spread_band_is_the_cortex_own_variation():
     s = np.sqrt(ds[dn.S_MEAN2] - ds[dn.S_MEAN] ** 2)
     assert abs(s / 0.1 - 1.0) < 0.04
     # counted: most of the cortex (the entry's hold lasts while white noise still crosses the
-    # unwidened band, seconds here), never the last one or two windows, held back
+    # unwidened band, seconds here), the last one or two windows held back
     assert 20.0 < ds[dn.S_N] * 1e-3 < 29.5 - 0.2 - 0.5
+    assert 0.45 < (ds[dn.S_AN] + ds[dn.S_BN]) * 1e-3 <= 1.0
+
+
+def test_the_spread_band_drops_what_it_held_back_at_an_event():
+    """At the exit's event the one or two windows held back (0.5-1 s before it, where the
+    exit's own first loss lies) are dropped, not counted: what the band measured is what had
+    been counted 0.5-1 s before the event."""
+    from drillsense import detection as dn
+
+    t, x = _cortex(0.1, 27.0)
+    x = np.where(t >= 25.0, 0.02 * np.clip(1.0 - (t - 25.0) / 0.5, 0.001, None), x)  # a ramp
+    dp, ds = np.zeros(dn.P_SIZE), np.zeros(dn.S_SIZE)
+    dn.pack(dp, DetectorParams(spread=3.0, cortices=1), 1e-3)
+    total = np.zeros(len(t))  # every sample counted so far, held back or not
+    for k in range(len(t)):
+        before = ds[dn.S_N] + ds[dn.S_AN] + ds[dn.S_BN]
+        if dn.step(dp, ds, t[k], x[k]) == 3:
+            break
+        total[k] = ds[dn.S_N] + ds[dn.S_AN] + ds[dn.S_BN]
+    assert t[k] > 25.0 and before > 0
+    assert ds[dn.S_AN] == ds[dn.S_BN] == 0.0
+    assert total[k - 1000] <= ds[dn.S_N] <= total[k - 500]
 
 
 def test_the_spread_band_ignores_a_dip_the_fixed_band_stops_on():

@@ -11,8 +11,9 @@ import time
 import numpy as np
 import pytest
 
-from drillsense import load_scenario, simulate
+from drillsense import detection, load_scenario, simulate
 from drillsense.export_c import export_c
+from drillsense.observers import dispatch
 from drillsense.streaming import StreamingObserver
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
@@ -73,8 +74,8 @@ def test_c_detector_gives_the_same_events(spread, tmp_path):
                                              "sensors.encoder_counts=0",
                                              f"detector.spread={spread}"])  # fmt: skip
     res = simulate(sc, metrics=False)
-    _, events, _ = StreamingObserver(sc).run(res.t, res["i_a"], res["i_b"], res["theta_m"],
-                                             res["i_c"])  # fmt: skip
+    obs = StreamingObserver(sc)
+    _, events, _ = obs.run(res.t, res["i_a"], res["i_b"], res["theta_m"], res["i_c"])
     lib = _build(sc, tmp_path, False)
     state = ctypes.create_string_buffer(8 * 64)
     lib.ds_init(state)
@@ -90,3 +91,7 @@ def test_c_detector_gives_the_same_events(spread, tmp_path):
             got.append((code, round(res.t[k], 9)))
     kinds = {"enter_cortical": 1, "enter_cancellous": 2, "breakthrough": 3}
     assert got == [(kinds[e["kind"]], round(e["t"], 9)) for e in events] and len(got) == 2
+    # the detector's whole state, C against Python: the spread's measure too, when it is on
+    c_ds = np.frombuffer(state, np.float64, detection.S_SIZE, 8 * dispatch.S_SIZE)
+    assert np.allclose(c_ds, obs._ds, rtol=1e-9, atol=1e-12)
+    assert (c_ds[detection.S_N] > 0) == (spread > 0)

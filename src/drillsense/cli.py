@@ -362,8 +362,8 @@ def campaign(
     set_: SetOpt = None,
 ) -> None:  # fmt: skip
     """Many varied drillings of one base scenario: one Parquet row per run, campaign.json and
-    campaign.html (the summary, the threshold sweep, the figures). --set fixes a key the spec
-    does not draw in every run (it becomes part of the spec)."""
+    campaign.html (the summary, the threshold sweep, the figures). --set fixes, in every run,
+    a key the spec does not draw (it becomes part of the spec)."""
     out_dir = _out_dir(out)
 
     def job():
@@ -388,6 +388,8 @@ def campaign(
 
     sp, rows, result = _guard(lambda: _locked(out_dir, job) if not dry_run else job())
     if result is None:
+        if sp["sets"]:
+            out_console.print(escape(f"every run: {', '.join(sp['sets'])}"), highlight=False)
         for k, values in enumerate(rows):
             out_console.print(escape(f"run {k}: {values}"), highlight=False)
         return

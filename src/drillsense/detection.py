@@ -23,11 +23,16 @@ cortex (breakthrough).
   other way is watched at once); after the breakthrough, none at all.
 
 The baseline adapts only while |d| < drift. With ``spread`` > 0 the band in a cortex is the
-wider of ``drift`` and ``spread`` standard deviations of d as measured in the cortices so far:
-every sample while the band holds it, nothing accumulates and no hold runs, its mean removed
-(a hand's slowly rising push is no variation), counted in windows of ``spread_after_s`` with
-the last one or two windows held back and dropped at an event, so that a transition's own
-beginning does not widen its band; the band widens once ``spread_after_s`` has been counted.
+wider of ``drift`` and ``spread`` standard deviations of d as measured in the cortices so far
+(the band stays centred on the baseline; the deviation's mean is removed from its width only,
+so a hand's slowly rising push, which d follows with an offset, does not widen it). Measured:
+the samples the band holds (a truncated estimate: 1.5 % low at 3 standard deviations, for
+white noise) while nothing accumulates and no hold runs, in windows of ``spread_after_s`` on
+the clock, the last one or two (``spread_after_s`` to twice it) held back and dropped at an
+event, so that a transition's own beginning, up to that long before its event, does not widen
+its band; the band widens once ``spread_after_s`` has been counted (so in the first cortex
+not before 1-1.5 s after its entry's hold), and carries into the later cortices. The widened band
+is the band everywhere in a cortex, the holds included, so it changes a hand's surge path too.
 A bone that varies by 15 % gets a band that its dips cross less often, one that varies by 5 %
 keeps ``drift``. How to tune it (README, "Detecting a breakthrough"): ``floor`` above soft
 tissue's level and well below a cortex's; ``drift`` above the bone's own variation relative
@@ -112,8 +117,9 @@ class DetectorParams:
         'band")', nonnegative,
     )  # fmt: skip
     spread_after_s: float = param(
-        0.5, "s", "cusum: the band widens after this much measured cortex; the last 1-2 such "
-        "windows are not yet counted (a transition's own beginning does not widen it)", positive,
+        0.5, "s", "cusum: the spread's window: counted cortex before the band widens, and the "
+        "last 1-2 windows held back (a transition's own beginning does not widen its band)",
+        positive,
     )  # fmt: skip
     hold_s: float = param(
         0.2, "s", "after an event, no new event until the signal has been steady this long "

@@ -350,6 +350,47 @@ def campaign_throughput(n: int, say: Say) -> dict:
     return out
 
 
+# one process of the machine's own scaling: loads the kernel, says so, waits for the word
+_SCALING_SCRIPT = """
+import sys, time
+from drillsense.campaign import load_spec, run_batch
+spec = load_spec("femur-variability")
+ks = [int(k) for k in sys.argv[1].split(",")]
+run_batch(spec, [ks[0]])
+print("ready", flush=True)
+sys.stdin.readline()
+t0 = time.perf_counter()
+run_batch(spec, ks)
+print(time.perf_counter() - t0, flush=True)
+"""
+
+
+def machine_scaling(n: int, say: Say) -> dict:
+    """The machine's own ceiling for a second core: the campaign's first n runs in two
+    independent processes at once (no shared interpreter, no executor, no scheduler), their
+    throughput over one such process alone. Both start on one word, after each has loaded
+    the compiled kernel."""
+    runs = ",".join(str(k) for k in range(n))
+
+    def together(count: int) -> float:
+        procs = [subprocess.Popen([sys.executable, "-c", _SCALING_SCRIPT, runs], text=True,
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+                 for _ in range(count)]  # fmt: skip
+        for p in procs:
+            assert p.stdout is not None and p.stdout.readline().strip() == "ready"
+        for p in procs:
+            assert p.stdin is not None
+            p.stdin.write("go\n")
+            p.stdin.flush()
+        return max(float(p.communicate()[0]) for p in procs)
+
+    one, two = together(1), together(2)
+    out = {"machine_runs_per_s_1": n / one, "machine_runs_per_s_2": 2 * n / two,
+           "machine_scaling": 2 * one / two}  # fmt: skip
+    say(f"two independent processes of {n} runs: {out['machine_scaling']:.2f} times one")
+    return out
+
+
 def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     """All figures of the benchmark; ``quick`` shortens the runs (for the tests)."""
     repeat = 2 if quick else 5
@@ -363,6 +404,7 @@ def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     results.update(memory(say))
     results.update(streaming(20000 if quick else 200000, say))
     results.update(campaign_throughput(4 if quick else 24, say))
+    results.update(machine_scaling(2 if quick else 12, say))
     results.update(growth(repeat, say) if not quick else {})
     results.update(command_line(say, n=2 if quick else 5, cold=not quick))
     return results
@@ -412,6 +454,8 @@ TARGETS = [
     ("campaign_runs_per_s_dask_2", "  Dask LocalCluster, 2 workers", "runs/s", 1.0, "", None),
     ("campaign_dask_scaling", "  2 workers over 1", "x", 1.0, ">= 1.8", lambda v: v >= 1.8),
     ("campaign_dask_start_s_2", "  the cluster's start, 2 workers (apart)", "s", 1.0, "", None),
+    ("machine_scaling", "  the machine's own: 2 independent processes over 1", "x", 1.0, "",
+     None),
     ("cli_help_s", "drillsense --help", "s", 1.0, "<= 0.15", lambda v: v <= 0.15),
     ("cli_run_s", "drillsense run paper-torque --no-figure", "s", 1.0, "<= 1.0",
      lambda v: v <= 1.0),

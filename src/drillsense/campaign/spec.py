@@ -86,14 +86,19 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     spec["base_text"] = _base_text(str(spec["base"]), path.parent)
     spec.setdefault("name", path.stem)
     spec["sets"] = list(sets or [])
+    given: set[str] = set()
     for item in spec["sets"]:
         key = item.split("=", 1)[0].strip()
         if "=" not in item or not key:
             raise SpecError(f"campaign: --set {item!r}; allowed: KEY=VALUE")
-        if key in drawn or key == "sim.seed":
-            why = "each run's seed comes from (seed, run)" if key == "sim.seed" else "drawn"
-            raise SpecError(f"campaign: --set {key}: {why}; allowed: a key the spec does not "
-                            "draw")  # fmt: skip
+        if key == "sim.seed":
+            raise SpecError("campaign: --set sim.seed: each run's seed comes from (seed, run); "
+                            "allowed: the spec's seed")  # fmt: skip
+        if key in drawn or key in given:
+            why = "the spec draws it" if key in drawn else "given twice"
+            raise SpecError(f"campaign: --set {key}: {why}; allowed: once, a key the spec does "
+                            "not draw")  # fmt: skip
+        given.add(key)
     spec["text"] = text + "".join(f"\n# --set {item}" for item in spec["sets"])
     for values in _candidates(spec):  # every value a run can meet: a bad one is refused now
         scenario_of(spec, values)

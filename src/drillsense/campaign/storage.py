@@ -50,7 +50,7 @@ def check_same_campaign(out: Path, spec: dict) -> None:
     except (OSError, ValueError) as exc:
         raise SpecError(f"campaign: cannot read {path}: {exc}") from None
     now = _identity(spec)
-    for key, what in (("spec", "the spec"), ("base", "the base scenario"),
+    for key, what in (("spec", "the spec or its --set"), ("base", "the base scenario"),
                       ("drillsense", "the drillsense version")):  # fmt: skip
         if stored.get(key) != now[key]:
             raise SpecError(f"campaign: {out} holds runs of another campaign ({what} changed); "
