@@ -316,6 +316,19 @@ def test_set_fixes_a_key_in_every_run_and_becomes_part_of_the_spec(tmp_path):
     ):
         with pytest.raises(SpecError, match=words):
             load_spec(path, sets)
+    # a drawn layer's key in another spelling (layer.02 is layer.2 to the scenario)
+    layered = tmp_path / "layered.toml"
+    layered.write_text(
+        'base = "femur-human-robot"\nruns = 2\n[draw]\n'
+        '"layer.2.thickness_mm" = { dist = "uniform", low = 6.0, high = 8.0 }\n'
+    )
+    for sets, words in (
+        (["layer.02.thickness_mm=7"], "draws it"),
+        (["layer.2.scale=1.1", "layer.02.scale=1.2"], "given twice"),
+    ):
+        with pytest.raises(SpecError, match=words):
+            load_spec(layered, sets)
+    assert load_spec(layered, ["layer.04.scale=1.1"])["sets"] == ["layer.04.scale=1.1"]
     r = cli("campaign", str(path), "--set", "detector.spread=-1", "--dry-run")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     r = cli("campaign", str(path), "--set", "detector.spread=3", "--dry-run")
