@@ -188,23 +188,12 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
     """The relative CUSUM and the layer count (the module's docstring)."""
     base = ds[S_BASE]
     d = (x - base) / max(abs(base), dp[P_FLOOR])
-    k = dp[P_DRIFT]
-    in_cortex = ds[S_IN_CORTEX] != 0.0
-    n = ds[S_N]
-    if in_cortex and dp[P_SPREAD] > 0.0 and n * dp[P_DT] >= dp[P_SPREAD_AFTER]:
-        mean = ds[S_MEAN]
-        k = max(k, dp[P_SPREAD] * math.sqrt(max(ds[S_MEAN2] - mean * mean, 0.0)))
-    if abs(d) < k:
+    k = _band(dp, ds)
+    held = abs(d) < k
+    if held:
         ds[S_BASE] = base + dp[P_ALPHA] * (x - base)
-        # the bone's own variation: measured in a cortex, out of any hold and accumulation
-        if (dp[P_SPREAD] > 0.0 and in_cortex and ds[S_UP] == 0.0 and ds[S_DOWN] == 0.0
-                and t >= ds[S_HOLD_UNTIL] and abs(base) > dp[P_FLOOR]):  # fmt: skip
-            ds[S_BN] += 1.0
-            ds[S_B1] += d
-            ds[S_B2] += d * d
-    if dp[P_SPREAD] > 0.0 and t - ds[S_WINDOW] >= dp[P_SPREAD_AFTER]:
-        _commit(ds)
-        ds[S_WINDOW] = t
+    if dp[P_SPREAD] > 0.0:
+        _measure(dp, ds, t, d, base, held)
     if ds[S_DONE] != 0.0:
         return 0
     if t < ds[S_HOLD_UNTIL]:
@@ -248,6 +237,32 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
         ds[S_HOLD_UNTIL] = t + dp[P_HOLD]
         ds[S_UP] = ds[S_DOWN] = 0.0
     return code
+
+
+@njit(cache=True, inline="always")
+def _band(dp, ds) -> float:
+    """The drift band, or in a cortex (``spread`` > 0, enough measured) the wider of it and
+    ``spread`` standard deviations of d measured so far."""
+    k = dp[P_DRIFT]
+    if (dp[P_SPREAD] > 0.0 and ds[S_IN_CORTEX] != 0.0
+            and ds[S_N] * dp[P_DT] >= dp[P_SPREAD_AFTER]):  # fmt: skip
+        mean = ds[S_MEAN]
+        k = max(k, dp[P_SPREAD] * math.sqrt(max(ds[S_MEAN2] - mean * mean, 0.0)))
+    return k
+
+
+@njit(cache=True, inline="always")
+def _measure(dp, ds, t: float, d: float, base: float, held: bool) -> None:
+    """The bone's own variation: d counted in the newer window when the band held it in a
+    cortex, out of any hold and accumulation; the windows moved on at each window's end."""
+    if (held and ds[S_IN_CORTEX] != 0.0 and ds[S_UP] == 0.0 and ds[S_DOWN] == 0.0
+            and t >= ds[S_HOLD_UNTIL] and abs(base) > dp[P_FLOOR]):  # fmt: skip
+        ds[S_BN] += 1.0
+        ds[S_B1] += d
+        ds[S_B2] += d * d
+    if t - ds[S_WINDOW] >= dp[P_SPREAD_AFTER]:
+        _commit(ds)
+        ds[S_WINDOW] = t
 
 
 @njit(cache=True, inline="always")

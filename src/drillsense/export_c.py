@@ -156,25 +156,36 @@ static void spread_commit(ds_real *ds) {{
     ds[D_S_BN] = ds[D_S_B1] = ds[D_S_B2] = 0.0;
 }}
 
-static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
-    ds_real base = ds[D_S_BASE], k = dp[D_P_DRIFT], dt = dp[D_P_DT], n = ds[D_S_N];
-    ds_real d = (x - base) / fmax(fabs(base), dp[D_P_FLOOR]);
-    int in_cortex = ds[D_S_IN_CORTEX] != 0.0, last, surge, code = 0;
-    if (in_cortex && dp[D_P_SPREAD] > 0.0 && n * dt >= dp[D_P_SPREAD_AFTER]) {{
+/* the drift band, or in a cortex the wider of it and spread standard deviations measured */
+static ds_real spread_band(const ds_real *dp, const ds_real *ds) {{
+    ds_real k = dp[D_P_DRIFT];
+    if (dp[D_P_SPREAD] > 0.0 && ds[D_S_IN_CORTEX] != 0.0
+        && ds[D_S_N] * dp[D_P_DT] >= dp[D_P_SPREAD_AFTER]) {{
         ds_real mean = ds[D_S_MEAN];
         k = fmax(k, dp[D_P_SPREAD] * sqrt(fmax(ds[D_S_MEAN2] - mean * mean, 0.0)));
     }}
-    if (fabs(d) < k) {{
-        ds[D_S_BASE] = base + dp[D_P_ALPHA] * (x - base);
-        if (dp[D_P_SPREAD] > 0.0 && in_cortex && ds[D_S_UP] == 0.0 && ds[D_S_DOWN] == 0.0
-            && t >= ds[D_S_HOLD_UNTIL] && fabs(base) > dp[D_P_FLOOR]) {{
-            ds[D_S_BN] += 1.0; ds[D_S_B1] += d; ds[D_S_B2] += d * d;
-        }}
+    return k;
+}}
+
+/* the bone's own variation: d counted when the band held it in a cortex, windows moved on */
+static void spread_measure(const ds_real *dp, ds_real *ds, ds_real t, ds_real d,
+                           ds_real base, int held) {{
+    if (held && ds[D_S_IN_CORTEX] != 0.0 && ds[D_S_UP] == 0.0 && ds[D_S_DOWN] == 0.0
+        && t >= ds[D_S_HOLD_UNTIL] && fabs(base) > dp[D_P_FLOOR]) {{
+        ds[D_S_BN] += 1.0; ds[D_S_B1] += d; ds[D_S_B2] += d * d;
     }}
-    if (dp[D_P_SPREAD] > 0.0 && t - ds[D_S_WINDOW] >= dp[D_P_SPREAD_AFTER]) {{
+    if (t - ds[D_S_WINDOW] >= dp[D_P_SPREAD_AFTER]) {{
         spread_commit(ds);
         ds[D_S_WINDOW] = t;
     }}
+}}
+
+static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
+    ds_real base = ds[D_S_BASE], k = spread_band(dp, ds), dt = dp[D_P_DT];
+    ds_real d = (x - base) / fmax(fabs(base), dp[D_P_FLOOR]);
+    int held = fabs(d) < k, last, surge, code = 0;
+    if (held) ds[D_S_BASE] = base + dp[D_P_ALPHA] * (x - base);
+    if (dp[D_P_SPREAD] > 0.0) spread_measure(dp, ds, t, d, base, held);
     if (ds[D_S_DONE] != 0.0) return 0;
     if (t < ds[D_S_HOLD_UNTIL]) {{
         if (d * ds[D_S_DIR] >= k) {{

@@ -35,7 +35,13 @@ import numpy as np
 
 from ..detection import EVENT_KINDS
 from ..errors import DrillsenseError, ScenarioError
-from ..io.toml_text import builtin_names, builtin_text, scenario_from_text, toml_value
+from ..io.toml_text import (
+    builtin_names,
+    builtin_text,
+    canonical_key,
+    scenario_from_text,
+    toml_value,
+)
 from ..scenario import Scenario
 
 DISTS = {
@@ -88,7 +94,7 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     spec["sets"] = list(sets or [])
     given: set[str] = set()
     for item in spec["sets"]:
-        key = _canonical(item.split("=", 1)[0])
+        key = canonical_key(item.split("=", 1)[0])
         if "=" not in item or not key:
             raise SpecError(f"campaign: --set {item!r}; allowed: KEY=VALUE")
         if key == "sim.seed":
@@ -120,11 +126,6 @@ def _base_text(base: str, folder: Path) -> str:
                     f"the spec and here); built-ins: {', '.join(builtin_names())}")  # fmt: skip
 
 
-def _canonical(key: str) -> str:
-    """One spelling of a key, as the scenario reads it: ``layer.02.x`` is ``layer.2.x``."""
-    return ".".join(str(int(p)) if p.strip().isdigit() else p.strip() for p in key.split("."))
-
-
 def _check_keys(draws: dict) -> dict[str, str]:
     """A key drawn twice (a variant's and a draw of its own), or the run's own seed, would be
     overridden silently: both are refused. Returns each drawn key's draw."""
@@ -133,7 +134,7 @@ def _check_keys(draws: dict) -> dict[str, str]:
         keys = [name]
         if d["dist"] == "choice" and isinstance(d["values"][0], dict):
             keys = sorted({k for table in d["values"] for k in table})
-        for key in map(_canonical, keys):
+        for key in map(canonical_key, keys):
             if key == "sim.seed":
                 raise SpecError(f"campaign: draw {name!r} sets sim.seed; each run's seed comes "
                                 "from (seed, run); set the spec's seed instead")  # fmt: skip

@@ -78,6 +78,12 @@ def parse_value(text: str) -> Any:
         return text
 
 
+def canonical_key(key: str) -> str:
+    """One spelling of a ``--set`` key, as :func:`apply_override` reads it: ``layer.02.x`` is
+    ``layer.2.x``."""
+    return ".".join(str(int(p)) if p.strip().isdigit() else p.strip() for p in key.split("."))
+
+
 def apply_override(raw: dict, item: str) -> None:
     """Apply one ``section.key=value`` (or ``layer.N.key=value``, N from 1) to a raw dict."""
     key, sep, value = item.partition("=")
