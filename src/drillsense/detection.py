@@ -251,7 +251,9 @@ def _band(dp, ds) -> float:
     return k
 
 
-@njit(cache=True, inline="always")
+# called, not inlined, and only with spread on: inlined, its code alone slowed the whole
+# kernel's step by 6 % with spread off (femur-human-robot, 36.5 against 39 ns, interleaved runs)
+@njit(cache=True, _nrt=False)
 def _measure(dp, ds, t: float, d: float, base: float, held: bool) -> None:
     """The bone's own variation: d counted in the newer window when the band held it in a
     cortex, out of any hold and accumulation; the windows moved on at each window's end."""
@@ -265,7 +267,7 @@ def _measure(dp, ds, t: float, d: float, base: float, held: bool) -> None:
         ds[S_WINDOW] = t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", _nrt=False)
 def _commit(ds) -> None:
     """The older window's samples join the measured variation; the newer becomes the older
     (running means: float32 keeps them, in the C export)."""
