@@ -299,11 +299,12 @@ def streaming(n: int, say: Say) -> dict:
     StreamingObserver(sc).run(t[:10], i_a[:10], i_b[:10], theta[:10])  # compile
     wall, _ = _best(lambda: StreamingObserver(sc).run(t, i_a, i_b, theta), 3)
     obs = StreamingObserver(sc)
+    obs.update(t[0], i_a[0], i_b[0], theta[0])  # compiled (or loaded) before it is timed
     m = min(n, 20000)
     t0 = time.perf_counter()
-    for k in range(m):
+    for k in range(1, m):
         obs.update(t[k], i_a[k], i_b[k], theta[k])
-    py = (time.perf_counter() - t0) / m
+    py = (time.perf_counter() - t0) / (m - 1)
     out = {"stream_compiled_us": 1e6 * wall / n, "stream_python_us": 1e6 * py}
     say(f"streaming observer: {out['stream_compiled_us']:.3f} us compiled, "
         f"{out['stream_python_us']:.2f} us from Python")  # fmt: skip
