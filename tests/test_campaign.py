@@ -6,7 +6,15 @@ import math
 
 import pytest
 
-from drillsense.campaign import draw_values, load_spec, read_rows, run_campaign, summary, wilson
+from drillsense.campaign import (
+    clustered_wilson,
+    draw_values,
+    load_spec,
+    read_rows,
+    run_campaign,
+    summary,
+    wilson,
+)
 
 from .conftest import cli
 
@@ -51,6 +59,25 @@ def test_wilson_interval_against_its_formula():
     lo, hi = wilson(98, 100)
     assert lo == pytest.approx(0.9300, abs=1e-4) and hi == pytest.approx(0.9945, abs=1e-4)
     assert wilson(0, 0) == (None, None)
+
+
+def test_the_interval_counts_runs_not_transitions_when_their_misses_come_together():
+    """Transitions come in runs: where a run's four are all detected or all missed, the
+    evidence is the runs', and the interval is Wilson's over them (m - 1 effective, the
+    between-run variance's own degree of freedom); where each run has one transition it is
+    Wilson's over the transitions (to m/(m-1))."""
+    m = 200
+    together = clustered_wilson([4] * 190 + [0] * 10, [4] * m)
+    assert together["rate"] == 0.95
+    assert together["design_effect"] == pytest.approx(4 * m / (m - 1))
+    assert together["ci95"] == pytest.approx(list(wilson(0.95 * (m - 1), m - 1)))
+    single = clustered_wilson([1] * 190 + [0] * 10, [1] * m)
+    assert single["design_effect"] == pytest.approx(m / (m - 1))
+    assert single["ci95"] == pytest.approx(list(wilson(190, m)), abs=2e-4)
+    # must-differ: the clustered interval is wider than the one taking transitions apart
+    lo, hi = wilson(760, 800)
+    assert together["ci95"][0] < lo - 0.01 and together["ci95"][1] > hi
+    assert clustered_wilson([4] * m, [4] * m)["design_effect"] == 1.0  # no miss: not measured
 
 
 def test_resume_after_a_lost_batch_equals_an_uninterrupted_campaign(spec, tmp_path):
@@ -163,6 +190,36 @@ def test_the_sweep_finds_a_drop_below_the_drift_and_not_above_it():
     assert all(p["false_stop_rate"] == 0.0 for p in out["points"])
 
 
+def test_the_sweep_of_the_adaptive_band_drops_the_false_stop_on_a_dip():
+    """The adaptive band, off by default (spread 0), swept at its default values: a 25 % dip
+    in a cortex that varies by 10 % (white) is a false stop for the fixed band (drift 0.2) and
+    for a band of 1-2 standard deviations (0.1-0.2), not for 3 or more (0.3), which still
+    find the exit, a drop of 95 %."""
+    import json
+
+    import numpy as np
+
+    from drillsense.campaign import sweep
+
+    t = 1e-3 * np.arange(27000)
+    noise = np.random.default_rng(0).standard_normal(len(t))
+    x = np.where(t < 0.5, 0.001, 0.02 * (1.0 + 0.1 * noise))
+    x = np.where((t >= 15.0) & (t < 15.4), 0.75 * x, x)
+    x = np.where(t >= 25.0, 0.001, x)
+    truth = [(0.5e-3, "enter_cortical", 0.5), (25e-3, "breakthrough", 25.0)]
+    trace = {"run": 0, "trace:dt": 1e-3, "trace:x": x.astype(np.float32).tobytes(),
+             "trace:depth": (1e-3 * t).astype(np.float32).tobytes(),
+             "trace:truth": json.dumps(truth),
+             "trace:detector": json.dumps({"kind": "cusum", "cortices": 1}),
+             "trace:hand": False, "trace:stop_t": None}  # fmt: skip
+    out = sweep([trace], "spread")
+    false = {p["value"]: p["runs_with_false_stops"] for p in out["points"]}
+    assert out["nominal"] == 0.0 and sorted(false) == [0.0, 1.0, 2.0, 3.0, 4.0, 6.0]
+    assert false[0.0] == false[1.0] == false[2.0] == 1
+    assert false[3.0] == false[4.0] == false[6.0] == 0
+    assert all(p["detection_rate"] == 1.0 for p in out["points"] if p["value"] >= 3.0)
+
+
 @pytest.fixture(scope="module")
 def variants_campaign(tmp_path_factory):
     from drillsense.campaign import read_traces, write_outputs
@@ -198,10 +255,20 @@ def test_a_failed_run_is_a_row_with_its_error_and_the_campaign_goes_on(tmp_path)
     load = ('"load" = { dist = "choice", values = [{ "load.t" = [0.0], "load.value" = [0.0] }, '
             '{ "load.t" = [0.0], "load.value" = [-50.0] }] }\n')  # fmt: skip
     path.write_text(SPEC.replace('"sim.t_end"', load + '"sim.t_end"'))
-    rows = run_campaign(load_spec(path), tmp_path / "o")
+    rows = run_campaign(load_spec(path), tmp_path / "o", batch=1)
     failed = [r for r in rows if r["error"]]
     assert len(rows) == 4 and failed and all("step" in r["error"] for r in failed)
     assert summary(rows)["errors"] == len(failed)
+    # a part of one failed run has no metric and no trace, yet every part has the same
+    # columns of the same types: a Parquet reader opens the folder as one table
+    import pyarrow.dataset as ds
+    import pyarrow.parquet as pq
+
+    parts = sorted((tmp_path / "o").glob("part-*.parquet"))
+    assert len(parts) == 4 and len({pq.read_schema(p) for p in parts}) == 1
+    whole = ds.dataset(parts).to_table().to_pylist()
+    keep = [k for k in whole[0] if not k.startswith("trace:")]
+    assert sorted(([{k: r[k] for k in keep} for r in whole]), key=lambda r: r["run"]) == rows
 
 
 def test_killed_mid_way_then_resumed_equals_an_uninterrupted_campaign(tmp_path):

@@ -191,6 +191,39 @@ def test_the_order_check_can_fail():
     assert np.log2(d1 / d2) < 1.3
 
 
+def paper_figures(name: str, sets: list[str]) -> dict[str, float]:
+    """The simulation's column of the reproduce table for one case."""
+    m = simulate(load_scenario(name, sets)).metrics
+    det = m["detection"]
+    out = {"latency_ms": det["max_latency_ms"], "path_mm": det["max_path_mm"]}
+    if name == "paper-torque":
+        first = m["torque_transitions"][0]
+        out.update({q: first[q] for q in ("rise_ms", "delay_ms", "first_98_ms", "overshoot_pct")})
+    else:
+        out["friction_lag_ms"] = m["friction_lag_ms"]
+    return out
+
+
+@pytest.mark.parametrize("name", ["paper-torque", "paper-friction"])
+@pytest.mark.parametrize("angle", ["electrical", "mechanical"])
+def test_paper_figures_at_the_default_step_match_a_1_us_step(name, angle):
+    """Every figure of the reproduce table at the default 50 us step is within 0.02 % of the
+    same run at 1 us (measured: 0.008 % at most, the overshoot), as the README says."""
+    sets = [f"observer.error_angle={angle}"]
+    coarse = paper_figures(name, sets)
+    fine = paper_figures(name, sets + ["sim.dt=1e-6"])
+    for q, ref in fine.items():
+        assert coarse[q] == pytest.approx(ref, rel=2e-4), q
+
+
+def test_the_step_comparison_can_fail():
+    """Must-differ: the same comparison sees a step of 125 us (near its L/R/20 limit, the
+    control sampled at its rate)."""
+    coarse = paper_figures("paper-torque", ["sim.dt=1.25e-4", "drive.control_hz=8000"])
+    fine = paper_figures("paper-torque", ["sim.dt=1e-6"])
+    assert any(coarse[q] != pytest.approx(ref, rel=2e-4) for q, ref in fine.items())
+
+
 @pytest.mark.parametrize("dt", [2.5e-6, 1e-6])
 def test_switching_pwm_applies_the_asked_mean(dt):
     """Bipolar PWM: the mean applied line voltage is the command, and the loaded steady speed

@@ -2,9 +2,9 @@
 observer's closed loop, the independent oracle beside the simulation.
 
 They depend only on each loop's parameters and, for the friction lag, on the run's own signals,
-so they are kept in this source's cache folder, keyed by those inputs and python-control's
-version: a changed input is computed again. Computing them means importing python-control,
-which takes about a second (it loads scipy.signal, scipy.stats and matplotlib).
+so they are kept in the cache folder, keyed by those inputs, python-control's version and this
+package's source: a changed input or code is computed again. Computing them means importing
+python-control, which takes about a second (it loads scipy.signal, scipy.stats and matplotlib).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import json
 import os
 import pickle
 from importlib.metadata import version
+from pathlib import Path
 from typing import Any
 
 from . import _cache
@@ -50,10 +51,13 @@ def figures(jobs: Jobs) -> dict[str, Any]:
 
 
 def key_of(jobs: Jobs) -> str:
-    """A hash of everything the figures depend on: scenarios, signals, python-control."""
+    """A hash of everything the figures depend on: scenarios, signals, python-control and
+    this package's source (the cache folder is keyed by it only when drillsense chose it: a
+    user's NUMBA_CACHE_DIR outlives an edit to the code that computes the figures)."""
     from .scenario import to_dict
 
     digest = hashlib.sha1(version("control").encode())
+    digest.update(_cache.source_key(Path(__file__).parent).encode())
     for key in sorted(jobs):
         job = jobs[key]
         digest.update(key.encode())

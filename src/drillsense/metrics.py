@@ -92,7 +92,13 @@ def best_lag(
     The costs of every whole-sample shift up to LAG_MAX_S come from one cross-correlation by
     FFT (O(n log n) in the log's length), the three around the least are computed directly,
     and a parabola through them places the minimum between samples.
+
+    None where no lag is measured: fewer than 10 samples from t_from, a non-finite sample, a
+    truth that does not change over the shifts searched (every shift fits alike), or a best
+    shift at the search's limit (the lag is that limit or more, not a measured value).
     """
+    if len(t) < 2:
+        return None
     dt = float(t[1] - t[0])
     i0 = int(np.searchsorted(t, t_from - 0.5 * dt))
     xs = np.asarray(x[i0:], float)
@@ -102,6 +108,8 @@ def best_lag(
     y = truth(t) if isinstance(truth, Profile) else np.asarray(truth, float)
     m = min(int(round(LAG_MAX_S / dt)), i0)  # shifts j = 0..m samples
     seg = y[i0 - m :]  # y[i0 + k - j] = seg[k + m - j]
+    if not (np.isfinite(xs).all() and np.isfinite(seg).all()) or np.ptp(seg) == 0.0:
+        return None
 
     def cost(j: int) -> float:  # direct, for the few shifts that decide
         return float(np.mean((xs - seg[m - j : m - j + n]) ** 2))
@@ -117,7 +125,7 @@ def best_lag(
         den = c0 - 2 * c1 + c2
         shift = 0.5 * (c0 - c2) / den if den > 0 else 0.0
         return (k + shift) * dt
-    return k * dt
+    return None if k == m > 0 else k * dt
 
 
 def _next_times(prof: Profile, t_end: float) -> list[float]:

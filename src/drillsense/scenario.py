@@ -48,7 +48,7 @@ class SimParams:
         5e-5,
         "s",
         "integration step (second order; at most L/R/20; the control period at 20 kHz keeps "
-        "the paper's figures within 0.2 % of a 1 us step)",
+        "the paper's figures within 0.02 % of a 1 us step)",
         positive,
     )
     log_dt: float = param(1e-3, "s", "log step (a multiple of dt)", positive)

@@ -4,7 +4,8 @@
 * :mod:`.runs`: one batch of runs, each a row with its compact trace;
 * :mod:`.executors`: the local cores or a Dask cluster, resume;
 * :mod:`.storage`: the Parquet parts, the campaign's identity, rows and traces read back;
-* :mod:`.summary`: rates with Wilson intervals, plunge and latency, drivers, acceptance;
+* :mod:`.summary`: rates with Wilson intervals (counted over runs), plunge and latency,
+  drivers, acceptance;
 * :mod:`.sweep`: the detector re-scored offline over the stored traces;
 * :mod:`.outputs`: ``campaign.json`` and ``campaign.html``.
 """
@@ -14,13 +15,14 @@ from .outputs import write_outputs
 from .runs import row_of, run_batch
 from .spec import KINDS, SpecError, draw_values, load_spec, scenario_of
 from .storage import read_rows, read_traces, stored_runs
-from .summary import drivers, summary, wilson
+from .summary import clustered_wilson, drivers, summary, wilson
 from .sweep import sweep
 
 __all__ = [
     "KINDS",
     "ClusterError",
     "SpecError",
+    "clustered_wilson",
     "draw_values",
     "drivers",
     "load_spec",

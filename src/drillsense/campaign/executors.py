@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import DrillsenseError
-from .runs import run_batch
+from .runs import row_types, run_batch
 from .storage import check_same_campaign, read_rows, stored_runs, write_identity, write_part
 
 RETRIES = 2
@@ -73,8 +73,9 @@ def run_campaign(spec: dict, out: Path, runs: int | None = None, resume: bool = 
         if done is not None:
             done(finished, n)
         results = _local(spec, batches, local) if client is None else _dask(spec, batches, client)
+        types = row_types(spec)
         for ks, rows in results:
-            write_part(out, ks, rows)
+            write_part(out, ks, rows, types)
             finished += len(ks)
             if done is not None:
                 done(finished, n)

@@ -16,11 +16,49 @@ import numpy as np
 from ..drilling.outcome import true_transitions
 from ..result import SimulationResult
 from ..simulation import simulate
-from .spec import KINDS, SpecError, draw_values, scenario_of
+from .spec import KINDS, SpecError, candidates, draw_values, scenario_of
 
 SIGNAL_COLUMNS = {"torque": "T_hat", "friction": "B_hat"}
 """The logged estimate each detector signal watches (a force sensor's reading is not logged,
 so a thrust detector has no trace and no sweep)."""
+
+
+# the type of each column a row can carry besides its drawn values (pyarrow's type names)
+ROW_TYPES = {
+    "run": "int64", "error": "string", "feed_mode": "string",
+    **{f"{what}:{kind}": t for kind in KINDS
+       for what, t in (("reached", "int64"), ("detected", "int64"), ("latency_mm", "float64"))},
+    "false_events": "int64", "plunge_mm": "float64", "breakthrough_complete": "bool",
+    "drilled_mm": "float64", "false_stop": "bool",
+    "trace:dt": "float64", "trace:x": "binary", "trace:depth": "binary", "trace:truth": "string",
+    "trace:detector": "string", "trace:hand": "bool", "trace:stop_t": "float64",
+}  # fmt: skip
+
+
+def _value_type(values: list) -> str:
+    """The one column type that holds every value a draw can take."""
+    if all(isinstance(v, bool) for v in values):
+        return "bool"
+    if all(isinstance(v, int) and not isinstance(v, bool) for v in values):
+        return "int64"
+    if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        return "float64"
+    return "string" if all(isinstance(v, str) for v in values) else "null"
+
+
+def row_types(spec: dict) -> dict[str, str]:
+    """Every column a row of this spec can carry, with its type, in the rows' order: the same
+    for every part of a campaign, whichever runs a part holds (a part whose runs all lack a
+    value, a failed batch or a variant none of them drew, would otherwise get a column of no
+    type, and a reader of the whole folder could not join the parts)."""
+    seen: dict[str, list] = {}
+    for values in candidates(spec):
+        for key, v in values.items():
+            seen.setdefault(key, []).append(v)
+    draws = {f"draw:{key}": _value_type(vs) for key, vs in sorted(seen.items())}
+    out = {"run": ROW_TYPES["run"], **draws}
+    out.update((k, t) for k, t in ROW_TYPES.items() if k != "run")
+    return out
 
 
 def run_batch(spec: dict, ks: list[int]) -> list[dict]:

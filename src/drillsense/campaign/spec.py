@@ -106,7 +106,7 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
                             "not draw")  # fmt: skip
         given.add(key)
     spec["text"] = text + "".join(f"\n# --set {item}" for item in spec["sets"])
-    for values in _candidates(spec):  # every value a run can meet: a bad one is refused now
+    for values in candidates(spec):  # every value a run can meet: a bad one is refused now
         scenario_of(spec, values)
     return spec
 
@@ -145,7 +145,7 @@ def _check_keys(draws: dict) -> dict[str, str]:
     return seen
 
 
-def _candidates(spec: dict) -> list[dict]:
+def candidates(spec: dict) -> list[dict]:
     """Run 0's draw, and beside it each value that any run can take at an edge: every choice
     (every variant's table), each finite bound, a fixed value."""
     first = draw_values(spec, 0)
@@ -170,7 +170,7 @@ def _candidates(spec: dict) -> list[dict]:
     return out
 
 
-SWEEP_PARAMETERS = ("drift", "alarm_s", "threshold", "surge")
+SWEEP_PARAMETERS = ("drift", "alarm_s", "threshold", "surge", "spread")
 
 
 def _check_sweep(sweep: Any) -> None:

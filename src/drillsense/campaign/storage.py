@@ -57,16 +57,22 @@ def check_same_campaign(out: Path, spec: dict) -> None:
                             "allowed: another --out, or no --resume to start afresh")  # fmt: skip
 
 
-def write_part(out: Path, ks: list[int], rows: list[dict]) -> None:
-    """Store one finished batch (its first run names the part), atomically."""
+def write_part(out: Path, ks: list[int], rows: list[dict], types: dict[str, str]) -> None:
+    """Store one finished batch (its first run names the part), atomically, every part with
+    the same columns of the same types (``types``: :func:`.runs.row_types`), so that any
+    Parquet reader opens the folder as one table."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    # every row gets every column (pyarrow takes the columns from the first row alone): a
-    # failed run has no metrics
     names = list(dict.fromkeys(k for r in rows for k in r))
+    # a drawn value of a type no column holds (a choice among a number and a word) is typed
+    # by the values themselves
+    fields = [(k, pa.type_for_alias(t)) for k, t in types.items() if t != "null"]
+    extra = [k for k in names if types.get(k, "null") == "null"]
     rows = sorted(rows, key=lambda r: r["run"])
-    table = pa.Table.from_pylist([{k: r.get(k) for k in names} for r in rows])
+    table = pa.Table.from_pylist(rows, schema=pa.schema(fields))
+    for k in extra:
+        table = table.append_column(k, pa.array([r.get(k) for r in rows]))
     with atomic(out / f"part-{ks[0]:06d}.parquet") as tmp:
         pq.write_table(table, tmp, compression="zstd")
 

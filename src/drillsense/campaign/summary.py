@@ -30,6 +30,28 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float | None, float | None]
     return mid - half, mid + half
 
 
+def clustered_wilson(ks: list[int], ns: list[int], z: float = 1.96) -> dict:
+    """The rate sum(ks)/sum(ns) of transitions that come in runs (run i has ns[i] of them,
+    ks[i] detected), with a Wilson interval that does not take them for independent: a run's
+    transitions share its bone, feed and noise, so their misses come together.
+
+    The Wilson interval is taken at the effective count n / deff, with the design effect deff
+    the ratio of the rate's variance between runs (the ratio estimator's, over runs) to the
+    binomial one, at least 1 (never narrower than Wilson's). With no miss or no detection
+    the variance between runs is not measured and deff is 1.
+    """
+    n, k = sum(ns), sum(ks)
+    if n == 0:
+        return {"count": k, "of": n, "rate": None, "ci95": [None, None], "design_effect": None}
+    p, m = k / n, len(ns)
+    deff = 1.0
+    if 0 < k < n and m > 1:
+        between = m / (m - 1) * sum((ki - p * ni) ** 2 for ki, ni in zip(ks, ns, strict=True))
+        deff = max(1.0, between / (n * n) / (p * (1 - p) / n))
+    lo, hi = wilson(p * n / deff, n / deff, z)
+    return {"count": k, "of": n, "rate": p, "ci95": [lo, hi], "design_effect": deff}
+
+
 def _rate(k: int, n: int) -> dict:
     lo, hi = wilson(k, n)
     return {"count": k, "of": n, "rate": k / n if n else None, "ci95": [lo, hi]}
@@ -51,15 +73,18 @@ def summary(rows: list[dict], name: str = "") -> dict:
     ok = [r for r in rows if not r.get("error")]
     out: dict[str, Any] = {"name": name, "runs": len(rows), "errors": len(rows) - len(ok),
                            "detection": {}}  # fmt: skip
-    reached = detected = 0
+    # per run: the transitions of each kind its tip reached, and those detected
+    ns = {kind: [int(r.get(f"reached:{kind}") or 0) for r in ok] for kind in KINDS}
+    ks = {kind: [int(r.get(f"detected:{kind}") or 0) for r in ok] for kind in KINDS}
     for kind in KINDS:
-        n = sum(int(r.get(f"reached:{kind}") or 0) for r in ok)
-        k = sum(int(r.get(f"detected:{kind}") or 0) for r in ok)
-        reached, detected = reached + n, detected + k
-        lo, hi = wilson(k, n)
-        out["detection"][kind] = {"reached": n, "detected": k,
-                                  "rate": k / n if n else None, "ci95": [lo, hi]}  # fmt: skip
-    out["detection_all"] = _rate(detected, reached)
+        rate = clustered_wilson(ks[kind], ns[kind])
+        out["detection"][kind] = {"reached": rate["of"], "detected": rate["count"],
+                                  "rate": rate["rate"], "ci95": rate["ci95"],
+                                  "design_effect": rate["design_effect"]}  # fmt: skip
+    out["detection_all"] = clustered_wilson(
+        [sum(ks[kind][i] for kind in KINDS) for i in range(len(ok))],
+        [sum(ns[kind][i] for kind in KINDS) for i in range(len(ok))],
+    )
     false = [int(r.get("false_events") or 0) for r in ok]
     out["false_events_per_run"] = float(np.mean(false)) if false else None
     out["runs_with_false_events"] = sum(f > 0 for f in false)

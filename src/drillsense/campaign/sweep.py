@@ -37,6 +37,10 @@ the observer sees within milliseconds, out of the score."""
 FACTORS = (0.4, 0.5, 0.6, 0.75, 1.0, 1.25, 1.5, 2.0)
 """The default values: these multiples of the nominal one."""
 
+FROM_ZERO = (1.0, 2.0, 3.0, 4.0, 6.0)
+"""The default values where the nominal one is 0 (``spread``, the adaptive band, off by
+default): the band at these multiples of the cortices' own spread."""
+
 
 Score = tuple[dict[str, tuple[int, int]], bool, bool]
 """Per transition kind (reached, detected), a false stop, and whether the record ended before
@@ -98,7 +102,7 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
     nominal_params = [DetectorParams(**json.loads(tr["trace:detector"])) for tr in traces]
     nominal = getattr(nominal_params[0], parameter)
     if values is None:
-        values = [round(nominal * f, 12) for f in factors]
+        values = [round(nominal * f, 12) for f in factors] if nominal else list(FROM_ZERO)
     feeds = ["hand" if tr["trace:hand"] else "robot" for tr in traces]
     points = []
     for value in sorted(set(values) | {nominal}):

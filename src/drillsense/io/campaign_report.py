@@ -422,7 +422,7 @@ def _drivers_table(drivers: dict) -> str:
 def _missed(r: dict) -> str:
     """A run's missed transitions: those its tip reached less those detected (a dash for a
     run that has no such count, one that failed before it ran)."""
-    kinds = [k.removeprefix("reached:") for k in r if k.startswith("reached:")]
+    kinds = [k.removeprefix("reached:") for k in r if k.startswith("reached:") and r[k] is not None]
     if not kinds:
         return DASH
     return str(
