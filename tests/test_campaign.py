@@ -77,7 +77,9 @@ def test_the_interval_counts_runs_not_transitions_when_their_misses_come_togethe
     # must-differ: the clustered interval is wider than the one taking transitions apart
     lo, hi = wilson(760, 800)
     assert together["ci95"][0] < lo - 0.01 and together["ci95"][1] > hi
-    assert clustered_wilson([4] * m, [4] * m)["design_effect"] == 1.0  # no miss: not measured
+    # no miss: the variance between runs is not measured, and the interval is over the runs
+    assert clustered_wilson([4] * m, [4] * m)["ci95"] == pytest.approx(list(wilson(m, m)))
+    assert clustered_wilson([1] * m, [1] * m)["ci95"] == pytest.approx(list(wilson(m, m)))
 
 
 def test_resume_after_a_lost_batch_equals_an_uninterrupted_campaign(spec, tmp_path):
@@ -271,6 +273,38 @@ def test_a_failed_run_is_a_row_with_its_error_and_the_campaign_goes_on(tmp_path)
     assert sorted(([{k: r[k] for k in keep} for r in whole]), key=lambda r: r["run"]) == rows
 
 
+def test_parts_of_uneven_runs_have_one_schema_and_keep_every_value(tmp_path):
+    """Parts whose runs drew different variants (a profile's points in one, as whole numbers
+    or not, none in another) and a failed run: one schema, every value read back by
+    pyarrow.dataset; a value its column cannot hold is refused, not truncated."""
+    import pyarrow as pa
+    import pyarrow.dataset as ds
+
+    from drillsense.campaign.runs import row_types
+    from drillsense.campaign.storage import write_part
+
+    path = tmp_path / "u.toml"
+    load = ('"load" = { dist = "choice", values = [{ "load.t" = [0.0], "load.value" = [0.0] }, '
+            '{ "load.t" = [0, 5], "load.value" = [0, 1] }, { "drive.kp" = 0.5 }] }\n')  # fmt: skip
+    path.write_text(SPEC.replace('"sim.t_end"', load + '"sim.t_end"'))
+    types = row_types(load_spec(path))
+    assert types["draw:load.t"] == "list<float64>" and types["draw:drive.kp"] == "float64"
+    runs = [{"run": 0, "draw:load.t": [0, 5], "draw:load.value": [0, 1], "error": ""},
+            {"run": 1, "draw:drive.kp": 0.5, "error": "", "plunge_mm": 0.5},
+            {"run": 2, "draw:load.t": [0.0, 2.5], "error": "boom"}]  # fmt: skip
+    for r in runs:
+        write_part(tmp_path, [r["run"]], [r], types)
+    parts = sorted(tmp_path.glob("part-*.parquet"))
+    got = ds.dataset(parts).to_table().to_pylist()
+    assert [r["draw:load.t"] for r in got] == [[0.0, 5.0], None, [0.0, 2.5]]
+    assert [r["draw:drive.kp"] for r in got] == [None, 0.5, None]
+    assert [r["plunge_mm"] for r in got] == [None, 0.5, None]
+    assert read_rows(tmp_path) == [{k: v for k, v in r.items() if not k.startswith("trace:")}
+                                   for r in got]  # fmt: skip
+    with pytest.raises(pa.ArrowInvalid):
+        write_part(tmp_path, [3], [{"run": 3, "false_events": 2.5}], types)
+
+
 def test_killed_mid_way_then_resumed_equals_an_uninterrupted_campaign(tmp_path):
     """The command line killed (SIGKILL) as soon as its first batch is stored, then resumed."""
     import os
@@ -353,6 +387,15 @@ def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(sp
     other = dict(spec, text=spec["text"] + "\n# changed\n")
     with pytest.raises(SpecError, match="another campaign"):
         run_campaign(other, out, 4, resume=True)
+    # parts of the earlier layout (no layout in the identity): not resumed into
+    import json
+
+    identity = out / "campaign-spec.json"
+    stored = json.loads(identity.read_text())
+    identity.write_text(json.dumps({k: v for k, v in stored.items() if k != "layout"}))
+    with pytest.raises(SpecError, match="layout of its stored parts"):
+        run_campaign(spec, out, 4, resume=True)
+    identity.write_text(json.dumps(stored))
     with pytest.raises(ClusterError, match="cannot start or reach"):
         run_campaign(spec, out, 4, scheduler="tcp://127.0.0.1:9")  # nothing listens there
     assert read_rows(out) == first  # the stored runs untouched

@@ -208,7 +208,8 @@ def paper_figures(name: str, sets: list[str]) -> dict[str, float]:
 @pytest.mark.parametrize("angle", ["electrical", "mechanical"])
 def test_paper_figures_at_the_default_step_match_a_1_us_step(name, angle):
     """Every figure of the reproduce table at the default 50 us step is within 0.02 % of the
-    same run at 1 us (measured: 0.008 % at most, the overshoot), as the README says."""
+    same run at 1 us (measured: 0.008 % at most, the overshoot), as the README says (the
+    detection's latency and path error are read on the 1 ms log grid: equal here)."""
     sets = [f"observer.error_angle={angle}"]
     coarse = paper_figures(name, sets)
     fine = paper_figures(name, sets + ["sim.dt=1e-6"])
@@ -217,10 +218,12 @@ def test_paper_figures_at_the_default_step_match_a_1_us_step(name, angle):
 
 
 def test_the_step_comparison_can_fail():
-    """Must-differ: the same comparison sees a step of 125 us (near its L/R/20 limit, the
-    control sampled at its rate)."""
-    coarse = paper_figures("paper-torque", ["sim.dt=1.25e-4", "drive.control_hz=8000"])
-    fine = paper_figures("paper-torque", ["sim.dt=1e-6"])
+    """Must-differ: the same comparison sees a step of 125 us (near its L/R/20 limit), both
+    runs with the control sampled at 8 kHz (so only the step differs: the overshoot moves by
+    0.05 %)."""
+    sets = ["drive.control_hz=8000"]
+    coarse = paper_figures("paper-torque", sets + ["sim.dt=1.25e-4"])
+    fine = paper_figures("paper-torque", sets + ["sim.dt=1e-6"])
     assert any(coarse[q] != pytest.approx(ref, rel=2e-4) for q, ref in fine.items())
 
 

@@ -95,7 +95,8 @@ def best_lag(
 
     None where no lag is measured: fewer than 10 samples from t_from, a non-finite sample, a
     truth that does not change over the shifts searched (every shift fits alike), or a best
-    shift at the search's limit (the lag is that limit or more, not a measured value).
+    shift at the search's limit (the lag is that limit or more, not a measured value). Only
+    lags are searched (shifts >= 0): an estimate that leads its truth reads as 0.
     """
     if len(t) < 2:
         return None

@@ -36,14 +36,20 @@ ROW_TYPES = {
 
 
 def _value_type(values: list) -> str:
-    """The one column type that holds every value a draw can take."""
+    """The one column type that holds every value a draw can take (``json``: values of mixed
+    kinds, stored as their JSON text)."""
     if all(isinstance(v, bool) for v in values):
         return "bool"
     if all(isinstance(v, int) and not isinstance(v, bool) for v in values):
         return "int64"
     if all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
         return "float64"
-    return "string" if all(isinstance(v, str) for v in values) else "null"
+    if all(isinstance(v, str) for v in values):
+        return "string"
+    if all(isinstance(v, list) for v in values):  # a profile's points, a list of kinds
+        inner = _value_type([x for v in values for x in v] or [0.0])
+        return f"list<{inner}>" if inner in ("bool", "int64", "float64", "string") else "json"
+    return "json"
 
 
 def row_types(spec: dict) -> dict[str, str]:

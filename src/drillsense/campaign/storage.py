@@ -15,6 +15,9 @@ from .spec import SpecError
 
 TRACE_PREFIX = "trace:"
 IDENTITY = "campaign-spec.json"
+LAYOUT = 2
+"""The parts' layout: 2, every part with every column of one type (1 had each part's own
+columns and types). A folder of another layout is not resumed into."""
 
 
 def _identity(spec: dict) -> dict:
@@ -25,7 +28,7 @@ def _identity(spec: dict) -> dict:
     except PackageNotFoundError:  # run from a source tree that was never installed
         ours = "unknown"
     return {"spec": spec.get("text", ""), "base": spec.get("base_text", ""),
-            "drillsense": ours}  # fmt: skip
+            "drillsense": ours, "layout": LAYOUT}  # fmt: skip
 
 
 def write_identity(out: Path, spec: dict) -> None:
@@ -36,7 +39,8 @@ def write_identity(out: Path, spec: dict) -> None:
 
 
 def check_same_campaign(out: Path, spec: dict) -> None:
-    """Refuse to resume runs stored from another spec, base scenario or drillsense version."""
+    """Refuse to resume runs stored from another spec, base scenario, drillsense version or
+    layout of the parts."""
     import json
 
     path = out / IDENTITY
@@ -51,28 +55,44 @@ def check_same_campaign(out: Path, spec: dict) -> None:
         raise SpecError(f"campaign: cannot read {path}: {exc}") from None
     now = _identity(spec)
     for key, what in (("spec", "the spec or its --set"), ("base", "the base scenario"),
-                      ("drillsense", "the drillsense version")):  # fmt: skip
+                      ("drillsense", "the drillsense version"),
+                      ("layout", "the layout of its stored parts")):  # fmt: skip
         if stored.get(key) != now[key]:
             raise SpecError(f"campaign: {out} holds runs of another campaign ({what} changed); "
                             "allowed: another --out, or no --resume to start afresh")  # fmt: skip
+
+
+def _arrow_type(name: str):
+    """The pyarrow type of a :func:`.runs.row_types` name (``list<float64>``, ``json``...)."""
+    import pyarrow as pa
+
+    if name.startswith("list<"):
+        return pa.list_(_arrow_type(name[5:-1]))
+    return pa.string() if name == "json" else pa.type_for_alias(name)
 
 
 def write_part(out: Path, ks: list[int], rows: list[dict], types: dict[str, str]) -> None:
     """Store one finished batch (its first run names the part), atomically, every part with
     the same columns of the same types (``types``: :func:`.runs.row_types`), so that any
     Parquet reader opens the folder as one table."""
+    import json
+
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    names = list(dict.fromkeys(k for r in rows for k in r))
-    # a drawn value of a type no column holds (a choice among a number and a word) is typed
-    # by the values themselves
-    fields = [(k, pa.type_for_alias(t)) for k, t in types.items() if t != "null"]
-    extra = [k for k in names if types.get(k, "null") == "null"]
     rows = sorted(rows, key=lambda r: r["run"])
-    table = pa.Table.from_pylist(rows, schema=pa.schema(fields))
-    for k in extra:
-        table = table.append_column(k, pa.array([r.get(k) for r in rows]))
+    # a key no type was foreseen for is kept, as JSON text (so no part's type can clash)
+    names = dict(types)
+    names.update((k, "json") for r in rows for k in r if k not in types)
+    columns = {}
+    for k, t in names.items():
+        values = [r.get(k) for r in rows]
+        if t == "json":
+            values = [None if v is None else json.dumps(v) for v in values]
+        # typed from the values, then cast safely: a value its column cannot hold is an
+        # error, where pa.array(values, type=...) would truncate 2.5 to 2 in silence
+        columns[k] = pa.array(values).cast(_arrow_type(t), safe=True)
+    table = pa.table(columns)
     with atomic(out / f"part-{ks[0]:06d}.parquet") as tmp:
         pq.write_table(table, tmp, compression="zstd")
 

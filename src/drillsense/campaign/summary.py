@@ -38,13 +38,14 @@ def clustered_wilson(ks: list[int], ns: list[int], z: float = 1.96) -> dict:
     The Wilson interval is taken at the effective count n / deff, with the design effect deff
     the ratio of the rate's variance between runs (the ratio estimator's, over runs) to the
     binomial one, at least 1 (never narrower than Wilson's). With no miss or no detection
-    the variance between runs is not measured and deff is 1.
+    that variance is not measured, and deff is the transitions per run: the runs' transitions
+    taken as all alike (the interval over runs, the widest the clustering can make it).
     """
     n, k = sum(ns), sum(ks)
     if n == 0:
         return {"count": k, "of": n, "rate": None, "ci95": [None, None], "design_effect": None}
-    p, m = k / n, len(ns)
-    deff = 1.0
+    p, m = k / n, sum(ni > 0 for ni in ns)
+    deff = max(1.0, n / m)
     if 0 < k < n and m > 1:
         between = m / (m - 1) * sum((ki - p * ni) ** 2 for ki, ni in zip(ks, ns, strict=True))
         deff = max(1.0, between / (n * n) / (p * (1 - p) / n))
