@@ -10,3 +10,11 @@ STEP = ["sim.t_end=2.0", "load.t=[0.0, 0.2, 0.2]", "load.value=[0.0, 0.0, 1.5]",
 def nrms(a, b):
     """RMS of a - b over the RMS of b."""
     return np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2))
+
+
+def cortex(sigma: float, t_end: float, seed: int = 0):
+    """0.5 s of soft tissue (below the floor), then a cortex at 20 mN*m whose level varies by
+    ``sigma`` (white, relative), sampled at 1 ms."""
+    t = np.arange(0.0, t_end, 1e-3)
+    noise = np.random.default_rng(seed).standard_normal(len(t))
+    return t, np.where(t < 0.5, 0.001, 0.02 * (1.0 + sigma * noise))

@@ -17,6 +17,7 @@ from drillsense.campaign import (
 )
 
 from .conftest import cli
+from .helpers import cortex
 
 SPEC = """
 base = "paper-torque"
@@ -162,23 +163,29 @@ def test_a_variant_sets_several_keys_and_a_scale_scales_the_law(tmp_path):
         load_spec(path)
 
 
+def _record(t, x, truth: list, det: dict) -> dict:
+    """A stored trace of a robot's run sampled at 1 ms (the tip at 1 mm/s), never stopped."""
+    import json
+
+    import numpy as np
+
+    return {"run": 0, "trace:dt": 1e-3, "trace:x": x.astype(np.float32).tobytes(),
+            "trace:depth": (1e-3 * t).astype(np.float32).tobytes(),
+            "trace:truth": json.dumps(truth), "trace:detector": json.dumps(det),
+            "trace:hand": False, "trace:stop_t": None}  # fmt: skip
+
+
 def _trace(drop: float) -> dict:
     """A synthetic record at 1 kHz: soft tissue, a cortex entered at 1 s, its exit at 15 s
     (the baseline has converged, e^-14) where the torque falls by ``drop`` (relative) and
     stays there; the tip at 1 mm/s."""
-    import json
-
     import numpy as np
 
     t = 1e-3 * np.arange(20000)
     x = np.where(t < 1.0, 0.0, 0.01)
     x = np.where(t >= 15.0, 0.01 * (1 - drop), x)
     truth = [(1e-3, "enter_cortical", 1.0), (15e-3, "breakthrough", 15.0)]
-    det = {"kind": "cusum", "cortices": 1, "floor": 0.005}
-    return {"run": 0, "trace:dt": 1e-3, "trace:x": x.astype(np.float32).tobytes(),
-            "trace:depth": (1e-3 * t).astype(np.float32).tobytes(),
-            "trace:truth": json.dumps(truth), "trace:detector": json.dumps(det),
-            "trace:hand": False, "trace:stop_t": None}  # fmt: skip
+    return _record(t, x, truth, {"kind": "cusum", "cortices": 1, "floor": 0.005})
 
 
 def test_the_sweep_finds_a_drop_below_the_drift_and_not_above_it():
@@ -197,24 +204,15 @@ def test_the_sweep_of_the_adaptive_band_drops_the_false_stop_on_a_dip():
     in a cortex that varies by 10 % (white) is a false stop for the fixed band (drift 0.2) and
     for a band of 1-2 standard deviations (0.1-0.2), not for 3 or more (0.3), which still
     find the exit, a drop of 95 %."""
-    import json
-
     import numpy as np
 
     from drillsense.campaign import sweep
 
-    t = 1e-3 * np.arange(27000)
-    noise = np.random.default_rng(0).standard_normal(len(t))
-    x = np.where(t < 0.5, 0.001, 0.02 * (1.0 + 0.1 * noise))
+    t, x = cortex(0.1, 27.0)
     x = np.where((t >= 15.0) & (t < 15.4), 0.75 * x, x)
     x = np.where(t >= 25.0, 0.001, x)
     truth = [(0.5e-3, "enter_cortical", 0.5), (25e-3, "breakthrough", 25.0)]
-    trace = {"run": 0, "trace:dt": 1e-3, "trace:x": x.astype(np.float32).tobytes(),
-             "trace:depth": (1e-3 * t).astype(np.float32).tobytes(),
-             "trace:truth": json.dumps(truth),
-             "trace:detector": json.dumps({"kind": "cusum", "cortices": 1}),
-             "trace:hand": False, "trace:stop_t": None}  # fmt: skip
-    out = sweep([trace], "spread")
+    out = sweep([_record(t, x, truth, {"kind": "cusum", "cortices": 1})], "spread")
     false = {p["value"]: p["runs_with_false_stops"] for p in out["points"]}
     assert out["nominal"] == 0.0 and sorted(false) == [0.0, 1.0, 2.0, 3.0, 4.0, 6.0]
     assert false[0.0] == false[1.0] == false[2.0] == 1

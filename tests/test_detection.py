@@ -5,6 +5,8 @@ import pytest
 
 from drillsense.detection import DetectorParams, detect_offline
 
+from .helpers import cortex
+
 
 @pytest.mark.parametrize("fixture", ["paper_torque", "paper_friction"])
 def test_every_transition_detected_no_false(fixture, request):
@@ -41,21 +43,13 @@ def test_detector_kinds_follow_the_cortex_count():
     assert kinds == ["enter_cortical", "enter_cancellous", "enter_cortical", "breakthrough"]
 
 
-def _cortex(sigma: float, t_end: float, seed: int = 0):
-    """0.5 s of soft tissue (below the floor), then a cortex at 20 mN*m whose level varies by
-    ``sigma`` (white, relative), sampled at 1 ms."""
-    t = np.arange(0.0, t_end, 1e-3)
-    noise = np.random.default_rng(seed).standard_normal(len(t))
-    return t, np.where(t < 0.5, 0.001, 0.02 * (1.0 + sigma * noise))
-
-
 def test_the_spread_band_is_the_cortex_own_variation():
     """With spread = 3 the band measures the cortex's relative variation: its standard
     deviation, against the one drawn (white noise of 0.1; the band's truncation at 3 standard
     deviations makes it 1.3 % smaller, at 2 before it widens 12 %)."""
     from drillsense import detection as dn
 
-    t, x = _cortex(0.1, 30.0)
+    t, x = cortex(0.1, 30.0)
     dp, ds = np.zeros(dn.P_SIZE), np.zeros(dn.S_SIZE)
     dn.pack(dp, DetectorParams(spread=3.0, cortices=1), 1e-3)
     codes = [dn.step(dp, ds, t[k], x[k]) for k in range(len(t))]
@@ -74,7 +68,7 @@ def test_the_spread_band_drops_what_it_held_back_at_an_event():
     been counted 0.5-1 s before the event."""
     from drillsense import detection as dn
 
-    t, x = _cortex(0.1, 27.0)
+    t, x = cortex(0.1, 27.0)
     x = np.where(t >= 25.0, 0.02 * np.clip(1.0 - (t - 25.0) / 0.5, 0.001, None), x)  # a ramp
     dp, ds = np.zeros(dn.P_SIZE), np.zeros(dn.S_SIZE)
     dn.pack(dp, DetectorParams(spread=3.0, cortices=1), 1e-3)
@@ -94,7 +88,7 @@ def test_the_spread_band_ignores_a_dip_the_fixed_band_stops_on():
     reads it as the exit at 15 + alarm_s / (0.25 - 0.2) = 15.2 s, a false stop; the band of
     3 standard deviations (0.3) does not, and the true exit at 25 s (a drop of 95 %) is seen at
     25 + alarm_s / (0.95 - 0.3), 15 ms later, as the CUSUM accumulates."""
-    t, x = _cortex(0.1, 27.0)
+    t, x = cortex(0.1, 27.0)
     x = np.where((t >= 15.0) & (t < 15.4), 0.75 * x, x)
     x = np.where(t >= 25.0, 0.001, x)
     fixed = detect_offline(t, x, DetectorParams(cortices=1))

@@ -10,6 +10,7 @@ NUMBA_CACHE_DIR is kept. It must run before any function of the package is compi
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
@@ -19,6 +20,7 @@ from pathlib import Path
 KEEP = 4  # cache folders of other source versions kept (the newest), for switching branches
 
 
+@functools.cache  # once a process: the start's numba folder and the linear column both ask
 def source_key(root: Path) -> str:
     """A hash of the package's Python sources: names, sizes and modification times (a tenth
     of the cost of hashing their contents, at every start; an edit changes the time)."""

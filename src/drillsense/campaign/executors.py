@@ -72,8 +72,8 @@ def run_campaign(spec: dict, out: Path, runs: int | None = None, resume: bool = 
         finished = len(stored & set(range(n)))
         if done is not None:
             done(finished, n)
+        types = row_types(spec)  # every part's columns, whichever runs it holds
         results = _local(spec, batches, local) if client is None else _dask(spec, batches, client)
-        types = row_types(spec)
         for ks, rows in results:
             write_part(out, ks, rows, types)
             finished += len(ks)

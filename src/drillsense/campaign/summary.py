@@ -83,8 +83,8 @@ def summary(rows: list[dict], name: str = "") -> dict:
                                   "rate": rate["rate"], "ci95": rate["ci95"],
                                   "design_effect": rate["design_effect"]}  # fmt: skip
     out["detection_all"] = clustered_wilson(
-        [sum(ks[kind][i] for kind in KINDS) for i in range(len(ok))],
-        [sum(ns[kind][i] for kind in KINDS) for i in range(len(ok))],
+        [sum(r) for r in zip(*ks.values(), strict=True)],
+        [sum(r) for r in zip(*ns.values(), strict=True)],
     )
     false = [int(r.get("false_events") or 0) for r in ok]
     out["false_events_per_run"] = float(np.mean(false)) if false else None
