@@ -199,6 +199,27 @@ def test_the_sweep_finds_a_drop_below_the_drift_and_not_above_it():
     assert all(p["false_stop_rate"] == 0.0 for p in out["points"])
 
 
+def test_the_sweeps_exit_latency_is_the_cusums_analytic_delay():
+    """A sustained drop d past a converged baseline adds (d - drift) per 1 ms sample to the
+    CUSUM, which passes alarm_s (0.01) at the first sample n > 10 / (d - drift): the tip, at
+    1 mm/s, is then n - 1 um past the exit (the first sample is at the exit itself)."""
+    import math
+
+    from drillsense.campaign import sweep
+
+    out = sweep([_trace(0.35)], "drift", [0.2, 0.25, 0.3, 0.36])
+    for p in out["points"]:
+        lat = p["exit_latency_mm"]
+        if p["value"] >= 0.35:  # the exit is never found: no latency to give
+            assert lat is None
+            continue
+        n = math.floor(10.0 / (0.35 - p["value"])) + 1
+        assert lat["runs"] == 1
+        assert lat["p50"] == lat["p99"] == pytest.approx(1e-3 * (n - 1), abs=1.5e-3)
+    later = [p["exit_latency_mm"]["p50"] for p in out["points"] if p["value"] < 0.35]
+    assert later == sorted(later) and later[0] < later[-1]  # must differ: later with the drift
+
+
 def test_the_sweep_of_the_adaptive_band_drops_the_false_stop_on_a_dip():
     """The adaptive band, off by default (spread 0), swept at its default values: a 25 % dip
     in a cortex that varies by 10 % (white) is a false stop for the fixed band (drift 0.2) and

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillsense.io.campaign_report import write_report
+from drillsense.io.campaign_report import DASH, write_report
 
 CHROMIUM = Path("/usr/bin/chromium")
 # the machine's network is closed: these stop Chromium's own background connections
@@ -117,13 +117,19 @@ def campaign() -> tuple[dict, list[dict]]:
             "parameter": "detector.drift",
             "nominal": 0.2,
             "points": [
-                {"value": v, "detection_rate": d, "false_stop_rate": f, "runs_with_false_stops": n}
-                for v, d, f, n in [
-                    (0.1, 0.995, 0.2, 9),
-                    (0.15, 0.99, 0.1, 6),
-                    (0.2, 0.97, 0.03, 4),
-                    (0.3, 0.9, 0.0, 1),
-                    (0.4, 0.8, 0.0, 0),
+                {
+                    "value": v,
+                    "detection_rate": d,
+                    "false_stop_rate": f,
+                    "runs_with_false_stops": n,
+                    "exit_latency_mm": lat,
+                }
+                for v, d, f, n, lat in [
+                    (0.1, 0.995, 0.2, 9, None),  # no run stopped at its exit
+                    (0.15, 0.99, 0.1, 6, {"p50": 0.5, "p99": 0.7, "runs": 20}),
+                    (0.2, 0.97, 0.03, 4, {"p50": 0.64, "p99": 0.78, "runs": 25}),
+                    (0.3, 0.9, 0.0, 1, {"p50": 0.72, "p99": 0.82, "runs": 29}),
+                    (0.4, 0.8, 0.0, 0, {"p50": 0.76, "p99": float("nan"), "runs": 30}),
                 ]
             ],
         },
@@ -181,6 +187,11 @@ def test_report_is_self_contained_and_reproducible(tmp_path, campaign):
     assert len(re.findall(r'<img src="data:image/png;base64,', text)) == FIGURES
     assert "<b>negative</b>" not in text and "&lt;b&gt;negative&lt;/b&gt; &amp;" in text
     assert "<h1>Campaign synthetic</h1>" in text
+    sweep = section(text, "Threshold sweep")
+    assert "the tip past the exit" in sweep
+    last_cells = re.findall(r"<td[^>]*>([^<]*)</td></tr>", sweep)
+    # a dash where no run stopped at its exit, and where a p99 is not a number
+    assert last_cells == [DASH, "0.50 / 0.70", "0.64 / 0.78", "0.72 / 0.82", DASH]
     assert "missed" in section(text, "Acceptance") and "not judged" in section(text, "Acceptance")
     assert sorted(tmp_path.iterdir()) == [a, b]  # no temporary file left
 

@@ -457,9 +457,11 @@ def _campaign_table(sp: dict, result: dict):
     sw = result.get("threshold_sweep", {})
     for p in sw.get("points", []):
         rate = "-" if p["detection_rate"] is None else f"{100 * p['detection_rate']:.2f} %"
+        lat = p.get("exit_latency_mm")
+        at_exit = "" if lat is None else f", past the exit p99 {lat['p99']:.2f} mm"
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
-                  f"({p['unscorable']} runs undecided)")  # fmt: skip
+                  f"({p['unscorable']} runs undecided){at_exit}")  # fmt: skip
     agree = sw.get("check", {})
     if agree.get("runs"):
         t.add_row("sweep at the nominal value, runs as their own detector",

@@ -16,6 +16,15 @@ cannot be scored past it: the run is ``unscorable`` at that point, its exit coun
 reached and missed and no false stop counted, so on the less sensitive side both the
 detection rate and the false-stop rate are lower bounds; each point says how many runs. The
 sweep at the nominal value is checked against the runs' own detector, run by run (``check``).
+A campaign run with ``--set stop.action=none`` records every run to its end, and its sweep
+is exact at every value.
+
+What each setting costs in plunge: the plunge itself needs the stop's dynamics and is not
+simulated again, but the tip's depth past the exit at the first breakthrough event (the exit's
+latency, ``exit_latency_mm``, of the runs that stopped there and not before) is what the
+setting decides. On ``femur-variability``'s robot runs it is the plunge itself (p99 0.78 mm
+both, the robot halts on the brake); a hand's plunge adds the hand's own travel after the
+event (p99 10.6 mm at the event, 12.9 mm stopped).
 """
 
 from __future__ import annotations
@@ -42,9 +51,9 @@ FROM_ZERO = (1.0, 2.0, 3.0, 4.0, 6.0)
 default): the band at these multiples of the cortices' own spread."""
 
 
-Score = tuple[dict[str, tuple[int, int]], bool, bool]
-"""Per transition kind (reached, detected), a false stop, and whether the record ended before
-the setting decided (unscorable)."""
+Score = tuple[dict[str, tuple[int, int]], bool, bool, float | None]
+"""Per transition kind (reached, detected), a false stop, whether the record ended before
+the setting decided (unscorable), and the exit's latency (mm) where the drill stopped at it."""
 
 
 def _score(trace: dict, params: DetectorParams) -> Score:
@@ -73,20 +82,27 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     if unscorable and exit_row is not None and exit_row["t_true"] is None:
         n, k = kinds.get("breakthrough", (0, 0))
         kinds["breakthrough"] = (n + 1, k)
-    return kinds, false_stop, unscorable
+    stopped_at_exit = exit_row is not None and not false_stop and first_stop is not None
+    latency = exit_row.get("latency_mm") if stopped_at_exit else None
+    return kinds, false_stop, unscorable, latency
 
 
 def _point(scores: list[Score]) -> dict:
-    """Detection rate (every transition, and per kind) and false stops over some runs."""
+    """Detection rate (every transition, and per kind), false stops and the exit's latency
+    over some runs."""
     by_kind: dict[str, list[int]] = {}
-    for kinds, _, _ in scores:
+    for kinds, _, _, _ in scores:
         for kind, (n, k) in kinds.items():
             tally = by_kind.setdefault(kind, [0, 0])
             tally[0], tally[1] = tally[0] + n, tally[1] + k
     reached, detected = sum(n for n, _ in by_kind.values()), sum(k for _, k in by_kind.values())
-    false_stops = sum(f for _, f, _ in scores)
+    false_stops = sum(f for _, f, _, _ in scores)
+    latency = [lat for _, _, _, lat in scores if lat is not None]
     return {"detection_rate": detected / reached if reached else None,
-            "unscorable": sum(b for _, _, b in scores),
+            "unscorable": sum(b for _, _, b, _ in scores),
+            "exit_latency_mm": {"p50": float(np.percentile(latency, 50)),
+                                "p99": float(np.percentile(latency, 99)),
+                                "runs": len(latency)} if latency else None,
             "false_stop_rate": false_stops / len(scores) if scores else None,
             "runs_with_false_stops": false_stops, "runs": len(scores),
             "by_kind": {kind: k / n if n else None
@@ -131,7 +147,7 @@ def check(traces: list[dict], rows: list[dict]) -> dict:
     params = [DetectorParams(**json.loads(tr["trace:detector"])) for tr in traces]
     online = {r["run"]: r for r in rows}
     same = 0
-    for tr, (kinds, false_stop, _) in zip(traces, _scores(traces, params, "drift", None),
+    for tr, (kinds, false_stop, _, _) in zip(traces, _scores(traces, params, "drift", None),
                                           strict=True):  # fmt: skip
         r = online[tr["run"]]
         detected = all(int(r.get(f"detected:{kind}") or 0) == k for kind, (_, k) in kinds.items())

@@ -314,6 +314,13 @@ def _latency(summary: dict, rows: list[dict]) -> str:
     )
 
 
+def _exit_latency(lat: Any) -> str:
+    """p50 / p99 of a sweep point's exit latency, or a dash (no run stopped at its exit)."""
+    lat = _dict(lat)
+    p50, p99 = _float(lat.get("p50")), _float(lat.get("p99"))
+    return DASH if p50 is None or p99 is None else f"{p50:.2f} / {p99:.2f}"
+
+
 def _sweep(summary: dict) -> str:
     sw = _dict(summary.get("threshold_sweep"))
     points = [p for p in sw.get("points") or [] if isinstance(p, dict)]
@@ -327,6 +334,7 @@ def _sweep(summary: dict) -> str:
             "false stops (% of runs)",
             "runs stopped falsely (count)",
             "runs not decided by the end of the record, counted missed (count)",
+            "the tip past the exit at the stop's event, p50 / p99 (mm)",
         ],
         [
             (
@@ -335,6 +343,7 @@ def _sweep(summary: dict) -> str:
                 (_pct(p.get("false_stop_rate")), "num"),
                 (_value(p.get("runs_with_false_stops")), "num"),
                 (_value(p.get("unscorable")), "num"),
+                (_exit_latency(p.get("exit_latency_mm")), "num"),
             )
             for p in points
         ],
