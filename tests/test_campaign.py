@@ -200,24 +200,40 @@ def test_the_sweep_finds_a_drop_below_the_drift_and_not_above_it():
 
 
 def test_the_sweeps_exit_latency_is_the_cusums_analytic_delay():
-    """A sustained drop d past a converged baseline adds (d - drift) per 1 ms sample to the
-    CUSUM, which passes alarm_s (0.01) at the first sample n > 10 / (d - drift): the tip, at
-    1 mm/s, is then n - 1 um past the exit (the first sample is at the exit itself)."""
+    """A sustained relative drop d past a converged baseline adds (d - drift) dt to the CUSUM
+    at each 1 ms sample, which passes alarm_s (0.01) at the first sample n > 10 / (d - drift):
+    the tip, at 1 mm/s, is then n - 1 um past the exit (the first sample is at the exit). Two
+    runs (drops of 0.35 and 0.5) give p50 and p99 apart; a third, whose drop comes 0.5 mm
+    before its true exit, is a false stop and gives no latency, nor does a run not decided
+    when its record ends."""
+    import json
     import math
+
+    import numpy as np
 
     from drillsense.campaign import sweep
 
-    out = sweep([_trace(0.35)], "drift", [0.2, 0.25, 0.3, 0.36])
+    early = _trace(0.5)
+    early["trace:truth"] = json.dumps([(1e-3, "enter_cortical", 1.0),
+                                       (15.5e-3, "breakthrough", 15.5)])  # fmt: skip
+    undecided = {**_trace(0.5), "trace:stop_t": 15.02}  # its own detector stopped it first
+    robot = [_trace(0.35), _trace(0.5), early, undecided]
+    hand = {**_trace(0.35), "trace:hand": True}
+    hand["trace:detector"] = json.dumps({**json.loads(hand["trace:detector"]), "rise": "ignore"})
+    out = sweep([*robot, hand], "drift", [0.22, 0.28, 0.38])  # off the ties of 10 / (d - k)
     for p in out["points"]:
-        lat = p["exit_latency_mm"]
-        if p["value"] >= 0.35:  # the exit is never found: no latency to give
-            assert lat is None
-            continue
-        n = math.floor(10.0 / (0.35 - p["value"])) + 1
-        assert lat["runs"] == 1
-        assert lat["p50"] == lat["p99"] == pytest.approx(1e-3 * (n - 1), abs=1.5e-3)
-    later = [p["exit_latency_mm"]["p50"] for p in out["points"] if p["value"] < 0.35]
-    assert later == sorted(later) and later[0] < later[-1]  # must differ: later with the drift
+        drift = p["value"]
+        expect = [1e-3 * math.floor(10.0 / (d - drift)) for d in (0.35, 0.5) if d > drift]
+        lat = p["by_feed"]["robot"]["exit_latency_mm"]
+        assert lat["runs"] == len(expect)  # not the false stop's, nor the undecided run's
+        assert lat["p50"] == pytest.approx(np.percentile(expect, 50), abs=0.5e-3)
+        assert lat["p99"] == pytest.approx(np.percentile(expect, 99), abs=0.5e-3)
+        assert p["by_feed"]["robot"]["runs_with_false_stops"] == 1
+        hand_lat = p["by_feed"]["hand"]["exit_latency_mm"]
+        assert (hand_lat is None) == (drift > 0.35)
+        assert p["exit_latency_mm"]["runs"] == lat["runs"] + (drift < 0.35)
+    p50 = [p["by_feed"]["robot"]["exit_latency_mm"]["p50"] for p in out["points"]]
+    assert p50[0] < p50[1] < p50[2]  # must differ: later with the drift
 
 
 def test_the_sweep_of_the_adaptive_band_drops_the_false_stop_on_a_dip():

@@ -191,9 +191,29 @@ def test_report_is_self_contained_and_reproducible(tmp_path, campaign):
     assert "the tip past the exit" in sweep
     last_cells = re.findall(r"<td[^>]*>([^<]*)</td></tr>", sweep)
     # a dash where no run stopped at its exit, and where a p99 is not a number
-    assert last_cells == [DASH, "0.50 / 0.70", "0.64 / 0.78", "0.72 / 0.82", DASH]
+    assert last_cells == [DASH, "0.50 / 0.70 (20)", "0.64 / 0.78 (25)", "0.72 / 0.82 (29)", DASH]
     assert "missed" in section(text, "Acceptance") and "not judged" in section(text, "Acceptance")
     assert sorted(tmp_path.iterdir()) == [a, b]  # no temporary file left
+
+
+def test_the_sweeps_exit_latency_is_given_per_feed(tmp_path, campaign):
+    """Where the runs had two feeds, a column each: a hand's latency, ten times a robot's,
+    would hide the robot's trade-off in one pooled percentile."""
+    summary, rows = campaign
+    both = copy.deepcopy(summary)
+    for p in both["threshold_sweep"]["points"]:
+        p["by_feed"] = {
+            "robot": {"exit_latency_mm": {"p50": 0.6, "p99": 0.8, "runs": 7}},
+            "hand": {"exit_latency_mm": None},
+        }
+    path = tmp_path / "feeds.html"
+    write_report(path, "", both, rows)
+    sweep = section(path.read_text(encoding="utf-8"), "Threshold sweep")
+    heads = re.findall(r"<th>([^<]*)</th>", sweep)
+    assert heads[-2].startswith("hand feed: the tip past the exit")
+    assert heads[-1].startswith("robot feed: the tip past the exit")
+    cells = re.findall(r"<td[^>]*>([^<]*)</td><td[^>]*>([^<]*)</td></tr>", sweep)
+    assert cells == [(DASH, "0.60 / 0.80 (7)")] * 5
 
 
 def test_missing_optional_keys_say_none(tmp_path, campaign):

@@ -15,9 +15,15 @@ import hashlib
 import os
 import shutil
 import sys
+import time
 from pathlib import Path
 
 KEEP = 4  # cache folders of other source versions kept (the newest), for switching branches
+IDLE_S = 86400.0
+"""A folder beyond the newest KEEP is removed only once untouched this long: another process
+(a second checkout, a CI clone beside an edited tree) may still be compiling into it, and
+numba fails a compile whose cache folder vanished under it (seen: an edited tree's start-up
+removed a test run's folder mid-run)."""
 
 
 @functools.cache  # once a process: the start's numba folder and the linear column both ask
@@ -53,11 +59,23 @@ def use_source_keyed_cache() -> None:
         config.reload_config()
 
 
-def _prune(base: Path, keep: Path) -> None:
-    others = sorted((p for p in base.iterdir() if p.is_dir() and p != keep),
-                    key=lambda p: p.stat().st_mtime, reverse=True)  # fmt: skip
+def _prune(base: Path, keep: Path, now: float | None = None) -> None:
+    """Remove the cache folders of other sources beyond the newest KEEP that have been idle
+    for IDLE_S (the newest file in a folder tells its last use)."""
+    now = time.time() if now is None else now
+    used = {p: _last_use(p) for p in base.iterdir() if p.is_dir() and p != keep}
+    others = sorted(used, key=used.__getitem__, reverse=True)
     for old in others[KEEP:]:
-        shutil.rmtree(old, ignore_errors=True)
+        if now - used[old] > IDLE_S:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _last_use(folder: Path) -> float:
+    """The newest modification time in a folder, itself and its files (0 if it vanished)."""
+    try:
+        return max([folder.stat().st_mtime, *(p.stat().st_mtime for p in folder.rglob("*"))])
+    except OSError:
+        return 0.0
 
 
 def folder() -> Path:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import math
 import os
 import sys
 import time
@@ -457,8 +458,7 @@ def _campaign_table(sp: dict, result: dict):
     sw = result.get("threshold_sweep", {})
     for p in sw.get("points", []):
         rate = "-" if p["detection_rate"] is None else f"{100 * p['detection_rate']:.2f} %"
-        lat = p.get("exit_latency_mm")
-        at_exit = "" if lat is None else f", past the exit p99 {lat['p99']:.2f} mm"
+        at_exit = _past_exit(p)
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
                   f"({p['unscorable']} runs undecided){at_exit}")  # fmt: skip
@@ -470,6 +470,16 @@ def _campaign_table(sp: dict, result: dict):
         verdict = "-" if a["met"] is None else ("met" if a["met"] else "MISSED")
         t.add_row(f"target: {a['name']} {a['target']}", f"{a['value']}  {verdict}")
     return t
+
+
+def _past_exit(point: dict) -> str:
+    """A sweep point's exit latency p99, per feed where the runs had two (a hand's would hide
+    a robot's in one percentile), for the printed table."""
+    parts = {mode: f.get("exit_latency_mm") for mode, f in point.get("by_feed", {}).items()}
+    parts = parts or {"": point.get("exit_latency_mm")}
+    cells = [f"{mode} {lat['p99']:.2f}".strip() for mode, lat in sorted(parts.items())
+             if lat is not None and math.isfinite(lat["p99"])]  # fmt: skip
+    return f"; past the exit p99 {', '.join(cells)} mm" if cells else ""
 
 
 @app.command()

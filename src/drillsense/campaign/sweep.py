@@ -20,11 +20,12 @@ A campaign run with ``--set stop.action=none`` records every run to its end, and
 is exact at every value.
 
 What each setting costs in plunge: the plunge itself needs the stop's dynamics and is not
-simulated again, but the tip's depth past the exit at the first breakthrough event (the exit's
-latency, ``exit_latency_mm``, of the runs that stopped there and not before) is what the
-setting decides. On ``femur-variability``'s robot runs it is the plunge itself (p99 0.78 mm
-both, the robot halts on the brake); a hand's plunge adds the hand's own travel after the
-event (p99 10.6 mm at the event, 12.9 mm stopped).
+simulated again, but the tip's depth past the exit at the setting's first breakthrough event
+(the exit's latency, ``exit_latency_mm``, over the runs whose first breakthrough event is
+their exit's detection) is what the setting decides of it (README, "The threshold sweep": for
+a robot it is the plunge; a hand travels on after the event). Where runs are undecided at the
+end of their record, it is taken over the runs that decided, the quicker ones, so it reads
+low there, as the rates do.
 """
 
 from __future__ import annotations
@@ -82,8 +83,11 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     if unscorable and exit_row is not None and exit_row["t_true"] is None:
         n, k = kinds.get("breakthrough", (0, 0))
         kinds["breakthrough"] = (n + 1, k)
-    stopped_at_exit = exit_row is not None and not false_stop and first_stop is not None
-    latency = exit_row.get("latency_mm") if stopped_at_exit else None
+    # the exit's own detection, by the first breakthrough event (the latency of a later one,
+    # after a false stop, is no plunge the setting would give)
+    stopped_at_exit = (exit_row is not None and not false_stop and first_stop is not None
+                       and exit_row["t_event"] == first_stop)  # fmt: skip
+    latency = exit_row["latency_mm"] if stopped_at_exit else None
     return kinds, false_stop, unscorable, latency
 
 

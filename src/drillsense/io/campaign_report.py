@@ -315,10 +315,13 @@ def _latency(summary: dict, rows: list[dict]) -> str:
 
 
 def _exit_latency(lat: Any) -> str:
-    """p50 / p99 of a sweep point's exit latency, or a dash (no run stopped at its exit)."""
+    """p50 / p99 of a sweep point's exit latency and its runs, or a dash (no run stopped at
+    its exit)."""
     lat = _dict(lat)
     p50, p99 = _float(lat.get("p50")), _float(lat.get("p99"))
-    return DASH if p50 is None or p99 is None else f"{p50:.2f} / {p99:.2f}"
+    if p50 is None or p99 is None:
+        return DASH
+    return f"{p50:.2f} / {p99:.2f} ({_value(lat.get('runs'))})"
 
 
 def _sweep(summary: dict) -> str:
@@ -327,6 +330,10 @@ def _sweep(summary: dict) -> str:
     if not points:
         return NONE
     name, nominal = str(sw.get("parameter", "threshold")), _float(sw.get("nominal"))
+    # the exit's latency per feed where the runs had two: a hand's, ten times a robot's, would
+    # hide the robot's trade-off in a pooled percentile
+    feeds = sorted({m for p in points for m in _dict(p.get("by_feed"))})
+    past = "the tip past the exit at the setting's first breakthrough event, p50 / p99 (mm; runs)"
     table = _table(
         [
             _unit(name),
@@ -334,7 +341,7 @@ def _sweep(summary: dict) -> str:
             "false stops (% of runs)",
             "runs stopped falsely (count)",
             "runs not decided by the end of the record, counted missed (count)",
-            "the tip past the exit at the stop's event, p50 / p99 (mm)",
+            *([f"{mode} feed: {past}" for mode in feeds] or [past]),
         ],
         [
             (
@@ -343,7 +350,18 @@ def _sweep(summary: dict) -> str:
                 (_pct(p.get("false_stop_rate")), "num"),
                 (_value(p.get("runs_with_false_stops")), "num"),
                 (_value(p.get("unscorable")), "num"),
-                (_exit_latency(p.get("exit_latency_mm")), "num"),
+                *(
+                    [
+                        (
+                            _exit_latency(
+                                _dict(_dict(p.get("by_feed")).get(m)).get("exit_latency_mm")
+                            ),
+                            "num",
+                        )
+                        for m in feeds
+                    ]
+                    or [(_exit_latency(p.get("exit_latency_mm")), "num")]
+                ),
             )
             for p in points
         ],
@@ -393,7 +411,8 @@ def _sweep(summary: dict) -> str:
         "Re-scored offline over the stored estimates: a run whose record ended (its own "
         "detector stopped the drill) before a setting decided counts as a missed breakthrough "
         "and no false stop (the table says how many), so on that side both rates are lower "
-        "bounds.",
+        "bounds, and the table's distance past the exit, taken over the runs that decided "
+        "(the quicker ones), reads low.",
     )
 
 
