@@ -475,9 +475,9 @@ def _campaign_table(sp: dict, result: dict):
 def _past_exit(point: dict) -> str:
     """A sweep point's exit latency p99, per feed where the runs had two (a hand's would hide
     a robot's in one percentile), for the printed table."""
-    parts = {mode: f.get("exit_latency_mm") for mode, f in point.get("by_feed", {}).items()}
-    parts = parts or {"": point.get("exit_latency_mm")}
-    cells = [f"{mode} {lat['p99']:.2f}".strip() for mode, lat in sorted(parts.items())
+    from .io.campaign_report import exit_latency_by_feed
+
+    cells = [f"{mode} {lat['p99']:.2f}".strip() for mode, lat in exit_latency_by_feed(point).items()
              if lat is not None and math.isfinite(lat["p99"])]  # fmt: skip
     return f"; past the exit p99 {', '.join(cells)} mm" if cells else ""
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from typing import NamedTuple
 
 import numpy as np
 
@@ -52,9 +53,16 @@ FROM_ZERO = (1.0, 2.0, 3.0, 4.0, 6.0)
 default): the band at these multiples of the cortices' own spread."""
 
 
-Score = tuple[dict[str, tuple[int, int]], bool, bool, float | None]
-"""Per transition kind (reached, detected), a false stop, whether the record ended before
-the setting decided (unscorable), and the exit's latency (mm) where the drill stopped at it."""
+class Score(NamedTuple):
+    """One trace under one setting."""
+
+    kinds: dict[str, tuple[int, int]]
+    """Per transition kind, (reached, detected)."""
+    false_stop: bool
+    unscorable: bool
+    """The record ended before the setting decided."""
+    latency_mm: float | None
+    """The exit's latency, where the setting's first breakthrough event is its detection."""
 
 
 def _score(trace: dict, params: DetectorParams) -> Score:
@@ -88,22 +96,22 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     stopped_at_exit = (exit_row is not None and not false_stop and first_stop is not None
                        and exit_row["t_event"] == first_stop)  # fmt: skip
     latency = exit_row["latency_mm"] if stopped_at_exit else None
-    return kinds, false_stop, unscorable, latency
+    return Score(kinds, false_stop, unscorable, latency)
 
 
 def _point(scores: list[Score]) -> dict:
     """Detection rate (every transition, and per kind), false stops and the exit's latency
     over some runs."""
     by_kind: dict[str, list[int]] = {}
-    for kinds, _, _, _ in scores:
-        for kind, (n, k) in kinds.items():
+    for score in scores:
+        for kind, (n, k) in score.kinds.items():
             tally = by_kind.setdefault(kind, [0, 0])
             tally[0], tally[1] = tally[0] + n, tally[1] + k
     reached, detected = sum(n for n, _ in by_kind.values()), sum(k for _, k in by_kind.values())
-    false_stops = sum(f for _, f, _, _ in scores)
-    latency = [lat for _, _, _, lat in scores if lat is not None]
+    false_stops = sum(s.false_stop for s in scores)
+    latency = [s.latency_mm for s in scores if s.latency_mm is not None]
     return {"detection_rate": detected / reached if reached else None,
-            "unscorable": sum(b for _, _, b, _ in scores),
+            "unscorable": sum(s.unscorable for s in scores),
             "exit_latency_mm": {"p50": float(np.percentile(latency, 50)),
                                 "p99": float(np.percentile(latency, 99)),
                                 "runs": len(latency)} if latency else None,
@@ -151,10 +159,10 @@ def check(traces: list[dict], rows: list[dict]) -> dict:
     params = [DetectorParams(**json.loads(tr["trace:detector"])) for tr in traces]
     online = {r["run"]: r for r in rows}
     same = 0
-    for tr, (kinds, false_stop, _, _) in zip(traces, _scores(traces, params, "drift", None),
-                                          strict=True):  # fmt: skip
+    for tr, score in zip(traces, _scores(traces, params, "drift", None), strict=True):
         r = online[tr["run"]]
-        detected = all(int(r.get(f"detected:{kind}") or 0) == k for kind, (_, k) in kinds.items())
-        same += detected and bool(r.get("false_stop")) == false_stop
+        detected = all(int(r.get(f"detected:{kind}") or 0) == k
+                       for kind, (_, k) in score.kinds.items())  # fmt: skip
+        same += detected and bool(r.get("false_stop")) == score.false_stop
     return {"runs": len(traces), "runs_agreeing": same,
             "agreement": same / len(traces) if traces else None}  # fmt: skip

@@ -324,15 +324,23 @@ def _exit_latency(lat: Any) -> str:
     return f"{p50:.2f} / {p99:.2f} ({_value(lat.get('runs'))})"
 
 
+def exit_latency_by_feed(point: dict) -> dict[str, Any]:
+    """A sweep point's exit latency per feed where its runs had two (pooled, a hand's, ten
+    times a robot's, would hide the robot's trade-off), else the point's own under ""."""
+    by_feed = _dict(point.get("by_feed"))
+    if by_feed:
+        return {mode: _dict(f).get("exit_latency_mm") for mode, f in sorted(by_feed.items())}
+    return {"": point.get("exit_latency_mm")}
+
+
 def _sweep(summary: dict) -> str:
     sw = _dict(summary.get("threshold_sweep"))
     points = [p for p in sw.get("points") or [] if isinstance(p, dict)]
     if not points:
         return NONE
     name, nominal = str(sw.get("parameter", "threshold")), _float(sw.get("nominal"))
-    # the exit's latency per feed where the runs had two: a hand's, ten times a robot's, would
-    # hide the robot's trade-off in a pooled percentile
-    feeds = sorted({m for p in points for m in _dict(p.get("by_feed"))})
+    latencies = [exit_latency_by_feed(p) for p in points]
+    columns = sorted({mode for lat in latencies for mode in lat})  # "": every run, pooled
     past = "the tip past the exit at the setting's first breakthrough event, p50 / p99 (mm; runs)"
     table = _table(
         [
@@ -341,7 +349,7 @@ def _sweep(summary: dict) -> str:
             "false stops (% of runs)",
             "runs stopped falsely (count)",
             "runs not decided by the end of the record, counted missed (count)",
-            *([f"{mode} feed: {past}" for mode in feeds] or [past]),
+            *(f"{mode} feed: {past}" if mode else past for mode in columns),
         ],
         [
             (
@@ -350,20 +358,9 @@ def _sweep(summary: dict) -> str:
                 (_pct(p.get("false_stop_rate")), "num"),
                 (_value(p.get("runs_with_false_stops")), "num"),
                 (_value(p.get("unscorable")), "num"),
-                *(
-                    [
-                        (
-                            _exit_latency(
-                                _dict(_dict(p.get("by_feed")).get(m)).get("exit_latency_mm")
-                            ),
-                            "num",
-                        )
-                        for m in feeds
-                    ]
-                    or [(_exit_latency(p.get("exit_latency_mm")), "num")]
-                ),
+                *((_exit_latency(lat.get(mode)), "num") for mode in columns),
             )
-            for p in points
+            for p, lat in zip(points, latencies, strict=True)
         ],
         "sweep",
     )
