@@ -482,3 +482,47 @@ def test_set_fixes_a_key_in_every_run_and_becomes_part_of_the_spec(tmp_path):
     run_campaign(plain, out, 1)
     with pytest.raises(SpecError, match="--set"):  # the stored runs were drawn without it
         run_campaign(fixed, out, 2, resume=True)
+
+
+def test_the_latency_is_given_per_feed_where_pooled_it_falls_between_them():
+    """A robot's entry latencies near 0.45 mm and a hand's near 1.0 mm: pooled, the median
+    lies between the two (where no run is); per feed, each is its own runs' percentile."""
+    import numpy as np
+
+    def row(k: int, mode: str, lat: float) -> dict:
+        r = {"run": k, "error": "", "feed_mode": mode, "draw:feed.mode": mode,
+             "false_events": 0, "false_stop": False, "plunge_mm": 0.6,
+             "breakthrough_complete": False, "drilled_mm": 25.0}  # fmt: skip
+        for kind in ("enter_cortical", "enter_cancellous", "breakthrough"):
+            r[f"reached:{kind}"] = r[f"detected:{kind}"] = 1
+            r[f"latency_mm:{kind}"] = lat
+        return r
+
+    rng = np.random.default_rng(0)
+    robot = 0.45 + 0.03 * rng.standard_normal(50)
+    hand = 1.0 + 0.05 * rng.standard_normal(50)
+    rows = [row(k, "robot", x) for k, x in enumerate(robot)]
+    rows += [row(50 + k, "hand", x) for k, x in enumerate(hand)]
+    s = summary(rows)
+    pooled = s["latency_mm"]["enter_cortical"]
+    assert robot.max() < pooled["p50"] < hand.min()
+    for mode, x in (("robot", robot), ("hand", hand)):
+        lat = s["by_feed"][mode]["latency_mm"]["enter_cortical"]
+        assert lat["n"] == len(x)
+        assert lat["p50"] == pytest.approx(np.percentile(x, 50))
+        assert lat["p95"] == pytest.approx(np.percentile(x, 95))
+    # the printed table gives them per feed, not pooled
+    from rich.console import Console
+
+    from drillsense.cli import _campaign_table
+
+    console = Console(record=True, width=200)
+    console.print(_campaign_table({"name": "two feeds"}, s))
+    line = next(x for x in console.export_text().splitlines() if "latency enter_cortical" in x)
+    h, r = (
+        s["by_feed"]["hand"]["latency_mm"]["enter_cortical"],
+        s["by_feed"]["robot"]["latency_mm"]["enter_cortical"],
+    )
+    assert f"hand {h['p50']:.2f} / {h['p95']:.2f}" in line
+    assert f"robot {r['p50']:.2f} / {r['p95']:.2f}" in line
+    assert f"{pooled['p50']:.2f} /" not in line

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillsense.io.campaign_report import DASH, write_report
+from drillsense.io.campaign_report import DASH, KIND_WORDS, write_report
 
 CHROMIUM = Path("/usr/bin/chromium")
 # the machine's network is closed: these stop Chromium's own background connections
@@ -280,3 +280,21 @@ def test_report_reads_in_headless_chromium(tmp_path, campaign):
     assert len(images) == shown == captions == FIGURES
     assert all(done and width > 0 and alt for done, width, alt in images), images
     assert rows_of == {"detection": 4, "plunge": 4, "sweep": 6, "worst": 12}
+
+
+def test_the_latency_is_given_per_feed_beside_every_run(tmp_path, campaign):
+    """Where the runs had two feeds, each transition's latency is given over every run and
+    per feed (pooled, a percentile can fall between a robot's and a hand's)."""
+    summary, rows = campaign
+    both = copy.deepcopy(summary)
+    both["by_feed"]["robot"]["latency_mm"] = {"breakthrough": {"n": 7, "p50": 0.61, "p95": 0.7,
+                                                               "max": 0.8}}  # fmt: skip
+    both["by_feed"]["hand"]["latency_mm"] = {"breakthrough": {"n": 5, "p50": 1.23, "p95": 9.9,
+                                                              "max": 11.0}}  # fmt: skip
+    path = tmp_path / "feeds.html"
+    write_report(path, "", both, rows)
+    table = section(path.read_text(encoding="utf-8"), "Latency")
+    lines = [[re.sub(r"<[^>]+>", "", c).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", tr)]
+             for tr in re.findall(r"<tr>(.*?)</tr>", table, re.S)]  # fmt: skip
+    wanted = [c[1:4] for c in lines if c and c[0] == KIND_WORDS["breakthrough"]]
+    assert wanted == [["every run", "28", "0.30"], ["robot", "7", "0.61"], ["hand", "5", "1.23"]]

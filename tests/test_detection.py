@@ -97,3 +97,30 @@ def test_the_spread_band_ignores_a_dip_the_fixed_band_stops_on():
     assert abs(fixed[1]["t"] - 15.2) < 0.06
     assert [e["kind"] for e in wide] == ["enter_cortical", "breakthrough"]
     assert 25.0 < wide[1]["t"] < 25.03
+
+
+def test_the_canal_band_ignores_a_dip_the_drift_band_reads_as_the_canal():
+    """A sustained dip of 25 % in the near cortex (20 mN*m): with the canal's band at the drift
+    (0.2, the rule before canal_drift) it is read as the canal at the first 1 ms sample n of
+    the dip with n (0.25 - 0.2) dt > alarm_s, n = 200 (202: the baseline, converging from the
+    entry on its 1 s average, is 0.05 % below the level at 8 s); with the default 0.3 it is
+    not, and the canal's own drop to 5 % (d = -0.95) is seen at n (0.95 - 0.3) dt > alarm_s,
+    n = 16, where the drift's band would see it at n = 14. The far cortex's exit keeps the
+    drift's band (the plunge is unchanged): n = 14 in both."""
+    t = np.round(np.arange(0.0, 22.0, 1e-3), 9)
+    x = np.where(t < 0.5, 0.001, 0.02)
+    x = np.where((t >= 8.0) & (t < 8.4), 0.015, x)
+    x = np.where((t >= 10.0) & (t < 15.0), 0.001, x)
+    x = np.where(t >= 20.0, 0.001, x)
+    new = detect_offline(t, x, DetectorParams())
+    old = detect_offline(t, x, DetectorParams(canal_drift=0.2))
+    kinds = ["enter_cortical", "enter_cancellous", "enter_cortical", "breakthrough"]
+    assert [e["kind"] for e in new] == kinds
+    assert new[1]["t"] == pytest.approx(10.0 + 15e-3, abs=1e-9)
+    assert new[3]["t"] == pytest.approx(20.0 + 13e-3, abs=1e-9)
+    assert [e["kind"] for e in old][:2] == ["enter_cortical", "enter_cancellous"]
+    assert old[1]["t"] == pytest.approx(8.0 + 201e-3, abs=1.5e-3)  # the dip, a false canal
+    # a band no wider than the drift is the drift's: the canal's drop seen as before
+    flat = np.where((t >= 8.0) & (t < 8.4), 0.02, x)
+    same = detect_offline(t, flat, DetectorParams(canal_drift=0.1))
+    assert same[1]["t"] == pytest.approx(10.0 + 13e-3, abs=1e-9)

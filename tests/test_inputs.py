@@ -118,6 +118,10 @@ def test_the_inverter_never_applies_more_than_its_bus(sets):
         (["tissue.t=[3, 1, 2, 4]"], ("tissue.t", "non-decreasing")),
         (["sim.seed=9007199254740993"], ("sim.seed", "2**53")),
         (["sensors.current_adc_bits=1024"], ("current_adc_bits",)),
+        (["detector.canal_drift=1.5"], ("detector.canal_drift", "1.5", "[0.01, 0.99]")),
+        # found by test_sweep: the bone's field spans feed.start_mm even with no feed (6.5 km of
+        # 20 um samples, 7 GiB) and was allocated before this was refused
+        (["feed.start_mm=-6568016"], ("feed.start_mm", "1000 mm")),
     ],
 )
 def test_observer_and_detector_settings_that_cannot_work_are_refused(sets, words):

@@ -445,9 +445,16 @@ def _campaign_table(sp: dict, result: dict):
             continue
         t.add_row(f"{mode} ({feed['plunge_runs']} runs to the exit): plunge p50 / p99 / max (mm)",
                   f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.2f}")  # fmt: skip
+    feeds = result.get("by_feed", {})
     for kind, lat in result.get("latency_mm", {}).items():
-        t.add_row(f"latency {kind} p50 / p95 / max (mm)",
-                  f"{lat['p50']:.2f} / {lat['p95']:.2f} / {lat['max']:.2f}")  # fmt: skip
+        cells = [f"{lat['p50']:.2f} / {lat['p95']:.2f} / {lat['max']:.2f}"]
+        if len(feeds) > 1:  # pooled, a percentile can fall between a robot's and a hand's
+            cells = [
+                f"{mode} {x['p50']:.2f} / {x['p95']:.2f} / {x['max']:.2f}"
+                for mode, f in feeds.items()
+                if (x := f.get("latency_mm", {}).get(kind))
+            ]
+        t.add_row(f"latency {kind} p50 / p95 / max (mm)", ", ".join(cells))
     if "breakthrough_complete" in result:
         t.add_row("full diameter through", str(result["breakthrough_complete"]))
     t.add_row("runs that failed", str(result["errors"]))

@@ -16,7 +16,12 @@ cortex (breakthrough).
   does not accumulate; the far cortex's exit does (under a robot's feed the torque lost grows
   as the square of the emerged fraction of the tip, the thrust lost as that fraction). It
   counts the layers: out of a cortex only a rise is a transition (a drop re-baselines), in a
-  cortex only a drop, so that a hard spot of bone is not a new cortex. Under a hand's push
+  cortex only a drop, so that a hard spot of bone is not a new cortex. A drop out of a cortex
+  that is not the last is the canal's entry, into marrow at 5-10 % of the cortex's level: it
+  passes the wider of ``drift`` and ``canal_drift`` (0.3), so that a dip of the near cortex's
+  strength is not read as the canal (a dip read so made its recovery the second cortex and the
+  real canal the "exit": a false stop); this entry's latency does not set the plunge, the far
+  cortex's exit keeps ``drift``. Under a hand's push
   (``rise``) the feed surges as the far cortex gives way and the torque rises before it
   collapses: in the last cortex a rise beyond ``surge`` is the breakthrough. After an event,
   no event until the signal has stopped moving the event's way for ``hold_s`` (a move back the
@@ -53,7 +58,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .params import nonnegative, one_of, param, positive, positive_int
+from .params import between, nonnegative, one_of, param, positive, positive_int
 
 EVENT_KINDS = ("none", "enter_cortical", "enter_cancellous", "breakthrough")
 SIGNALS = ("torque", "friction", "thrust")
@@ -66,7 +71,8 @@ KIND_LEVEL, KIND_CUSUM = range(2)
 # the detector's slots in the kernel's parameter and state vectors
 P_THRESHOLD, P_HOLD, P_ALPHA, P_CORTICES, P_ARM, P_SIGNAL = range(6)
 P_KIND, P_DRIFT, P_ALARM, P_FLOOR, P_DT, P_RISE, P_SURGE, P_SPREAD, P_SPREAD_AFTER = range(6, 15)
-P_SIZE = 15
+P_CANAL = 15
+P_SIZE = 16
 (S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED, S_UP, S_DOWN, S_IN_CORTEX, S_DONE,
  S_DIR, S_N, S_MEAN, S_MEAN2, S_AN, S_A1, S_A2, S_BN, S_B1, S_B2, S_WINDOW) = range(19)  # fmt: skip
 S_SIZE = 19
@@ -92,6 +98,12 @@ class DetectorParams:
     drift: float = param(
         0.2, "-", "cusum: relative deviation from the layer's level that is ignored", positive
     )
+    canal_drift: float = param(
+        0.3, "-",
+        "cusum: the band of a drop out of a cortex that is not the last (into the canal), "
+        "if wider than drift: the canal's drop is deep, a dip of the cortex is not",
+        between(0.01, 0.99),
+    )  # fmt: skip
     alarm_s: float = param(
         0.01, "s", "cusum: accumulated relative deviation beyond the drift that is an event",
         positive,
@@ -148,6 +160,7 @@ def pack(dp, d: DetectorParams, h: float, hand: bool = False) -> None:
     dp[P_RISE] = d.rise == "breakthrough" or (d.rise == "auto" and hand)
     dp[P_SURGE] = d.surge
     dp[P_SPREAD], dp[P_SPREAD_AFTER] = d.spread, d.spread_after_s
+    dp[P_CANAL] = d.canal_drift
 
 
 def init_state(block) -> None:
@@ -210,7 +223,10 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
     last = ds[S_N_CORTEX] >= dp[P_CORTICES]
     surge = last and ds[S_IN_CORTEX] != 0.0 and dp[P_RISE] != 0.0
     ds[S_UP] = max(0.0, ds[S_UP] + (d - (dp[P_SURGE] if surge else k)) * dt)
-    ds[S_DOWN] = max(0.0, ds[S_DOWN] + (-d - k) * dt)
+    # out of a cortex that is not the last the drop is into the canal, 90-95 % deep: a wider
+    # band ignores the cortex's own dips, and this entry's latency does not set the plunge
+    kd = max(k, dp[P_CANAL]) if ds[S_IN_CORTEX] != 0.0 and not last else k
+    ds[S_DOWN] = max(0.0, ds[S_DOWN] + (-d - kd) * dt)
     code = 0
     if ds[S_IN_CORTEX] == 0.0:
         if ds[S_UP] > dp[P_ALARM]:

@@ -40,10 +40,10 @@ def _defines() -> str:
         "SS": (statespace, ["MAX_N", "P_N_STATES", "P_A", "P_B", "P_C", "P_D", "S_X"]),
         "D": (detection, ["P_THRESHOLD", "P_HOLD", "P_ALPHA", "P_CORTICES", "P_ARM",
                           "P_KIND", "P_DRIFT", "P_ALARM", "P_FLOOR", "P_DT", "P_RISE",
-                          "P_SURGE", "P_SPREAD", "P_SPREAD_AFTER", "S_BASE", "S_HOLD_UNTIL",
-                          "S_N_CORTEX", "S_STARTED", "S_UP", "S_DOWN", "S_IN_CORTEX", "S_DONE",
-                          "S_DIR", "S_N", "S_MEAN", "S_MEAN2", "S_AN", "S_A1", "S_A2", "S_BN",
-                          "S_B1", "S_B2", "S_WINDOW", "KIND_CUSUM"]),
+                          "P_SURGE", "P_SPREAD", "P_SPREAD_AFTER", "P_CANAL", "S_BASE",
+                          "S_HOLD_UNTIL", "S_N_CORTEX", "S_STARTED", "S_UP", "S_DOWN",
+                          "S_IN_CORTEX", "S_DONE", "S_DIR", "S_N", "S_MEAN", "S_MEAN2", "S_AN",
+                          "S_A1", "S_A2", "S_BN", "S_B1", "S_B2", "S_WINDOW", "KIND_CUSUM"]),
     }  # fmt: skip
     lines = [f"#define {p}_{n} {getattr(mod, n)}" for p, (mod, ns) in names.items() for n in ns]
     lines.append(f"#define ENGINE_PID {ENGINE_PID}")
@@ -181,7 +181,7 @@ static void spread_measure(const ds_real *dp, ds_real *ds, ds_real t, ds_real d,
 }}
 
 static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
-    ds_real base = ds[D_S_BASE], k = spread_band(dp, ds), dt = dp[D_P_DT];
+    ds_real base = ds[D_S_BASE], k = spread_band(dp, ds), dt = dp[D_P_DT], kd;
     ds_real d = (x - base) / fmax(fabs(base), dp[D_P_FLOOR]);
     int held = fabs(d) < k, last, surge, code = 0;
     if (held) ds[D_S_BASE] = base + dp[D_P_ALPHA] * (x - base);
@@ -200,7 +200,9 @@ static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
     last = ds[D_S_N_CORTEX] >= dp[D_P_CORTICES];
     surge = last && ds[D_S_IN_CORTEX] != 0.0 && dp[D_P_RISE] != 0.0;
     ds[D_S_UP] = fmax(0.0, ds[D_S_UP] + (d - (surge ? dp[D_P_SURGE] : k)) * dt);
-    ds[D_S_DOWN] = fmax(0.0, ds[D_S_DOWN] + (-d - k) * dt);
+    /* out of a cortex that is not the last, the drop into the canal: the wider band */
+    kd = ds[D_S_IN_CORTEX] != 0.0 && !last ? fmax(k, dp[D_P_CANAL]) : k;
+    ds[D_S_DOWN] = fmax(0.0, ds[D_S_DOWN] + (-d - kd) * dt);
     if (ds[D_S_IN_CORTEX] == 0.0) {{
         if (ds[D_S_UP] > dp[D_P_ALARM]) {{
             code = 1;

@@ -170,7 +170,7 @@ def candidates(spec: dict) -> list[dict]:
     return out
 
 
-SWEEP_PARAMETERS = ("drift", "alarm_s", "threshold", "surge", "spread")
+SWEEP_PARAMETERS = ("drift", "canal_drift", "alarm_s", "threshold", "surge", "spread")
 
 
 def _check_sweep(sweep: Any) -> None:

@@ -109,19 +109,27 @@ def summary(rows: list[dict], name: str = "") -> dict:
                 "plunge_mm": _percentiles(_plunges(mine)),
                 "breakthrough_complete": sum(bool(r.get("breakthrough_complete")) for r in mine),
                 "false_stops": sum(bool(r.get("false_stop")) for r in mine),
+                "latency_mm": _latencies(mine),
             }  # fmt: skip
-    out["latency_mm"] = {}
-    for kind in KINDS:
-        lat = [r[f"latency_mm:{kind}"] for r in ok if r.get(f"latency_mm:{kind}") is not None]
-        p = _percentiles(lat)
-        if p is not None:
-            out["latency_mm"][kind] = {"n": len(lat), **p}
+    out["latency_mm"] = _latencies(ok)
     out["drivers"] = drivers(ok)
     modes = sorted({str(r.get("feed_mode")) for r in ok if r.get("feed_mode") is not None})
     if len(modes) > 1:  # pooled, a feed's own draws (a robot's rate, a hand's push) blur
         out["drivers_by_feed"] = {m: drivers([r for r in ok if r.get("feed_mode") == m])
                                   for m in modes}  # fmt: skip
     out["acceptance"] = acceptance(out)
+    return out
+
+
+def _latencies(rows: list[dict]) -> dict[str, dict]:
+    """Each kind's latency in depth over the runs that detected it (a run's worse transition
+    of the kind): its count and percentiles."""
+    out = {}
+    for kind in KINDS:
+        lat = [r[f"latency_mm:{kind}"] for r in rows if r.get(f"latency_mm:{kind}") is not None]
+        p = _percentiles(lat)
+        if p is not None:
+            out[kind] = {"n": len(lat), **p}
     return out
 
 

@@ -10,6 +10,14 @@ MAX_PATH_MM = 1000.0  # a metre of tissue: far beyond any bone, well within memo
 def check(sc, origin: str) -> None:
     """Refuse drilling settings that cannot work together, with one line naming the fields."""
     f, layers = sc.feed, sc.layers
+    from .layers import bounds
+
+    # first, with or without a feed: the bone's field spans the path from feed.start_mm
+    path_mm = (1e3 * bounds(layers)[-1][1] if layers else 0.0) + abs(f.start_mm)
+    if path_mm > MAX_PATH_MM:
+        _refuse(origin, f"a path of {path_mm:.4g} mm (the layers and feed.start_mm)",
+                f"at most {MAX_PATH_MM:g} mm (the bone's field is sampled every 20 um)",
+                )  # fmt: skip
     if f.mode == "none":
         if layers:
             _refuse(origin, f'{len(layers)} [[layer]] tables with feed.mode = "none"',
@@ -30,13 +38,6 @@ def check(sc, origin: str) -> None:
             f'feed.mode = "{f.mode}" with no [[layer]] table',
             "at least one layer along the drill's axis",
         )
-    from .layers import bounds
-
-    path_mm = 1e3 * bounds(layers)[-1][1] + abs(f.start_mm)
-    if path_mm > MAX_PATH_MM:
-        _refuse(origin, f"a path of {path_mm:.4g} mm (the layers and feed.start_mm)",
-                f"at most {MAX_PATH_MM:g} mm (the bone's field is sampled every 20 um)",
-                )  # fmt: skip
     if sc.stop.at_depth_mm > 0 and sc.stop.action == "none":
         _refuse(origin, f'stop.at_depth_mm = {sc.stop.at_depth_mm:g} with stop.action = "none"',
                 'a stop.action ("brake" or "retract") for the depth gauge to act by')  # fmt: skip

@@ -274,13 +274,23 @@ def _plunge_figure(rows: list[dict]) -> str:
 
 def _latency(summary: dict, rows: list[dict]) -> str:
     lines = []
-    for kind, d in _dict(summary.get("latency_mm")).items():
-        d = _dict(d)
-        quantiles = [(_num(d.get(k)), "num") for k in ("p50", "p95", "max")]
-        lines.append((KIND_WORDS.get(kind, kind), (_value(d.get("n")), "num"), *quantiles))
+    feeds = _dict(summary.get("by_feed"))
+    # per feed too where there are two: pooled, a percentile can fall between a robot's and a
+    # hand's latencies, which differ by a millimetre or more
+    groups = [("every run", _dict(summary.get("latency_mm")))]
+    if len(feeds) > 1:
+        groups += [(mode, _dict(_dict(f).get("latency_mm"))) for mode, f in feeds.items()]
+    for kind in _dict(summary.get("latency_mm")):
+        for group, latency in groups:
+            d = _dict(latency.get(kind))
+            if not d:
+                continue
+            quantiles = [(_num(d.get(k)), "num") for k in ("p50", "p95", "max")]
+            lines.append((KIND_WORDS.get(kind, kind), group, (_value(d.get("n")), "num"),
+                          *quantiles))  # fmt: skip
     # per run, the worse of a kind's transitions (two cortices are entered): runs, not
     # transitions
-    headers = ["transition", "runs (count)", "p50 (mm)", "p95 (mm)", "max (mm)"]
+    headers = ["transition", "feed", "runs (count)", "p50 (mm)", "p95 (mm)", "max (mm)"]
     table = _table(headers, lines, "latency")
     # the known kinds in the order the bit meets them, then any other the rows carry
     seen = {k.removeprefix("latency_mm:") for r in rows for k in r if k.startswith("latency_mm:")}
