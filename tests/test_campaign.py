@@ -105,6 +105,7 @@ def test_resume_after_a_lost_batch_equals_an_uninterrupted_campaign(spec, tmp_pa
         (SPEC + '"motor.R" = { dist = "uniform", low = 3, high = 2 }\n', "low"),
         (SPEC.replace("runs = 4", "runs = 0"), "runs"),
         ("runs = 3\n", "base"),
+        (SPEC + '[sweep]\nparameter = "canal_drift"\nvalues = [0.3, 1.5]\n', "canal_drift"),
     ],
 )
 def test_a_bad_spec_is_refused_in_one_line_before_any_run(text, words, tmp_path):
@@ -526,3 +527,16 @@ def test_the_latency_is_given_per_feed_where_pooled_it_falls_between_them():
     assert f"hand {h['p50']:.2f} / {h['p95']:.2f}" in line
     assert f"robot {r['p50']:.2f} / {r['p95']:.2f}" in line
     assert f"{pooled['p50']:.2f} /" not in line
+
+
+def test_a_record_from_before_canal_drift_is_rescored_with_its_own_rule():
+    """Its detector, stored without canal_drift, had the canal's band at the drift: the sweep
+    and its check re-score it so, not with the newer default (0.3)."""
+    import json
+
+    from drillsense.campaign.sweep import detector_of
+
+    old = {"trace:detector": json.dumps({"kind": "cusum", "drift": 0.25})}
+    assert detector_of(old).canal_drift == 0.25
+    new = {"trace:detector": json.dumps({"kind": "cusum", "drift": 0.25, "canal_drift": 0.4})}
+    assert detector_of(new).canal_drift == 0.4

@@ -102,7 +102,7 @@ def test_the_spread_band_ignores_a_dip_the_fixed_band_stops_on():
 def test_the_canal_band_ignores_a_dip_the_drift_band_reads_as_the_canal():
     """A sustained dip of 25 % in the near cortex (20 mN*m): with the canal's band at the drift
     (0.2, the rule before canal_drift) it is read as the canal at the first 1 ms sample n of
-    the dip with n (0.25 - 0.2) dt > alarm_s, n = 200 (202: the baseline, converging from the
+    the dip with n (0.25 - 0.2) dt > alarm_s, n = 201 (202: the baseline, converging from the
     entry on its 1 s average, is 0.05 % below the level at 8 s); with the default 0.3 it is
     not, and the canal's own drop to 5 % (d = -0.95) is seen at n (0.95 - 0.3) dt > alarm_s,
     n = 16, where the drift's band would see it at n = 14. The far cortex's exit keeps the

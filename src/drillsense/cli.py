@@ -448,12 +448,13 @@ def _campaign_table(sp: dict, result: dict):
     feeds = result.get("by_feed", {})
     for kind, lat in result.get("latency_mm", {}).items():
         cells = [f"{lat['p50']:.2f} / {lat['p95']:.2f} / {lat['max']:.2f}"]
-        if len(feeds) > 1:  # pooled, a percentile can fall between a robot's and a hand's
-            cells = [
-                f"{mode} {x['p50']:.2f} / {x['p95']:.2f} / {x['max']:.2f}"
-                for mode, f in feeds.items()
-                if (x := f.get("latency_mm", {}).get(kind))
-            ]
+        per_feed = [
+            f"{mode} {x['p50']:.2f} / {x['p95']:.2f} / {x['max']:.2f}"
+            for mode, f in feeds.items()
+            if (x := f.get("latency_mm", {}).get(kind))
+        ]
+        if len(feeds) > 1 and per_feed:  # pooled, a percentile can fall between the feeds'
+            cells = per_feed
         t.add_row(f"latency {kind} p50 / p95 / max (mm)", ", ".join(cells))
     if "breakthrough_complete" in result:
         t.add_row("full diameter through", str(result["breakthrough_complete"]))

@@ -21,7 +21,9 @@ cortex (breakthrough).
   passes the wider of ``drift`` and ``canal_drift`` (0.3), so that a dip of the near cortex's
   strength is not read as the canal (a dip read so made its recovery the second cortex and the
   real canal the "exit": a false stop); this entry's latency does not set the plunge, the far
-  cortex's exit keeps ``drift``. Under a hand's push
+  cortex's exit keeps ``drift``. The baseline still follows only within ``drift``: a drop of
+  the near cortex between the two bands is held at the level it left (nothing accumulates, the
+  baseline waits) until it recovers or deepens into the canal. Under a hand's push
   (``rise``) the feed surges as the far cortex gives way and the torque rises before it
   collapses: in the last cortex a rise beyond ``surge`` is the breakthrough. After an event,
   no event until the signal has stopped moving the event's way for ``hold_s`` (a move back the

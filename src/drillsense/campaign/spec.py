@@ -188,6 +188,9 @@ def _check_sweep(sweep: Any) -> None:
     ):
         raise SpecError(f"campaign: sweep.values = {values!r}; expected a non-empty list of "
                         "numbers > 0")  # fmt: skip
+    if sweep.get("parameter") == "canal_drift" and any(v > 0.99 for v in values):
+        raise SpecError(f"campaign: sweep.values = {values!r}; expected canal_drift values in "
+                        "(0, 0.99]: a relative drop is at most 1")  # fmt: skip
 
 
 def _check_draw(key: str, d: Any) -> None:

@@ -109,7 +109,8 @@ def summary(rows: list[dict], name: str = "") -> dict:
                 "plunge_mm": _percentiles(_plunges(mine)),
                 "breakthrough_complete": sum(bool(r.get("breakthrough_complete")) for r in mine),
                 "false_stops": sum(bool(r.get("false_stop")) for r in mine),
-                "latency_mm": _latencies(mine),
+                # over the feed's every run, as the pooled figure (not only those that plunged)
+                "latency_mm": _latencies([r for r in ok if str(r.get("feed_mode")) == mode]),
             }  # fmt: skip
     out["latency_mm"] = _latencies(ok)
     out["drivers"] = drivers(ok)

@@ -48,6 +48,10 @@ the observer sees within milliseconds, out of the score."""
 FACTORS = (0.4, 0.5, 0.6, 0.75, 1.0, 1.25, 1.5, 2.0)
 """The default values: these multiples of the nominal one."""
 
+CANAL_FACTORS = (2 / 3, 5 / 6, 1.0, 4 / 3, 5 / 3, 2.0)
+"""The default values of ``canal_drift`` (0.2-0.6 about its 0.3): below the drift it is the
+drift's band, so the general factors' lower half would all score alike."""
+
 FROM_ZERO = (1.0, 2.0, 3.0, 4.0, 6.0)
 """The default values where the nominal one is 0 (``spread``, the adaptive band, off by
 default): the band at these multiples of the cortices' own spread."""
@@ -63,6 +67,16 @@ class Score(NamedTuple):
     """The record ended before the setting decided."""
     latency_mm: float | None
     """The exit's latency, where the setting's first breakthrough event is its detection."""
+
+
+def detector_of(trace: dict) -> DetectorParams:
+    """The detector a run was stored with. A record from before ``canal_drift`` (its key
+    absent) had the canal's band at the drift: it is re-scored with that rule, as its own
+    detector ran, not with the newer default."""
+    d = json.loads(trace["trace:detector"])
+    if "canal_drift" not in d:
+        d["canal_drift"] = min(d.get("drift", DetectorParams.drift), 0.99)
+    return DetectorParams(**d)
 
 
 def _score(trace: dict, params: DetectorParams) -> Score:
@@ -127,9 +141,11 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
     over every run and per feed (a hand's and a robot's runs trade differently)."""
     if not traces:
         return {"parameter": f"detector.{parameter}", "points": [], "runs": 0}
-    nominal_params = [DetectorParams(**json.loads(tr["trace:detector"])) for tr in traces]
+    nominal_params = [detector_of(tr) for tr in traces]
     nominal = getattr(nominal_params[0], parameter)
     if values is None:
+        if parameter == "canal_drift" and factors is FACTORS:
+            factors = CANAL_FACTORS
         values = [round(nominal * f, 12) for f in factors] if nominal else list(FROM_ZERO)
     feeds = ["hand" if tr["trace:hand"] else "robot" for tr in traces]
     points = []
@@ -156,7 +172,7 @@ def _scores(traces: list[dict], params: list[DetectorParams], parameter: str,
 def check(traces: list[dict], rows: list[dict]) -> dict:
     """The offline re-scoring with each run's own detector against that run's own events, run
     by run: the runs whose detected transitions and false stop are the same offline."""
-    params = [DetectorParams(**json.loads(tr["trace:detector"])) for tr in traces]
+    params = [detector_of(tr) for tr in traces]
     online = {r["run"]: r for r in rows}
     same = 0
     for tr, score in zip(traces, _scores(traces, params, "drift", None), strict=True):

@@ -10,14 +10,6 @@ MAX_PATH_MM = 1000.0  # a metre of tissue: far beyond any bone, well within memo
 def check(sc, origin: str) -> None:
     """Refuse drilling settings that cannot work together, with one line naming the fields."""
     f, layers = sc.feed, sc.layers
-    from .layers import bounds
-
-    # first, with or without a feed: the bone's field spans the path from feed.start_mm
-    path_mm = (1e3 * bounds(layers)[-1][1] if layers else 0.0) + abs(f.start_mm)
-    if path_mm > MAX_PATH_MM:
-        _refuse(origin, f"a path of {path_mm:.4g} mm (the layers and feed.start_mm)",
-                f"at most {MAX_PATH_MM:g} mm (the bone's field is sampled every 20 um)",
-                )  # fmt: skip
     if f.mode == "none":
         if layers:
             _refuse(origin, f'{len(layers)} [[layer]] tables with feed.mode = "none"',
@@ -31,6 +23,7 @@ def check(sc, origin: str) -> None:
                 'detector.signal = "thrust" with feed.mode = "none"',
                 "a feed: the thrust comes from the bit in the layers",
             )
+        _path(sc, origin)  # the bone's field is built from feed.start_mm even with no feed
         return
     if not layers:
         _refuse(
@@ -38,6 +31,7 @@ def check(sc, origin: str) -> None:
             f'feed.mode = "{f.mode}" with no [[layer]] table',
             "at least one layer along the drill's axis",
         )
+    _path(sc, origin)
     if sc.stop.at_depth_mm > 0 and sc.stop.action == "none":
         _refuse(origin, f'stop.at_depth_mm = {sc.stop.at_depth_mm:g} with stop.action = "none"',
                 'a stop.action ("brake" or "retract") for the depth gauge to act by')  # fmt: skip
@@ -74,6 +68,21 @@ def check(sc, origin: str) -> None:
             f"sensors.thrust_hz = {s.thrust_hz:g}",
             f"at most the control rate, {control_hz:g} Hz",
         )
+
+
+def _path(sc, origin: str) -> None:
+    """The path the bone's field spans, from the tip's start to the last layer's end (its
+    margins, 50 mm and two tips' lengths, aside)."""
+    from .layers import bounds
+
+    depth_mm = 1e3 * bounds(sc.layers)[-1][1] if sc.layers else 0.0
+    start_mm = sc.feed.start_mm
+    path_mm = max(depth_mm, start_mm) - start_mm
+    if path_mm > MAX_PATH_MM:
+        _refuse(origin, f"a path of {path_mm:.4g} mm (from feed.start_mm = {start_mm:g} to the "
+                f"layers' end at {depth_mm:.4g} mm)",
+                f"at most {MAX_PATH_MM:g} mm (the bone's field is sampled every 20 um)",
+                )  # fmt: skip
 
 
 def _refuse(origin: str, what: str, allowed: str) -> None:
