@@ -445,16 +445,13 @@ def _campaign_table(sp: dict, result: dict):
             continue
         t.add_row(f"{mode} ({feed['plunge_runs']} runs to the exit): plunge p50 / p99 / max (mm)",
                   f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.2f}")  # fmt: skip
-    feeds = result.get("by_feed", {})
+    from .io.campaign_report import per_feed
+
+    feeds = {mode: d for mode, d in per_feed(result, "latency_mm").items() if mode}
     for kind, lat in result.get("latency_mm", {}).items():
-        cells = [f"{lat['p50']:.2f} / {lat['p95']:.2f} / {lat['max']:.2f}"]
-        per_feed = [
-            f"{mode} {x['p50']:.2f} / {x['p95']:.2f} / {x['max']:.2f}"
-            for mode, f in feeds.items()
-            if (x := f.get("latency_mm", {}).get(kind))
-        ]
-        if len(feeds) > 1 and per_feed:  # pooled, a percentile can fall between the feeds'
-            cells = per_feed
+        cells = [f"{mode} {x['p50']:.2f} / {x['p95']:.2f} / {x['max']:.2f}"
+                 for mode, d in feeds.items() if (x := (d or {}).get(kind))]  # fmt: skip
+        cells = cells or [f"{lat['p50']:.2f} / {lat['p95']:.2f} / {lat['max']:.2f}"]
         t.add_row(f"latency {kind} p50 / p95 / max (mm)", ", ".join(cells))
     if "breakthrough_complete" in result:
         t.add_row("full diameter through", str(result["breakthrough_complete"]))
@@ -483,9 +480,10 @@ def _campaign_table(sp: dict, result: dict):
 def _past_exit(point: dict) -> str:
     """A sweep point's exit latency p99, per feed where the runs had two (a hand's would hide
     a robot's in one percentile), for the printed table."""
-    from .io.campaign_report import exit_latency_by_feed
+    from .io.campaign_report import per_feed
 
-    cells = [f"{mode} {lat['p99']:.2f}".strip() for mode, lat in exit_latency_by_feed(point).items()
+    cells = [f"{mode} {lat['p99']:.2f}".strip()
+             for mode, lat in per_feed(point, "exit_latency_mm").items()
              if lat is not None and math.isfinite(lat["p99"])]  # fmt: skip
     return f"; past the exit p99 {', '.join(cells)} mm" if cells else ""
 

@@ -26,6 +26,7 @@ varies and its values (:mod:`.sweep`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from pathlib import Path
@@ -33,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from ..detection import EVENT_KINDS
+from ..detection import EVENT_KINDS, DetectorParams
 from ..errors import DrillsenseError, ScenarioError
 from ..io.toml_text import (
     builtin_names,
@@ -188,9 +189,12 @@ def _check_sweep(sweep: Any) -> None:
     ):
         raise SpecError(f"campaign: sweep.values = {values!r}; expected a non-empty list of "
                         "numbers > 0")  # fmt: skip
-    if sweep.get("parameter") == "canal_drift" and any(v > 0.99 for v in values):
-        raise SpecError(f"campaign: sweep.values = {values!r}; expected canal_drift values in "
-                        "(0, 0.99]: a relative drop is at most 1")  # fmt: skip
+    parameter = sweep.get("parameter", "drift")
+    allowed = next(f for f in dataclasses.fields(DetectorParams) if f.name == parameter)
+    for v in values:  # each value as the scenario's loader would check the field
+        if why := allowed.metadata["check"](v):
+            raise SpecError(f"campaign: sweep.values = {values!r}; expected detector."
+                            f"{parameter} values: {why}")  # fmt: skip
 
 
 def _check_draw(key: str, d: Any) -> None:

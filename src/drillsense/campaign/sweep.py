@@ -48,9 +48,9 @@ the observer sees within milliseconds, out of the score."""
 FACTORS = (0.4, 0.5, 0.6, 0.75, 1.0, 1.25, 1.5, 2.0)
 """The default values: these multiples of the nominal one."""
 
-CANAL_FACTORS = (2 / 3, 5 / 6, 1.0, 4 / 3, 5 / 3, 2.0)
-"""The default values of ``canal_drift`` (0.2-0.6 about its 0.3): below the drift it is the
-drift's band, so the general factors' lower half would all score alike."""
+PARAMETER_FACTORS = {"canal_drift": (2 / 3, 5 / 6, 1.0, 4 / 3, 5 / 3, 2.0)}
+"""Where a parameter's own multiples differ: ``canal_drift``'s 0.2-0.6 about its 0.3 (below
+the drift it is the drift's band, so the general factors' lower half would all score alike)."""
 
 FROM_ZERO = (1.0, 2.0, 3.0, 4.0, 6.0)
 """The default values where the nominal one is 0 (``spread``, the adaptive band, off by
@@ -136,7 +136,7 @@ def _point(scores: list[Score]) -> dict:
 
 
 def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | None = None,
-          factors: tuple[float, ...] = FACTORS) -> dict:  # fmt: skip
+          factors: tuple[float, ...] | None = None) -> dict:  # fmt: skip
     """Detection rate and false-stop rate at each value of the detector's ``parameter``,
     over every run and per feed (a hand's and a robot's runs trade differently)."""
     if not traces:
@@ -144,8 +144,7 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
     nominal_params = [detector_of(tr) for tr in traces]
     nominal = getattr(nominal_params[0], parameter)
     if values is None:
-        if parameter == "canal_drift" and factors is FACTORS:
-            factors = CANAL_FACTORS
+        factors = factors or PARAMETER_FACTORS.get(parameter, FACTORS)
         values = [round(nominal * f, 12) for f in factors] if nominal else list(FROM_ZERO)
     feeds = ["hand" if tr["trace:hand"] else "robot" for tr in traces]
     points = []

@@ -274,12 +274,8 @@ def _plunge_figure(rows: list[dict]) -> str:
 
 def _latency(summary: dict, rows: list[dict]) -> str:
     lines = []
-    feeds = _dict(summary.get("by_feed"))
-    # per feed too where there are two: pooled, a percentile can fall between a robot's and a
-    # hand's latencies, which differ by a millimetre or more
     groups = [("every run", _dict(summary.get("latency_mm")))]
-    if len(feeds) > 1:
-        groups += [(mode, _dict(_dict(f).get("latency_mm"))) for mode, f in feeds.items()]
+    groups += [(mode, _dict(d)) for mode, d in per_feed(summary, "latency_mm").items() if mode]
     for kind in _dict(summary.get("latency_mm")):
         for group, latency in groups:
             d = _dict(latency.get(kind))
@@ -334,13 +330,14 @@ def _exit_latency(lat: Any) -> str:
     return f"{p50:.2f} / {p99:.2f} ({_value(lat.get('runs'))})"
 
 
-def exit_latency_by_feed(point: dict) -> dict[str, Any]:
-    """A sweep point's exit latency per feed where its runs had two (pooled, a hand's, ten
-    times a robot's, would hide the robot's trade-off), else the point's own under ""."""
-    by_feed = _dict(point.get("by_feed"))
-    if by_feed:
-        return {mode: _dict(f).get("exit_latency_mm") for mode, f in sorted(by_feed.items())}
-    return {"": point.get("exit_latency_mm")}
+def per_feed(obj: dict, key: str) -> dict[str, Any]:
+    """``obj[key]`` per feed where its runs had two feeds (pooled, a percentile can fall
+    between a robot's latencies and a hand's, a millimetre or ten times larger, and hide
+    both), else the pooled one under ""; for a campaign's summary or a sweep point."""
+    by_feed = _dict(obj.get("by_feed"))
+    if len(by_feed) > 1:
+        return {mode: _dict(f).get(key) for mode, f in by_feed.items()}
+    return {"": obj.get(key)}
 
 
 def _sweep(summary: dict) -> str:
@@ -349,7 +346,7 @@ def _sweep(summary: dict) -> str:
     if not points:
         return NONE
     name, nominal = str(sw.get("parameter", "threshold")), _float(sw.get("nominal"))
-    latencies = [exit_latency_by_feed(p) for p in points]
+    latencies = [per_feed(p, "exit_latency_mm") for p in points]
     columns = sorted({mode for lat in latencies for mode in lat})  # "": every run, pooled
     past = "the tip past the exit at the setting's first breakthrough event, p50 / p99 (mm; runs)"
     table = _table(
