@@ -9,6 +9,7 @@ the Ornstein-Uhlenbeck field.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -212,6 +213,58 @@ def test_builtin_stops_before_the_full_diameter_is_through(name, limit):
     assert abs(res.energy_residual()) < 1e-4
 
 
+def _at_step(name: str, dt: float):
+    """A built-in at integration step dt; the scenario's own check is passed by, so that the
+    must-differ below can take a step it refuses."""
+    sc = load_scenario(name)
+    return simulate(dataclasses.replace(sc, sim=dataclasses.replace(sc.sim, dt=dt)))
+
+
+def _event_difference(a, b) -> float:
+    """The largest difference (mm) between two runs' plunges and events' depths past their
+    transitions; infinite when they detect differently."""
+    da, db = a.metrics["drilling"], b.metrics["drilling"]
+    pa = [t["path_mm"] for t in da["transitions"]]
+    pb = [t["path_mm"] for t in db["transitions"]]
+    same = [x is None for x in pa] == [x is None for x in pb]
+    if not same or da["false_events"] != db["false_events"]:
+        return math.inf
+    paired = [(x, y) for x, y in zip(pa, pb, strict=True) if x is not None]
+    return max(abs(x - y) for x, y in [(da["plunge_mm"], db["plunge_mm"]), *paired])
+
+
+def _trace_difference(a, ref) -> float:
+    """The worse of the phase current's and the torque estimate's RMS difference from ref,
+    over the drilling before the stop, relative to ref's swing (its standard deviation)."""
+    n = min(len(a["t"]), len(ref["t"]))
+    before = ref["t"][:n] < ref.metrics["drilling"]["stop_t"] - 0.01
+    worst = 0.0
+    for col in ("i_a", "T_hat"):
+        x, y = a[col][:n][before], ref[col][:n][before]
+        worst = max(worst, float(np.sqrt(np.mean((x - y) ** 2)) / np.std(y)))
+    return worst
+
+
+@pytest.mark.parametrize("name", ["femur-human-robot", "femur-human-hand"])
+def test_drilling_at_the_5_us_step_matches_a_1_us_step(name):
+    """The drilling built-ins' 5 us step (L/R/19) against the same run at 1 us: the same
+    detections, the plunge and every event within 0.001 mm (measured 0.0001 mm at seed 0; an
+    event's depth moves in steps of one control sample, 0.00005 mm at 1 mm/s), and the current
+    and the torque estimate within 5e-4 of their swing (measured 1.3-1.6e-4; README, "The
+    drilling step")."""
+    assert load_scenario(name).sim.dt == 5e-6
+    coarse, fine = _at_step(name, 5e-6), _at_step(name, 1e-6)
+    assert _event_difference(coarse, fine) <= 1e-3
+    assert _trace_difference(coarse, fine) <= 5e-4
+
+
+def test_the_drilling_step_comparison_can_fail():
+    """Must-differ: the same comparison sees a 50 us step (the control period, refused by the
+    L/R/10 rule): the current 1.2e-2 of its swing from 1 us (the events only 0.0007 mm)."""
+    coarse, fine = _at_step("femur-human-robot", 5e-5), _at_step("femur-human-robot", 1e-6)
+    assert _trace_difference(coarse, fine) > 5e-4
+
+
 def test_soft_tissue_only_gives_no_event():
     res = simulate(load_scenario("soft-only"))
     assert res.events == []
@@ -257,6 +310,8 @@ def test_the_kernel_detector_matches_the_offline_one_sample_by_sample(name, t_en
         (["detector.signal=thrust"], "sensors.thrust_hz"),
         (["feed.mode=hand", "stop.action=retract"], "only a robot retracts"),
         (["layer.2.material=granite"], "layer"),
+        # switching PWM needs a step of 1/(20 pwm_hz), 2.5 us at 20 kHz, not the built-in's 5 us
+        (['drive.pwm="switching"'], "allowed: dt <= 1/(20 pwm_hz) = 2.5e-06 s"),
     ],
 )
 def test_drilling_settings_that_cannot_work_are_refused(sets, words):

@@ -218,7 +218,7 @@ def test_paper_figures_at_the_default_step_match_a_1_us_step(name, angle):
 
 
 def test_the_step_comparison_can_fail():
-    """Must-differ: the same comparison sees a step of 125 us (near its L/R/20 limit), both
+    """Must-differ: the same comparison sees a step of 125 us (L/R/24 for this motor), both
     runs with the control sampled at 8 kHz (so only the step differs: the overshoot moves by
     0.05 %)."""
     sets = ["drive.control_hz=8000"]

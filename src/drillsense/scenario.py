@@ -47,8 +47,8 @@ class SimParams:
     dt: float = param(
         5e-5,
         "s",
-        "integration step (second order; at most L/R/20; the control period at 20 kHz keeps "
-        "the paper's figures within 0.02 % of a 1 us step)",
+        "integration step (second order; at most L/R/10; 50 us keeps the paper's figures "
+        "within 0.02 % of a 1 us step, 5 us the drilling scenarios' events within 0.001 mm)",
         positive,
     )
     log_dt: float = param(1e-3, "s", "log step (a multiple of dt)", positive)
@@ -276,11 +276,11 @@ def validate(sc: Scenario, origin: str) -> None:
             f"{len(sc.tissue.kind)}; expected the same number"
         )
     m, d, s = sc.motor, sc.drive, sc.sim
-    limit = m.tau_e / 20.0
+    limit = m.tau_e / 10.0
     if s.dt > limit:
         raise ScenarioError(
             f"{origin}: sim.dt = {s.dt:g} s is too large for the electrical time constant "
-            f"L/R = {m.tau_e * 1e3:.3g} ms; allowed: dt <= L/R/20 = {limit:.3g} s"
+            f"L/R = {m.tau_e * 1e3:.3g} ms; allowed: dt <= L/R/10 = {limit:.3g} s"
         )
     if d.pwm == "switching" and s.dt > 1.0 / (20.0 * d.pwm_hz):
         raise ScenarioError(
