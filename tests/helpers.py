@@ -7,9 +7,10 @@ STEP = ["sim.t_end=2.0", "load.t=[0.0, 0.2, 0.2]", "load.value=[0.0, 0.0, 1.5]",
         "tissue.kind=[]"]  # fmt: skip
 
 
-def nrms(a, b):
-    """RMS of a - b over the RMS of b."""
-    return np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(b**2))
+def nrms(a, b, centred: bool = False):
+    """RMS of a - b over the RMS of b (``centred``: over b's swing, its standard deviation)."""
+    scale = b - np.mean(b) if centred else b
+    return np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(scale**2))
 
 
 def cortex(sigma: float, t_end: float, seed: int = 0):

@@ -23,6 +23,7 @@ from drillsense.io.toml_text import load_scenario
 from drillsense.simulation import simulate
 
 from .conftest import cli
+from .helpers import nrms
 
 BIT = BitParams()
 R, TIP = BIT.radius, BIT.tip_length
@@ -238,11 +239,8 @@ def _trace_difference(a, ref) -> float:
     over the drilling before the stop, relative to ref's swing (its standard deviation)."""
     n = min(len(a["t"]), len(ref["t"]))
     before = ref["t"][:n] < ref.metrics["drilling"]["stop_t"] - 0.01
-    worst = 0.0
-    for col in ("i_a", "T_hat"):
-        x, y = a[col][:n][before], ref[col][:n][before]
-        worst = max(worst, float(np.sqrt(np.mean((x - y) ** 2)) / np.std(y)))
-    return worst
+    return max(float(nrms(a[c][:n][before], ref[c][:n][before], centred=True))
+               for c in ("i_a", "T_hat"))  # fmt: skip
 
 
 @pytest.mark.parametrize("name", ["femur-human-robot", "femur-human-hand"])

@@ -178,7 +178,8 @@ def _check_sweep(sweep: Any) -> None:
     if sweep is None:
         return
     ok = isinstance(sweep, dict) and set(sweep) <= {"parameter", "values"}
-    if not ok or sweep.get("parameter", "drift") not in SWEEP_PARAMETERS:
+    parameter = sweep.get("parameter", "drift") if ok else None
+    if parameter not in SWEEP_PARAMETERS:
         raise SpecError(f"campaign: sweep = {sweep!r}; expected a table with parameter one "
                         f"of {', '.join(SWEEP_PARAMETERS)} and values, numbers > 0")  # fmt: skip
     values = sweep.get("values", [1.0])
@@ -189,7 +190,6 @@ def _check_sweep(sweep: Any) -> None:
     ):
         raise SpecError(f"campaign: sweep.values = {values!r}; expected a non-empty list of "
                         "numbers > 0")  # fmt: skip
-    parameter = sweep.get("parameter", "drift")
     allowed = next(f for f in dataclasses.fields(DetectorParams) if f.name == parameter)
     for v in values:  # each value as the scenario's loader would check the field
         if why := allowed.metadata["check"](v):
