@@ -25,6 +25,7 @@ CASES = [
     ("femur-human-force", []),
     ("femur-human-hand", []),
     ("femur-human-hand", ["stop.action=none"]),
+    ("femur-human-hand", ["sensors.depth_hz=1000"]),  # a depth gauge reads the hand's lunge
     ("soft-only", []),
 ]
 

@@ -22,7 +22,7 @@ from drillsense.drilling.materials import MATERIALS
 from drillsense.io.toml_text import load_scenario
 from drillsense.simulation import simulate
 
-from .conftest import cli
+from .conftest import assert_run_refused
 from .helpers import nrms
 
 BIT = BitParams()
@@ -313,10 +313,4 @@ def test_the_kernel_detector_matches_the_offline_one_sample_by_sample(name, t_en
     ],
 )
 def test_drilling_settings_that_cannot_work_are_refused(sets, words):
-    args = ["run", "femur-human-robot", "--no-figure"]
-    for s in sets:
-        args += ["--set", s]
-    r = cli(*args)
-    assert r.returncode == 2
-    assert words in r.stderr and "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    assert_run_refused("femur-human-robot", sets, words)

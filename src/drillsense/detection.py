@@ -47,6 +47,17 @@ to a baseline that averages over ``baseline_tau_s`` (about 2-2.5 standard deviat
 for the default 10 %); ``alarm_s`` as short as the noise allows. A smaller drift stops
 earlier and stops falsely more often.
 
+**A depth gauge** (``exit = "feed"``, or ``auto`` under a hand with ``sensors.depth_hz`` > 0)
+reads the last cortex's exit from the feed instead of the torque: under a held push the feed
+rate runs away as the far cortex gives way (the thrust it needs falls with the bone left under
+the tip), while the bone's own variation moves it by tens of percent. The rate is the gauge's
+mean depth over a window of ``lunge_window_s`` less the window's before, over the window; its
+level in the last cortex is their running mean, from ``hold_s`` after the cortex's entry event
+and then over ``baseline_tau_s``, following a window's rate only while it stays below half the
+lunge (so that the exit's own rise does not raise the level it is measured against). A
+window's rate beyond ``lunge`` times the level is the breakthrough; the torque still counts
+the layers, and in the last cortex its drop and surge are no exit.
+
 It is causal by construction: the decision at sample t uses only samples up to t. The same
 compiled step runs inside the simulation kernel and over a recorded log
 (:func:`detect_offline`).
@@ -66,6 +77,7 @@ EVENT_KINDS = ("none", "enter_cortical", "enter_cancellous", "breakthrough")
 SIGNALS = ("torque", "friction", "thrust")
 KINDS = ("level", "cusum")
 RISES = ("auto", "breakthrough", "ignore")
+EXITS = ("auto", "torque", "feed")
 
 SIGNAL_TORQUE, SIGNAL_FRICTION, SIGNAL_THRUST = range(3)
 KIND_LEVEL, KIND_CUSUM = range(2)
@@ -74,10 +86,14 @@ KIND_LEVEL, KIND_CUSUM = range(2)
 P_THRESHOLD, P_HOLD, P_ALPHA, P_CORTICES, P_ARM, P_SIGNAL = range(6)
 P_KIND, P_DRIFT, P_ALARM, P_FLOOR, P_DT, P_RISE, P_SURGE, P_SPREAD, P_SPREAD_AFTER = range(6, 15)
 P_CANAL = 15
-P_SIZE = 16
+P_EXIT_FEED, P_LUNGE, P_LUNGE_WINDOW, P_LUNGE_N, P_LUNGE_BETA = range(16, 21)
+P_SIZE = 21
 (S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED, S_UP, S_DOWN, S_IN_CORTEX, S_DONE,
  S_DIR, S_N, S_MEAN, S_MEAN2, S_AN, S_A1, S_A2, S_BN, S_B1, S_B2, S_WINDOW) = range(19)  # fmt: skip
-S_SIZE = 19
+# the depth gauge's feed rate: the window's sum and count, the last window's mean (and whether
+# there is one), the rate's level, its windows counted, when the last cortex was entered
+(S_G_SUM, S_G_N, S_G_PREV, S_G_HAVE, S_G_LEVEL, S_G_LN, S_G_IN) = range(19, 26)  # fmt: skip
+S_SIZE = 26
 
 
 @dataclass(frozen=True)
@@ -146,11 +162,32 @@ class DetectorParams:
         2, "-", "cortices on the path (bicortical: 2); the last exit is breakthrough", positive_int
     )
     arm_s: float = param(0.0, "s", "no event before this time (start-up)", nonnegative)
+    exit: str = param(
+        "auto", "-",
+        "cusum: the last cortex's exit read from the torque, or from the feed rate of a depth "
+        "gauge (feed: a hand's lunge); auto: feed under feed.mode = hand with "
+        "sensors.depth_hz > 0, else torque", one_of(*EXITS),
+    )  # fmt: skip
+    lunge: float = param(
+        4.0, "-", "exit = feed: the feed rate, over its level in the last cortex, that is its "
+        "exit", between(1.01, 1e6),
+    )  # fmt: skip
+    lunge_window_s: float = param(
+        0.005, "s", "exit = feed: the window the gauge's depth is averaged over for the feed rate",
+        positive,
+    )  # fmt: skip
+
+    def feed_exit(self, hand: bool, gauge: bool) -> bool:
+        """Whether the last cortex's exit is read from a depth gauge's feed rate."""
+        return self.kind == "cusum" and (
+            self.exit == "feed" or (self.exit == "auto" and hand and gauge)
+        )
 
 
-def pack(dp, d: DetectorParams, h: float, hand: bool = False) -> None:
+def pack(dp, d: DetectorParams, h: float, hand: bool = False, gauge: bool = False) -> None:
     """Write the detector's parameters into the kernel's block ``dp`` for sample period h
-    (``hand``: the feed is a hand's, for ``rise = "auto"``)."""
+    (``hand``: the feed is a hand's, for ``rise = "auto"``; ``gauge``: a depth gauge is
+    fitted, for ``exit = "auto"``)."""
     dp[P_THRESHOLD] = d.threshold
     dp[P_HOLD] = d.hold_s
     dp[P_ALPHA] = 1.0 - math.exp(-h / d.baseline_tau_s)
@@ -163,6 +200,10 @@ def pack(dp, d: DetectorParams, h: float, hand: bool = False) -> None:
     dp[P_SURGE] = d.surge
     dp[P_SPREAD], dp[P_SPREAD_AFTER] = d.spread, d.spread_after_s
     dp[P_CANAL] = d.canal_drift
+    dp[P_EXIT_FEED] = d.feed_exit(hand, gauge)
+    dp[P_LUNGE], dp[P_LUNGE_WINDOW] = d.lunge, d.lunge_window_s
+    dp[P_LUNGE_N] = max(1, round(d.lunge_window_s / h))
+    dp[P_LUNGE_BETA] = 1.0 - math.exp(-d.lunge_window_s / d.baseline_tau_s)
 
 
 def init_state(block) -> None:
@@ -223,7 +264,8 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
         ds[S_HOLD_UNTIL] = t  # moving back the other way: a new transition, watch it
     dt = dp[P_DT]
     last = ds[S_N_CORTEX] >= dp[P_CORTICES]
-    surge = last and ds[S_IN_CORTEX] != 0.0 and dp[P_RISE] != 0.0
+    gauged = last and dp[P_EXIT_FEED] != 0.0  # the depth gauge reads this cortex's exit
+    surge = last and ds[S_IN_CORTEX] != 0.0 and dp[P_RISE] != 0.0 and not gauged
     ds[S_UP] = max(0.0, ds[S_UP] + (d - (dp[P_SURGE] if surge else k)) * dt)
     # out of a cortex that is not the last the drop is into the canal, 90-95 % deep: a wider
     # band ignores the cortex's own dips, and this entry's latency does not set the plunge
@@ -238,6 +280,9 @@ def _cusum_step(dp, ds, t: float, x: float) -> int:
         if ds[S_DOWN] > dp[P_ALARM]:  # out of a cortex a drop is no transition: the new level
             ds[S_BASE] = x
             ds[S_DOWN] = 0.0
+    elif gauged:
+        ds[S_UP] = min(ds[S_UP], dp[P_ALARM])  # the torque's rises and drops: no exit here
+        ds[S_DOWN] = min(ds[S_DOWN], dp[P_ALARM])
     else:
         down = ds[S_DOWN] > dp[P_ALARM]
         # under a hand's push the feed surges as the far cortex gives way: a rise is its exit
@@ -299,13 +344,49 @@ def _commit(ds) -> None:
 
 
 @njit(cache=True, inline="always")
-def watch(dp, ds, t: float, t_hat: float, b_hat: float, thrust: float, ev, n_ev: int):
-    """One detector sample on the signal it watches; an event goes into row ``n_ev`` of
-    ``ev`` (time, code, value) while there is room; every event is counted. Returns the new
-    event count and the code."""
+def lunge_step(dp, ds, t: float, depth: float) -> int:
+    """The depth gauge's sample ``depth`` (m) at time t: in the last cortex, a window's feed
+    rate beyond ``lunge`` times its level is the breakthrough (code 3; the module's
+    docstring)."""
+    if ds[S_DONE] != 0.0 or ds[S_IN_CORTEX] == 0.0 or ds[S_N_CORTEX] < dp[P_CORTICES]:
+        return 0
+    if ds[S_G_IN] == 0.0:
+        ds[S_G_IN] = t if t > 0.0 else 1e-300  # the last cortex's entry: 0 means not yet
+    if not math.isfinite(depth):
+        return 0
+    ds[S_G_SUM] += depth
+    ds[S_G_N] += 1.0
+    if ds[S_G_N] < dp[P_LUNGE_N]:
+        return 0
+    mean = ds[S_G_SUM] / ds[S_G_N]
+    ds[S_G_SUM] = ds[S_G_N] = 0.0
+    prev, had = ds[S_G_PREV], ds[S_G_HAVE]
+    ds[S_G_PREV], ds[S_G_HAVE] = mean, 1.0
+    if had == 0.0 or t < ds[S_G_IN] + dp[P_HOLD]:
+        return 0  # the canal's lunge into this cortex is still settling
+    rate = (mean - prev) / dp[P_LUNGE_WINDOW]
+    level, n = ds[S_G_LEVEL], ds[S_G_LN]
+    if n > 0.0 and level > 0.0 and rate > dp[P_LUNGE] * level:
+        ds[S_DONE] = 1.0
+        return 3
+    if n == 0.0 or rate < 0.5 * dp[P_LUNGE] * level:
+        # a running mean until it spans baseline_tau_s, then an exponential average
+        ds[S_G_LEVEL] = level + (rate - level) * max(1.0 / (n + 1.0), dp[P_LUNGE_BETA])
+        ds[S_G_LN] = n + 1.0
+    return 0
+
+
+@njit(cache=True, inline="always")
+def watch(dp, ds, t: float, t_hat: float, b_hat: float, thrust: float, depth: float, ev,
+          n_ev: int):  # fmt: skip
+    """One detector sample on the signal it watches (and on the depth gauge's reading, with
+    the feed's exit); an event goes into row ``n_ev`` of ``ev`` (time, code, value) while
+    there is room; every event is counted. Returns the new event count and the code."""
     signal = dp[P_SIGNAL]
     x = t_hat if signal == SIGNAL_TORQUE else (b_hat if signal == SIGNAL_FRICTION else thrust)
     code = step(dp, ds, t, x)
+    if code == 0 and dp[P_EXIT_FEED] != 0.0:
+        code = lunge_step(dp, ds, t, depth)
     if code != 0:
         if n_ev < ev.shape[0]:
             ev[n_ev, 0] = t
@@ -316,12 +397,14 @@ def watch(dp, ds, t: float, t_hat: float, b_hat: float, thrust: float, ev, n_ev:
 
 
 @njit(cache=True)
-def _run(dp, t, x):
+def _run(dp, t, x, depth):
     ds = np.zeros(S_SIZE)
     out = np.zeros((len(t), 3))
     n = 0
     for k in range(len(t)):
         code = step(dp, ds, t[k], x[k])
+        if code == 0 and dp[P_EXIT_FEED] != 0.0:
+            code = lunge_step(dp, ds, t[k], depth[k])
         if code != 0:
             out[n, 0], out[n, 1], out[n, 2] = t[k], code, x[k]
             n += 1
@@ -329,16 +412,25 @@ def _run(dp, t, x):
 
 
 def detect_offline(
-    t: np.ndarray, x: np.ndarray, params: DetectorParams, hand: bool = False
+    t: np.ndarray,
+    x: np.ndarray,
+    params: DetectorParams,
+    hand: bool = False,
+    depth: np.ndarray | None = None,
 ) -> list[dict]:
     """Run the detector over a recorded estimate x(t) sample by sample (uniform t); ``hand``:
-    the drill was fed by hand (``rise = "auto"`` then reads a surge as the breakthrough)."""
+    the drill was fed by hand (``rise = "auto"`` then reads a surge as the breakthrough);
+    ``depth``: a depth gauge's readings (m) at the same samples (``exit = "auto"`` then reads
+    a hand's exit from its feed rate)."""
     t = np.ascontiguousarray(t, float)
     x = np.ascontiguousarray(x, float)
     h = float(t[1] - t[0]) if len(t) > 1 else 1.0
     dp = np.zeros(P_SIZE)
-    pack(dp, params, h, hand)
-    return events_from_array(_run(dp, t, x))
+    pack(dp, params, h, hand, depth is not None)
+    if dp[P_EXIT_FEED] != 0.0 and depth is None:
+        raise ValueError('exit = "feed" needs the depth gauge\'s readings (depth)')
+    gauge = np.full(len(t), np.nan) if depth is None else np.ascontiguousarray(depth, float)
+    return events_from_array(_run(dp, t, x, gauge))
 
 
 def events_from_array(ev: np.ndarray) -> list[dict]:

@@ -343,6 +343,11 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
     omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
     op, os_ = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
     pack_observer(sc, op, os_, h, omega0)
+    if sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0):
+        raise DrillsenseError(
+            "export-c: the depth gauge's exit (detector.exit, with sensors.depth_hz > 0 under a "
+            'hand) is not exported; export with detector.exit = "torque"'
+        )
     dp = np.zeros(detection.P_SIZE)
     detection.pack(dp, sc.detector, h, sc.feed.mode == "hand")
     real = "float" if float32 else "double"

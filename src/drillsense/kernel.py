@@ -140,11 +140,12 @@ def _load(s):
 
 @njit(cache=True, inline="always")
 def _drill(fp, fs, sp, layers, field, t, w, theta_m, inv_ratio, h, sample) -> float:
-    """The feed over a control period and the bit's load; the force sensor's reading. Returns
-    the load at the motor, held until the next sample."""
+    """The feed over a control period and the bit's load; the force sensor's and the depth
+    gauge's readings. Returns the load at the motor, held until the next sample."""
     feed.step(fp, fs, layers, field, t, w * inv_ratio, theta_m * inv_ratio, h)
     fs[feed.S_THRUST_MEAS] = sensors.measure_thrust(sp, fs[feed.S_THRUST], fs[feed.S_THRUST_MEAS],
                                                     sample)  # fmt: skip
+    fs[feed.S_DEPTH_MEAS] = sensors.measure_depth(sp, fs[feed.S_Z], fs[feed.S_DEPTH_MEAS], sample)
     return fs[feed.S_T_MOTOR]
 
 
@@ -187,8 +188,8 @@ def _command(dp, fp, fs, drilling, integ, w, hc, t):
 @njit(cache=True, inline="always")
 def _watch(detp, det_state, fp, fs, t, t_hat, b_hat, ev, n_ev) -> int:
     """The detector's sample; its breakthrough event schedules the drill's stop."""
-    n_ev, code = detection.watch(detp, det_state, t, t_hat, b_hat, fs[feed.S_THRUST_MEAS], ev,
-                                 n_ev)  # fmt: skip
+    n_ev, code = detection.watch(detp, det_state, t, t_hat, b_hat, fs[feed.S_THRUST_MEAS],
+                                 fs[feed.S_DEPTH_MEAS], ev, n_ev)  # fmt: skip
     if code != 0:
         feed.on_event(fp, fs, t, code)
     return n_ev

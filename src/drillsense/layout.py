@@ -112,7 +112,8 @@ def pack(sc) -> KernelInputs:
     inverter.pack(param_block(p, "inverter"), d)
     sensors.pack(param_block(p, "sensors"), sc.sensors, m.pole_pairs, sim.seed,
                  1.0 / sc.control_dt)  # fmt: skip
-    detection.pack(param_block(p, "detector"), sc.detector, sc.control_dt, sc.feed.mode == "hand")
+    detection.pack(param_block(p, "detector"), sc.detector, sc.control_dt, sc.feed.mode == "hand",
+                   sc.sensors.depth_hz > 0)  # fmt: skip
 
     s = np.full(N_S, np.nan)
     state_block(s, "run")[:] = 0.0

@@ -1,4 +1,5 @@
-"""Sensors: what the observers see. Phase-current noise, a quantised rotor angle.
+"""Sensors: what the observers see. Phase-current noise, a quantised rotor angle; optionally
+an axial force sensor and a depth gauge (the detector's, not the observers').
 
 Every random draw comes from ``sim.seed`` through a counter-based generator (splitmix64 of
 seed and sample index), so a run gives the same noise whatever its chunking or thread, and the
@@ -24,8 +25,10 @@ POSITIONS = ("encoder", "hall")
 # from the seed and the sample index)
 P_CURRENT_NOISE, P_ANGLE_STEP, P_SEED, P_ADC_LSB, P_ADC_RANGE = range(5)
 P_THRUST_NOISE, P_THRUST_EVERY, P_THRUST_SEED, P_THRUST_BETA = range(5, 9)
-P_SIZE = 9
+P_DEPTH_EVERY, P_DEPTH_STEP, P_DEPTH_NOISE, P_DEPTH_SEED = range(9, 13)
+P_SIZE = 13
 STREAM_THRUST = 1  # the force sensor's noise draws
+STREAM_DEPTH = 3  # the depth gauge's noise draws
 
 
 @dataclass(frozen=True)
@@ -66,6 +69,18 @@ class SensorsParams:
         10.0, "Hz", "the force reading's first-order low-pass (it removes the flutes' ripple)",
         positive,
     )  # fmt: skip
+    depth_hz: float = param(
+        0.0, "Hz",
+        "a depth gauge's sample rate (0: none): the bit's travel into the bone, as a "
+        "depth-measuring sleeve's linear encoder reads it", nonnegative,
+    )  # fmt: skip
+    depth_step_um: float = param(
+        1.0, "um", "the depth gauge's resolution: it reads the steps passed (0: exact)",
+        nonnegative,
+    )  # fmt: skip
+    depth_noise_um: float = param(
+        0.0, "um", "the depth gauge's noise std (with depth_hz > 0)", nonnegative
+    )
 
     def counts(self, pole_pairs: int) -> int:
         """Angle quantisation steps per mechanical revolution (0: none)."""
@@ -96,6 +111,9 @@ def pack(block, s: SensorsParams, pole_pairs: int, seed: int, control_hz: float)
         if s.thrust_hz > 0
         else 0.0
     )
+    block[P_DEPTH_EVERY] = max(1, round(control_hz / s.depth_hz)) if s.depth_hz > 0 else 0
+    block[P_DEPTH_STEP], block[P_DEPTH_NOISE] = 1e-6 * s.depth_step_um, 1e-6 * s.depth_noise_um
+    block[P_DEPTH_SEED] = stream_seed(seed, STREAM_DEPTH)
 
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -169,6 +187,20 @@ def measure_thrust(sp, thrust: float, held: float, sample: int) -> float:
     if sample == 0:  # the first reading: the filter starts there
         return raw
     return held + sp[P_THRUST_BETA] * (raw - held)
+
+
+@njit(cache=True, inline="always")
+def measure_depth(sp, z: float, held: float, sample: int) -> float:
+    """The depth gauge's reading (m) of the tip's depth z at control sample ``sample``: a new
+    sample every P_DEPTH_EVERY control samples, with its noise, in whole steps (an encoder's
+    count), held between them (NaN with no gauge)."""
+    every = int(sp[P_DEPTH_EVERY])
+    if every == 0:
+        return math.nan
+    if sample % every != 0:
+        return held
+    x = z + sp[P_DEPTH_NOISE] * normal(int(sp[P_DEPTH_SEED]), sample // every)
+    return quantise(x, sp[P_DEPTH_STEP])
 
 
 @njit(cache=True, inline="always")

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from . import detection, drive
-from .errors import DrillsenseError
+from .errors import DrillsenseError, ScenarioError
 from .logformat import hall_code, hall_table
 from .motor import electrical_torque, emf_shapes
 from .observers import dispatch, estimates
@@ -40,7 +40,7 @@ def _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, the
     T_e = electrical_torque(k_e, fa, fb, fc, i_a, i_b, i_c)
     # the observers are the same for any angle's origin: they start at theta_ref
     t_hat, b_hat = dispatch.observe(op, os, T_e, theta_m - theta_ref, h)
-    n_ev, code = detection.watch(dp, ds, t, t_hat, b_hat, math.nan, ev, n_ev)
+    n_ev, code = detection.watch(dp, ds, t, t_hat, b_hat, math.nan, math.nan, ev, n_ev)
     return T_e, t_hat, b_hat, os[estimates.S_OMEGA_F], n_ev, code
 
 
@@ -98,6 +98,11 @@ class StreamingObserver:
         # first speed is omega0 (drillsense's own runs start at 0 and keep the kernel's start)
         if theta0 != 0.0:
             self._os[estimates.S_THETA_PREV] = -omega0 * self.h
+        if sc.detector.exit == "feed":
+            raise ScenarioError(
+                f'{sc.name}: detector.exit = "feed" is not allowed here; expected "torque" or '
+                '"auto" (a recorded log and the streaming observer carry no depth gauge)'
+            )
         self._dp, self._ds = np.zeros(detection.P_SIZE), np.zeros(detection.S_SIZE)
         detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand")
         detection.init_state(self._ds)

@@ -74,9 +74,19 @@ def detector_of(trace: dict) -> DetectorParams:
     absent) had the canal's band at the drift: it is re-scored with that rule, as its own
     detector ran, not with the newer default."""
     d = json.loads(trace["trace:detector"])
+    d.pop("gauge_step_m", None)
     if "canal_drift" not in d:
         d["canal_drift"] = min(d.get("drift", DetectorParams.drift), 0.99)
     return DetectorParams(**d)
+
+
+def gauge_of(trace: dict, depth: np.ndarray) -> np.ndarray | None:
+    """The depth gauge's readings of a run that read its exit from one: the stored tip's depth
+    at the log step in the gauge's steps (its noise, if any, is not stored)."""
+    step = json.loads(trace["trace:detector"]).get("gauge_step_m")
+    if step is None:
+        return None
+    return np.floor(depth / step) * step if step > 0 else depth
 
 
 def _score(trace: dict, params: DetectorParams) -> Score:
@@ -85,7 +95,7 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     depth = np.frombuffer(trace["trace:depth"], np.float32).astype(float)
     t = trace["trace:dt"] * np.arange(len(x))
     truth = [tuple(z) for z in json.loads(trace["trace:truth"])]
-    events = detect_offline(t, x, params, bool(trace["trace:hand"]))
+    events = detect_offline(t, x, params, bool(trace["trace:hand"]), gauge_of(trace, depth))
     stop_t = trace["trace:stop_t"]
     if stop_t is not None:  # after the recorded stop the drill was braking: not scorable
         events = [ev for ev in events if ev["t"] <= stop_t + LATE_S]

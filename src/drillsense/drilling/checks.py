@@ -23,6 +23,9 @@ def check(sc, origin: str) -> None:
                 'detector.signal = "thrust" with feed.mode = "none"',
                 "a feed: the thrust comes from the bit in the layers",
             )
+        if sc.detector.exit == "feed":
+            _refuse(origin, 'detector.exit = "feed" with feed.mode = "none"',
+                    'a hand\'s feed (the gauge reads its lunge), or "auto"')  # fmt: skip
         _path(sc, origin)  # the bone's field is built from feed.start_mm even with no feed
         return
     if not layers:
@@ -62,12 +65,26 @@ def check(sc, origin: str) -> None:
             "sensors.thrust_hz > 0 (a force sensor)",
         )
     control_hz = 1.0 / sc.control_dt
-    if s.thrust_hz > control_hz * (1 + 1e-9):
-        _refuse(
-            origin,
-            f"sensors.thrust_hz = {s.thrust_hz:g}",
-            f"at most the control rate, {control_hz:g} Hz",
-        )
+    for name, hz in (("thrust_hz", s.thrust_hz), ("depth_hz", s.depth_hz)):
+        if hz > control_hz * (1 + 1e-9):
+            _refuse(origin, f"sensors.{name} = {hz:g}",
+                    f"at most the control rate, {control_hz:g} Hz")  # fmt: skip
+    _gauge(sc, origin)
+
+
+def _gauge(sc, origin: str) -> None:
+    """The depth gauge's exit: a gauge to read, a hand's lunge to read, samples to average."""
+    d, s = sc.detector, sc.sensors
+    if d.exit == "feed" and s.depth_hz <= 0:
+        _refuse(origin, 'detector.exit = "feed" with sensors.depth_hz = 0',
+                "sensors.depth_hz > 0 (a depth gauge)")  # fmt: skip
+    if d.exit == "feed" and sc.feed.mode == "robot":
+        _refuse(origin, 'detector.exit = "feed" with feed.mode = "robot"',
+                '"torque" or "auto" (a robot\'s feed is its own: no lunge to read)')  # fmt: skip
+    if d.feed_exit(sc.feed.mode == "hand", s.depth_hz > 0) and d.lunge_window_s * s.depth_hz < 2:
+        _refuse(origin, f"detector.lunge_window_s = {d.lunge_window_s:g} with sensors.depth_hz = "
+                f"{s.depth_hz:g}",
+                f"at least two of the gauge's samples, >= {2 / s.depth_hz:g} s")  # fmt: skip
 
 
 def _path(sc, origin: str) -> None:

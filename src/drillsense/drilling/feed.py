@@ -76,10 +76,11 @@ class FeedParams:
  P_A, P_FAR_TOP, P_FAR_EXIT, P_STOP_ACTION, P_STOP_DELAY, P_RETRACT,
  P_RUN_AFTER, P_STOP_DEPTH) = range(27)  # fmt: skip
 P_SIZE = 27
-# S_THRUST_MEAS: the force sensor's last reading (held between its samples)
+# S_THRUST_MEAS, S_DEPTH_MEAS: the force sensor's and the depth gauge's last readings (held
+# between their samples)
 (S_Z, S_V, S_XS, S_VS, S_T_BIT, S_THRUST, S_T_MOTOR, S_STOP_AT, S_PERCEIVED_AT, S_PEAK,
- S_Z_MAX, S_THRUST_MEAS) = range(12)  # fmt: skip
-S_SIZE = 12
+ S_Z_MAX, S_THRUST_MEAS, S_DEPTH_MEAS) = range(13)  # fmt: skip
+S_SIZE = 13
 NEVER = 1e300
 
 
