@@ -33,16 +33,17 @@ def test_the_gauge_reads_whole_steps_every_so_many_samples_and_holds_between():
     assert abs(np.mean(draws - 0.01)) < 0.1e-6
 
 
-def _bicortical(t_lunge: float, v_after: float, wobble: float = 0.0):
+def _bicortical(t_lunge: float, v_after: float, wobble: float = 0.0, stall=(0.0, 0.0)):
     """A torque record of two cortices and the canal between (as the canal band's test), the
     far cortex from 15 s, its torque dropping to soft tissue at 25 s; and a gauge's depth
-    (m) at 1 mm/s, varying by ``wobble`` (relative, 1 s period), that runs at ``v_after``
-    from ``t_lunge`` on."""
+    (m) at 1 mm/s, varying by ``wobble`` (relative, 1 s period), still over ``stall`` (from,
+    to), that runs at ``v_after`` from ``t_lunge`` on."""
     t = np.round(np.arange(0.0, 27.0, 1e-3), 9)
     x = np.where(t < 0.5, 0.001, 0.02)
     x = np.where((t >= 10.0) & (t < 15.0), 0.001, x)
     x = np.where(t >= 25.0, 0.001, x)
     v = 1e-3 * (1.0 + wobble * np.sin(2.0 * np.pi * t))
+    v = np.where((t >= stall[0]) & (t < stall[1]), 0.0, v)
     v = np.where(t >= t_lunge, v_after, v)
     z = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * 1e-3)])
     return t, x, z
@@ -72,13 +73,26 @@ def test_a_lunge_past_four_times_the_feed_is_the_exit_within_two_windows():
 def test_a_feed_that_varies_by_forty_percent_is_no_lunge():
     """A feed of 1 mm/s +-40 % (a bone varying along the path): 0.6-1.4 mm/s, at most
     1.4 / 0.6 = 2.3 times any level within it, under the lunge of 4; the jump to 10 mm/s is
-    still seen within two windows. A lunge of 1.5 is crossed by the variation itself."""
+    still seen within two windows."""
     t, x, z = _bicortical(22.0, 10e-3, wobble=0.4)
     events = detect_offline(t, x, DetectorParams(), True, z)
     assert [e["kind"] for e in events][3:] == ["breakthrough"]
     assert 22.0 <= events[3]["t"] <= 22.0 + 0.010 + 1e-9
-    low = detect_offline(t, x, DetectorParams(lunge=1.5), True, z)
-    assert [e["kind"] for e in low][3:] == ["breakthrough"] and low[3]["t"] < 20.0
+
+
+@pytest.mark.parametrize(
+    "stall",
+    [(17.0, 19.0), (15.15, 15.5)],  # in the cortex; over the level's start (15.2-15.4 s)
+)
+def test_a_pause_of_the_hand_is_no_lunge_and_the_exit_is_still_seen(stall):
+    """The hand holds still: over 2 s in the cortex the rates near 0 lie below the level's
+    band (a factor sqrt(lunge) = 2) and, after hold_s of them, start the level again, whose
+    mean is then 0 and begun again until the hand moves; over the level's start alike. The
+    feed's return is no lunge, and the jump at 20 s is seen within two windows either way."""
+    t, x, z = _bicortical(20.0, 10e-3, stall=stall)
+    events = detect_offline(t, x, DetectorParams(), True, z)
+    assert [e["kind"] for e in events][3:] == ["breakthrough"]
+    assert 20.0 <= events[3]["t"] <= 20.0 + 0.010 + 1e-9
 
 
 def test_the_hand_with_a_gauge_stops_within_two_mm_and_the_torque_alone_differs():
@@ -100,6 +114,7 @@ def test_the_hand_with_a_gauge_stops_within_two_mm_and_the_torque_alone_differs(
         ([*GAUGE, "detector.lunge_window_s=0.001"], ">= 0.002 s"),
         (["sensors.depth_hz=30000"], "at most the control rate, 20000 Hz"),
         (["detector.lunge=1"], "detector.lunge"),
+        ([*GAUGE, "detector.exit=feed", "detector.kind=level"], 'detector.kind = "cusum"'),
     ],
 )
 def test_gauge_settings_that_cannot_work_are_refused(sets, words):
@@ -113,4 +128,5 @@ def test_the_c_export_and_the_streaming_observer_refuse_the_gauge_exit(tmp_path)
     with pytest.raises(DrillsenseError, match="depth gauge's exit"):
         export_c(load_scenario("femur-human-hand", GAUGE), tmp_path)
     with pytest.raises(ScenarioError, match="no depth gauge"):
-        StreamingObserver(load_scenario("femur-human-hand", [*GAUGE, "detector.exit=feed"]))
+        StreamingObserver(load_scenario("femur-human-hand", GAUGE))
+    StreamingObserver(load_scenario("femur-human-hand", [*GAUGE, "detector.exit=torque"]))

@@ -51,12 +51,19 @@ earlier and stops falsely more often.
 reads the last cortex's exit from the feed instead of the torque: under a held push the feed
 rate runs away as the far cortex gives way (the thrust it needs falls with the bone left under
 the tip), while the bone's own variation moves it by tens of percent. The rate is the gauge's
-mean depth over a window of ``lunge_window_s`` less the window's before, over the window; its
-level in the last cortex is their running mean, from ``hold_s`` after the cortex's entry event
-and then over ``baseline_tau_s``, following a window's rate only while it stays below half the
-lunge (so that the exit's own rise does not raise the level it is measured against). A
-window's rate beyond ``lunge`` times the level is the breakthrough; the torque still counts
-the layers, and in the last cortex its drop and surge are no exit.
+mean depth over a window of ``lunge_window_s`` (consecutive windows of detector samples, from
+the cortex's entry event) less the window's before, over the window. Its level in the last
+cortex: from ``hold_s`` after the entry event, the mean of every rate over the next ``hold_s``
+(begun again while it is not above ``lunge_floor_mm_s``: a hand that does not advance), then
+their exponential average over ``baseline_tau_s`` of the rates within a factor of
+``sqrt(lunge)`` of the level either way (halfway to the lunge, in ratio: neither the exit's own
+rise nor a pause moves the level the rise is measured against); rates below that band for
+``hold_s`` in a row (a pause, or a level taken while the hand still lunged) start the level
+again. A window's rate beyond ``lunge`` times the level is the breakthrough, read once the level
+has its start (0.4 s after the entry event, by default); the torque still counts the layers, and
+in the last cortex its drop and surge are no exit. So the gauge's exit needs the torque to have
+seen the last cortex's entry, and a gauge that stops reading (not modelled: the simulated one
+always reads) leaves the exit unseen.
 
 It is causal by construction: the decision at sample t uses only samples up to t. The same
 compiled step runs inside the simulation kernel and over a recorded log
@@ -86,14 +93,17 @@ KIND_LEVEL, KIND_CUSUM = range(2)
 P_THRESHOLD, P_HOLD, P_ALPHA, P_CORTICES, P_ARM, P_SIGNAL = range(6)
 P_KIND, P_DRIFT, P_ALARM, P_FLOOR, P_DT, P_RISE, P_SURGE, P_SPREAD, P_SPREAD_AFTER = range(6, 15)
 P_CANAL = 15
-P_EXIT_FEED, P_LUNGE, P_LUNGE_WINDOW, P_LUNGE_N, P_LUNGE_BETA = range(16, 21)
-P_SIZE = 21
+P_EXIT_FEED, P_LUNGE, P_LUNGE_WINDOW, P_LUNGE_N, P_LUNGE_BETA, P_LUNGE_BAND = range(16, 22)
+P_LUNGE_FLOOR = 22
+P_SIZE = 23
 (S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED, S_UP, S_DOWN, S_IN_CORTEX, S_DONE,
  S_DIR, S_N, S_MEAN, S_MEAN2, S_AN, S_A1, S_A2, S_BN, S_B1, S_B2, S_WINDOW) = range(19)  # fmt: skip
 # the depth gauge's feed rate: the window's sum and count, the last window's mean (and whether
-# there is one), the rate's level, its windows counted, when the last cortex was entered
-(S_G_SUM, S_G_N, S_G_PREV, S_G_HAVE, S_G_LEVEL, S_G_LN, S_G_IN) = range(19, 26)  # fmt: skip
-S_SIZE = 26
+# there is one), the rate's level, its windows counted, when the last cortex was entered, the
+# windows in a row below the level's band
+(S_G_SUM, S_G_N, S_G_PREV, S_G_HAVE, S_G_LEVEL, S_G_LN, S_G_IN,
+ S_G_LOW) = range(19, 27)  # fmt: skip
+S_SIZE = 27
 
 
 @dataclass(frozen=True)
@@ -176,6 +186,10 @@ class DetectorParams:
         0.005, "s", "exit = feed: the window the gauge's depth is averaged over for the feed rate",
         positive,
     )  # fmt: skip
+    lunge_floor_mm_s: float = param(
+        0.2, "mm/s", "exit = feed: the least feed level a lunge is measured against (a hand "
+        "slower than this is not advancing: the level starts again)", positive,
+    )  # fmt: skip
 
     def feed_exit(self, hand: bool, gauge: bool) -> bool:
         """Whether the last cortex's exit is read from a depth gauge's feed rate."""
@@ -204,6 +218,8 @@ def pack(dp, d: DetectorParams, h: float, hand: bool = False, gauge: bool = Fals
     dp[P_LUNGE], dp[P_LUNGE_WINDOW] = d.lunge, d.lunge_window_s
     dp[P_LUNGE_N] = max(1, round(d.lunge_window_s / h))
     dp[P_LUNGE_BETA] = 1.0 - math.exp(-d.lunge_window_s / d.baseline_tau_s)
+    dp[P_LUNGE_BAND] = math.sqrt(d.lunge)
+    dp[P_LUNGE_FLOOR] = 1e-3 * d.lunge_floor_mm_s
 
 
 def init_state(block) -> None:
@@ -366,13 +382,33 @@ def lunge_step(dp, ds, t: float, depth: float) -> int:
         return 0  # the canal's lunge into this cortex is still settling
     rate = (mean - prev) / dp[P_LUNGE_WINDOW]
     level, n = ds[S_G_LEVEL], ds[S_G_LN]
-    if n > 0.0 and level > 0.0 and rate > dp[P_LUNGE] * level:
+    settled = n * dp[P_LUNGE_WINDOW] >= dp[P_HOLD] * (1.0 - 1e-9)
+    if settled and rate > dp[P_LUNGE] * level:
         ds[S_DONE] = 1.0
         return 3
-    if n == 0.0 or rate < 0.5 * dp[P_LUNGE] * level:
-        # a running mean until it spans baseline_tau_s, then an exponential average
+    if not settled:
+        # the level's start: the mean of every rate over hold_s; a hand that did not advance
+        # over it (a level not above lunge_floor) starts again
+        level += (rate - level) / (n + 1.0)
+        n += 1.0
+        if n * dp[P_LUNGE_WINDOW] >= dp[P_HOLD] * (1.0 - 1e-9) and level <= dp[P_LUNGE_FLOOR]:
+            level = n = 0.0
+        ds[S_G_LEVEL], ds[S_G_LN] = level, n
+    elif level < rate * dp[P_LUNGE_BAND] and rate < dp[P_LUNGE_BAND] * level:
+        # then an exponential average over baseline_tau_s of the rates within sqrt(lunge) of
+        # it either way (halfway to the lunge, in ratio): the exit's own rise and a pause do
+        # not move it
         ds[S_G_LEVEL] = level + (rate - level) * max(1.0 / (n + 1.0), dp[P_LUNGE_BETA])
         ds[S_G_LN] = n + 1.0
+        ds[S_G_LOW] = 0.0
+    elif rate * dp[P_LUNGE_BAND] <= level:
+        # below the band for hold_s: a pause, or a level taken in a lunge (the canal's, with a
+        # transition missed); it starts again
+        ds[S_G_LOW] += 1.0
+        if ds[S_G_LOW] * dp[P_LUNGE_WINDOW] >= dp[P_HOLD] * (1.0 - 1e-9):
+            ds[S_G_LEVEL] = ds[S_G_LN] = ds[S_G_LOW] = 0.0
+    else:
+        ds[S_G_LOW] = 0.0
     return 0
 
 

@@ -98,10 +98,11 @@ class StreamingObserver:
         # first speed is omega0 (drillsense's own runs start at 0 and keep the kernel's start)
         if theta0 != 0.0:
             self._os[estimates.S_THETA_PREV] = -omega0 * self.h
-        if sc.detector.exit == "feed":
+        if sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0):
             raise ScenarioError(
-                f'{sc.name}: detector.exit = "feed" is not allowed here; expected "torque" or '
-                '"auto" (a recorded log and the streaming observer carry no depth gauge)'
+                f'{sc.name}: the depth gauge\'s exit (detector.exit = "{sc.detector.exit}" with '
+                "sensors.depth_hz > 0 under a hand) is not allowed here; expected detector.exit "
+                '= "torque" (a recorded log and the streaming observer carry no depth gauge)'
             )
         self._dp, self._ds = np.zeros(detection.P_SIZE), np.zeros(detection.S_SIZE)
         detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand")

@@ -135,6 +135,7 @@ def trace_of(res: SimulationResult) -> dict:
     if sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0):
         # the sweep reads the gauge off the stored tip's depth, in the gauge's steps
         detector["exit"], detector["gauge_step_m"] = "feed", 1e-6 * sc.sensors.depth_step_um
+        detector["gauge_hz"] = sc.sensors.depth_hz
     return {
         "trace:dt": float(sc.sim.log_dt),
         "trace:x": res[column].astype(np.float32).tobytes(),

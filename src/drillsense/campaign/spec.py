@@ -171,7 +171,7 @@ def candidates(spec: dict) -> list[dict]:
     return out
 
 
-SWEEP_PARAMETERS = ("drift", "canal_drift", "alarm_s", "threshold", "surge", "spread")
+SWEEP_PARAMETERS = ("drift", "canal_drift", "alarm_s", "threshold", "surge", "spread", "lunge")
 
 
 def _check_sweep(sweep: Any) -> None:

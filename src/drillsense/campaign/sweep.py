@@ -48,9 +48,13 @@ the observer sees within milliseconds, out of the score."""
 FACTORS = (0.4, 0.5, 0.6, 0.75, 1.0, 1.25, 1.5, 2.0)
 """The default values: these multiples of the nominal one."""
 
-PARAMETER_FACTORS = {"canal_drift": (2 / 3, 5 / 6, 1.0, 4 / 3, 5 / 3, 2.0)}
+PARAMETER_FACTORS = {
+    "canal_drift": (2 / 3, 5 / 6, 1.0, 4 / 3, 5 / 3, 2.0),
+    "lunge": (0.5, 0.625, 0.75, 1.0, 1.25, 1.5),
+}
 """Where a parameter's own multiples differ: ``canal_drift``'s 0.2-0.6 about its 0.3 (below
-the drift it is the drift's band, so the general factors' lower half would all score alike)."""
+the drift it is the drift's band, so the general factors' lower half would all score alike);
+``lunge``'s 2-6 about its 4 (a lunge must stay above 1)."""
 
 FROM_ZERO = (1.0, 2.0, 3.0, 4.0, 6.0)
 """The default values where the nominal one is 0 (``spread``, the adaptive band, off by
@@ -75,6 +79,7 @@ def detector_of(trace: dict) -> DetectorParams:
     detector ran, not with the newer default."""
     d = json.loads(trace["trace:detector"])
     d.pop("gauge_step_m", None)
+    d.pop("gauge_hz", None)
     if "canal_drift" not in d:
         d["canal_drift"] = min(d.get("drift", DetectorParams.drift), 0.99)
     return DetectorParams(**d)
@@ -82,11 +87,17 @@ def detector_of(trace: dict) -> DetectorParams:
 
 def gauge_of(trace: dict, depth: np.ndarray) -> np.ndarray | None:
     """The depth gauge's readings of a run that read its exit from one: the stored tip's depth
-    at the log step in the gauge's steps (its noise, if any, is not stored)."""
-    step = json.loads(trace["trace:detector"]).get("gauge_step_m")
+    at the log step, in the gauge's steps, held between its samples where it reads slower than
+    the log (at most one a log step where it reads faster). Its noise is not stored: a noisy
+    gauge's runs are re-scored as if it had none."""
+    d = json.loads(trace["trace:detector"])
+    step = d.get("gauge_step_m")
     if step is None:
         return None
-    return np.floor(depth / step) * step if step > 0 else depth
+    every = max(1, round(1.0 / (d.get("gauge_hz", 0.0) * trace["trace:dt"]))) if d.get(
+        "gauge_hz") else 1  # fmt: skip
+    held = np.repeat(depth[::every], every)[: len(depth)]
+    return np.floor(held / step) * step if step > 0 else held
 
 
 def _score(trace: dict, params: DetectorParams) -> Score:

@@ -75,6 +75,9 @@ def check(sc, origin: str) -> None:
 def _gauge(sc, origin: str) -> None:
     """The depth gauge's exit: a gauge to read, a hand's lunge to read, samples to average."""
     d, s = sc.detector, sc.sensors
+    if d.exit == "feed" and d.kind != "cusum":
+        _refuse(origin, f'detector.exit = "feed" with detector.kind = "{d.kind}"',
+                'detector.kind = "cusum" (the gauge reads the cusum\'s last cortex)')  # fmt: skip
     if d.exit == "feed" and s.depth_hz <= 0:
         _refuse(origin, 'detector.exit = "feed" with sensors.depth_hz = 0',
                 "sensors.depth_hz > 0 (a depth gauge)")  # fmt: skip
