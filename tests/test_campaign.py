@@ -540,3 +540,21 @@ def test_a_record_from_before_canal_drift_is_rescored_with_its_own_rule():
     assert detector_of(old).canal_drift == 0.25
     new = {"trace:detector": json.dumps({"kind": "cusum", "drift": 0.25, "canal_drift": 0.4})}
     assert detector_of(new).canal_drift == 0.4
+
+
+def test_the_sensors_campaign_draws_femur_variabilitys_runs_with_the_sensors_added():
+    """femur-variability-sensors is femur-variability run by run, the robot's variant given
+    the force sensor and the thrust's detector, the hand's the depth gauge: every other draw
+    the same value for each run k."""
+    from drillsense.campaign import scenario_of
+
+    plain, gauged = load_spec("femur-variability"), load_spec("femur-variability-sensors")
+    added = {"robot": {"sensors.thrust_hz": 1000.0, "sensors.thrust_noise_n": 0.5,
+                       "detector.signal": "thrust", "detector.floor": 10.0,
+                       "detector.drift": 0.35},
+             "hand": {"sensors.depth_hz": 1000.0}}  # fmt: skip
+    for k in range(40):
+        a, b = draw_values(plain, k), draw_values(gauged, k)
+        assert b == {**a, **added[a["feed.mode"]]}
+    sc = scenario_of(gauged, draw_values(gauged, 0))
+    assert sc.feed.mode == "hand" and sc.detector.feed_exit(True, sc.sensors.depth_hz > 0)
