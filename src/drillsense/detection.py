@@ -359,7 +359,8 @@ def _commit(ds) -> None:
     ds[S_BN] = ds[S_B1] = ds[S_B2] = 0.0
 
 
-@njit(cache=True, inline="always")
+# called, not inlined, as _measure: only a gauged hand's runs reach it
+@njit(cache=True, _nrt=False)
 def lunge_step(dp, ds, t: float, depth: float) -> int:
     """The depth gauge's sample ``depth`` (m) at time t: in the last cortex, a window's feed
     rate beyond ``lunge`` times its level is the breakthrough (code 3; the module's
