@@ -298,3 +298,15 @@ def test_the_latency_is_given_per_feed_beside_every_run(tmp_path, campaign):
              for tr in re.findall(r"<tr>(.*?)</tr>", table, re.S)]  # fmt: skip
     wanted = [c[1:4] for c in lines if c and c[0] == KIND_WORDS["breakthrough"]]
     assert wanted == [["every run", "28", "0.30"], ["robot", "7", "0.61"], ["hand", "5", "1.23"]]
+
+
+def test_a_sweep_over_fewer_runs_than_the_campaign_says_over_how_many():
+    """A force sensor's runs store no trace: the sweep then covers only the others, and the
+    report says over how many; over every run it says nothing."""
+    from drillsense.io.campaign_report import _sweep
+
+    point = {"value": 0.2, "detection_rate": 0.99, "false_stop_rate": 0.0,
+             "runs_with_false_stops": 0, "unscorable": 0, "runs": 4}  # fmt: skip
+    sweep = {"parameter": "detector.drift", "nominal": 0.2, "runs": 4, "points": [point]}
+    assert "Over 4 of the 10 runs" in _sweep({"runs": 10, "threshold_sweep": sweep})
+    assert "Over 4" not in _sweep({"runs": 4, "threshold_sweep": sweep})

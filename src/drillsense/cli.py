@@ -467,6 +467,9 @@ def _campaign_table(sp: dict, result: dict):
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
                   f"({p['unscorable']} runs undecided){at_exit}")  # fmt: skip
+    if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
+        note = "no trace: a force sensor's reading is not kept, a failed run has none"
+        t.add_row("sweep over", f"{sw['runs']} of {result['runs']} runs (the others stored {note})")
     agree = sw.get("check", {})
     if agree.get("runs"):
         t.add_row("sweep at the nominal value, runs as their own detector",
