@@ -94,8 +94,8 @@ P_THRESHOLD, P_HOLD, P_ALPHA, P_CORTICES, P_ARM, P_SIGNAL = range(6)
 P_KIND, P_DRIFT, P_ALARM, P_FLOOR, P_DT, P_RISE, P_SURGE, P_SPREAD, P_SPREAD_AFTER = range(6, 15)
 P_CANAL = 15
 P_EXIT_FEED, P_LUNGE, P_LUNGE_WINDOW, P_LUNGE_N, P_LUNGE_BETA, P_LUNGE_BAND = range(16, 22)
-P_LUNGE_FLOOR = 22
-P_SIZE = 23
+P_LUNGE_FLOOR, P_LUNGE_HOLD_N = 22, 23
+P_SIZE = 24
 (S_BASE, S_HOLD_UNTIL, S_N_CORTEX, S_STARTED, S_UP, S_DOWN, S_IN_CORTEX, S_DONE,
  S_DIR, S_N, S_MEAN, S_MEAN2, S_AN, S_A1, S_A2, S_BN, S_B1, S_B2, S_WINDOW) = range(19)  # fmt: skip
 # the depth gauge's feed rate: the window's sum and count, the last window's mean (and whether
@@ -198,6 +198,11 @@ class DetectorParams:
         )
 
 
+def gauged(sc) -> bool:
+    """Whether scenario ``sc``'s detector reads the last cortex's exit from its depth gauge."""
+    return sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0)
+
+
 def pack(dp, d: DetectorParams, h: float, hand: bool = False, gauge: bool = False) -> None:
     """Write the detector's parameters into the kernel's block ``dp`` for sample period h
     (``hand``: the feed is a hand's, for ``rise = "auto"``; ``gauge``: a depth gauge is
@@ -220,6 +225,7 @@ def pack(dp, d: DetectorParams, h: float, hand: bool = False, gauge: bool = Fals
     dp[P_LUNGE_BETA] = 1.0 - math.exp(-d.lunge_window_s / d.baseline_tau_s)
     dp[P_LUNGE_BAND] = math.sqrt(d.lunge)
     dp[P_LUNGE_FLOOR] = 1e-3 * d.lunge_floor_mm_s
+    dp[P_LUNGE_HOLD_N] = d.hold_s / d.lunge_window_s * (1.0 - 1e-9)  # hold_s, in windows
 
 
 def init_state(block) -> None:
@@ -383,7 +389,7 @@ def lunge_step(dp, ds, t: float, depth: float) -> int:
         return 0  # the canal's lunge into this cortex is still settling
     rate = (mean - prev) / dp[P_LUNGE_WINDOW]
     level, n = ds[S_G_LEVEL], ds[S_G_LN]
-    settled = n * dp[P_LUNGE_WINDOW] >= dp[P_HOLD] * (1.0 - 1e-9)
+    settled = n >= dp[P_LUNGE_HOLD_N]
     if settled and rate > dp[P_LUNGE] * level:
         ds[S_DONE] = 1.0
         return 3
@@ -392,7 +398,7 @@ def lunge_step(dp, ds, t: float, depth: float) -> int:
         # over it (a level not above lunge_floor) starts again
         level += (rate - level) / (n + 1.0)
         n += 1.0
-        if n * dp[P_LUNGE_WINDOW] >= dp[P_HOLD] * (1.0 - 1e-9) and level <= dp[P_LUNGE_FLOOR]:
+        if n >= dp[P_LUNGE_HOLD_N] and level <= dp[P_LUNGE_FLOOR]:
             level = n = 0.0
         ds[S_G_LEVEL], ds[S_G_LN] = level, n
     elif level < rate * dp[P_LUNGE_BAND] and rate < dp[P_LUNGE_BAND] * level:
@@ -406,11 +412,20 @@ def lunge_step(dp, ds, t: float, depth: float) -> int:
         # below the band for hold_s: a pause, or a level taken in a lunge (the canal's, with a
         # transition missed); it starts again
         ds[S_G_LOW] += 1.0
-        if ds[S_G_LOW] * dp[P_LUNGE_WINDOW] >= dp[P_HOLD] * (1.0 - 1e-9):
+        if ds[S_G_LOW] >= dp[P_LUNGE_HOLD_N]:
             ds[S_G_LEVEL] = ds[S_G_LN] = ds[S_G_LOW] = 0.0
     else:
         ds[S_G_LOW] = 0.0
     return 0
+
+
+@njit(cache=True, inline="always")
+def sample(dp, ds, t: float, x: float, depth: float) -> int:
+    """One detector sample on the signal x and, with the feed's exit, the gauge's ``depth``."""
+    code = step(dp, ds, t, x)
+    if code == 0 and dp[P_EXIT_FEED] != 0.0:
+        code = lunge_step(dp, ds, t, depth)
+    return code
 
 
 @njit(cache=True, inline="always")
@@ -421,9 +436,7 @@ def watch(dp, ds, t: float, t_hat: float, b_hat: float, thrust: float, depth: fl
     there is room; every event is counted. Returns the new event count and the code."""
     signal = dp[P_SIGNAL]
     x = t_hat if signal == SIGNAL_TORQUE else (b_hat if signal == SIGNAL_FRICTION else thrust)
-    code = step(dp, ds, t, x)
-    if code == 0 and dp[P_EXIT_FEED] != 0.0:
-        code = lunge_step(dp, ds, t, depth)
+    code = sample(dp, ds, t, x, depth)
     if code != 0:
         if n_ev < ev.shape[0]:
             ev[n_ev, 0] = t
@@ -439,9 +452,7 @@ def _run(dp, t, x, depth):
     out = np.zeros((len(t), 3))
     n = 0
     for k in range(len(t)):
-        code = step(dp, ds, t[k], x[k])
-        if code == 0 and dp[P_EXIT_FEED] != 0.0:
-            code = lunge_step(dp, ds, t[k], depth[k])
+        code = sample(dp, ds, t[k], x[k], depth[k])
         if code != 0:
             out[n, 0], out[n, 1], out[n, 2] = t[k], code, x[k]
             n += 1

@@ -343,7 +343,7 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
     omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
     op, os_ = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
     pack_observer(sc, op, os_, h, omega0)
-    if sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0):
+    if detection.gauged(sc):
         raise DrillsenseError(
             "export-c: the depth gauge's exit (detector.exit, with sensors.depth_hz > 0 under a "
             'hand) is not exported; export with detector.exit = "torque"'

@@ -98,7 +98,7 @@ class StreamingObserver:
         # first speed is omega0 (drillsense's own runs start at 0 and keep the kernel's start)
         if theta0 != 0.0:
             self._os[estimates.S_THETA_PREV] = -omega0 * self.h
-        if sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0):
+        if detection.gauged(sc):
             raise ScenarioError(
                 f'{sc.name}: the depth gauge\'s exit (detector.exit = "{sc.detector.exit}" with '
                 "sensors.depth_hz > 0 under a hand) is not allowed here; expected detector.exit "

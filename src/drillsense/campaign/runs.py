@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from ..detection import gauged
 from ..drilling.outcome import true_transitions
 from ..result import SimulationResult
 from ..simulation import simulate
@@ -132,7 +133,7 @@ def trace_of(res: SimulationResult) -> dict:
     t, depth = res["t"], res["depth"]
     truth = [(z, kind, t_true) for z, kind, t_true in true_transitions(sc, t, depth)]
     detector = {f: getattr(sc.detector, f) for f in sc.detector.__dataclass_fields__}
-    if sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0):
+    if gauged(sc):
         # the sweep reads the gauge off the stored tip's depth, in the gauge's steps
         detector["exit"], detector["gauge_step_m"] = "feed", 1e-6 * sc.sensors.depth_step_um
         detector["gauge_hz"] = sc.sensors.depth_hz

@@ -94,8 +94,8 @@ def gauge_of(trace: dict, depth: np.ndarray) -> np.ndarray | None:
     step = d.get("gauge_step_m")
     if step is None:
         return None
-    every = max(1, round(1.0 / (d.get("gauge_hz", 0.0) * trace["trace:dt"]))) if d.get(
-        "gauge_hz") else 1  # fmt: skip
+    hz = d.get("gauge_hz")
+    every = max(1, round(1.0 / (hz * trace["trace:dt"]))) if hz else 1
     held = np.repeat(depth[::every], every)[: len(depth)]
     return np.floor(held / step) * step if step > 0 else held
 

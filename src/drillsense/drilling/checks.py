@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from ..detection import gauged
 from ..errors import ScenarioError
 
 MAX_PATH_MM = 1000.0  # a metre of tissue: far beyond any bone, well within memory
@@ -84,7 +85,7 @@ def _gauge(sc, origin: str) -> None:
     if d.exit == "feed" and sc.feed.mode == "robot":
         _refuse(origin, 'detector.exit = "feed" with feed.mode = "robot"',
                 '"torque" or "auto" (a robot\'s feed is its own: no lunge to read)')  # fmt: skip
-    if d.feed_exit(sc.feed.mode == "hand", s.depth_hz > 0) and d.lunge_window_s * s.depth_hz < 2:
+    if gauged(sc) and d.lunge_window_s * s.depth_hz < 2:
         _refuse(origin, f"detector.lunge_window_s = {d.lunge_window_s:g} with sensors.depth_hz = "
                 f"{s.depth_hz:g}",
                 f"at least two of the gauge's samples, >= {2 / s.depth_hz:g} s")  # fmt: skip
