@@ -301,8 +301,8 @@ def test_the_latency_is_given_per_feed_beside_every_run(tmp_path, campaign):
 
 
 def test_a_sweep_over_fewer_runs_than_the_campaign_says_over_how_many():
-    """A force sensor's runs store no trace: the sweep then covers only the others, and the
-    report says over how many; over every run it says nothing."""
+    """A failed run stores no trace: the sweep then covers only the others, and the report
+    says over how many; over every run it says nothing."""
     from drillsense.io.campaign_report import _sweep
 
     point = {"value": 0.2, "detection_rate": 0.99, "false_stop_rate": 0.0,

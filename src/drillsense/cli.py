@@ -468,7 +468,7 @@ def _campaign_table(sp: dict, result: dict):
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
                   f"({p['unscorable']} runs undecided){at_exit}")  # fmt: skip
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
-        note = "no trace: a force sensor's reading is not kept, a failed run has none"
+        note = "no trace: a failed run, or one with no feed, has none"
         t.add_row("sweep over", f"{sw['runs']} of {result['runs']} runs (the others stored {note})")
     agree = sw.get("check", {})
     if agree.get("runs"):

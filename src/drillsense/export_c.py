@@ -348,6 +348,13 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
             "export-c: the depth gauge's exit (detector.exit, with sensors.depth_hz > 0 under a "
             'hand) is not exported; export with detector.exit = "torque"'
         )
+    if sc.detector.signal == "thrust":
+        # the C step takes the currents and the angle only: a thrust detector would watch
+        # the friction estimate in its place
+        raise DrillsenseError(
+            'export-c: detector.signal = "thrust" (the axial force sensor) is not exported; '
+            'allowed: "torque" or "friction"'
+        )
     dp = np.zeros(detection.P_SIZE)
     detection.pack(dp, sc.detector, h, sc.feed.mode == "hand")
     real = "float" if float32 else "double"

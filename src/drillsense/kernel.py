@@ -35,12 +35,17 @@ from .observers.estimates import friction_step
 COLUMNS = (
     "t", "omega", "theta_m", "i_a", "i_b", "i_c", "v_a", "v_b", "v_c", "T_e", "T_L", "B",
     "T_hat", "B_hat", "omega_ref", "u", "sector", "e_a", "e_b", "e_c", "u_applied",
-    "depth", "feed_rate", "thrust", "T_bit",
+    "depth", "feed_rate", "thrust", "T_bit", "thrust_sensor", "depth_gauge",
 )  # fmt: skip
 N_COLS = len(COLUMNS)
 (C_T, C_OMEGA, C_THETA_M, C_I_A, C_I_B, C_I_C, C_V_A, C_V_B, C_V_C, C_T_E, C_T_L, C_B, C_T_HAT,
  C_B_HAT, C_OMEGA_REF, C_U, C_SECTOR, C_E_A, C_E_B, C_E_C, C_U_APPLIED, C_DEPTH, C_FEED_RATE,
- C_THRUST, C_T_BIT) = range(N_COLS)  # fmt: skip
+ C_THRUST, C_T_BIT, C_THRUST_SENSOR, C_DEPTH_GAUGE) = range(N_COLS)  # fmt: skip
+SENSOR_COLUMNS = {"thrust_sensor": "thrust_hz", "depth_gauge": "depth_hz"}
+"""The logged readings of the sensors beside the motor, and the ``sensors`` key that fits
+each: the last reading the detector took (held between the sensor's samples; a row at a
+control sample holds the previous sample's reading, as the row is written before it). A run
+without the sensor has no such column."""
 MAX_EVENTS = 256
 
 STATUS_OK, STATUS_NONFINITE, STATUS_FINISHED = 0, 1, 2  # finished: the stop's run_after passed
@@ -93,6 +98,7 @@ def log_row(p, s, row, log):
     else:
         out[C_DEPTH], out[C_FEED_RATE] = fs[feed.S_Z], fs[feed.S_V]
     out[C_THRUST], out[C_T_BIT] = fs[feed.S_THRUST], fs[feed.S_T_BIT]
+    out[C_THRUST_SENSOR], out[C_DEPTH_GAUGE] = fs[feed.S_THRUST_MEAS], fs[feed.S_DEPTH_MEAS]
 
 
 @njit(cache=True, inline="always")

@@ -3,7 +3,8 @@
 A lab's log has its own names and units; this section says which column is the time, the
 phase currents and the rotor position, and how to scale each to SI (drillsense's own logs
 need none of it: the defaults read them as they are). The position comes from an angle
-column, an encoder counter or the three hall states.
+column, an encoder counter or the three hall states. Where the detector reads a sensor beside
+the motor (the axial force sensor, the depth gauge), its column is read too.
 """
 
 from __future__ import annotations
@@ -18,6 +19,11 @@ from .params import between, nonnegative, one_of, param, positive
 
 POSITIONS = ("angle", "counts", "hall")
 HALL_READ_AT = 0.25  # where in its sector a hall code is defined (its centre has a zero)
+
+
+def nonzero(v) -> str | None:
+    ok = isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v != 0
+    return None if ok else "a finite number other than 0"
 
 
 def _name(v) -> str | None:
@@ -60,6 +66,22 @@ class LogParams:
     max_gap_s: float = param(
         0.0, "s", "a gap in time longer than this resets the observer (0: 5 sample periods)",
         nonnegative,
+    )  # fmt: skip
+    thrust: str = param(
+        "thrust_sensor", "-", 'column of the axial force sensor\'s reading (detector.signal = '
+        '"thrust")', _name,
+    )  # fmt: skip
+    thrust_scale: float = param(
+        1.0, "N/unit", "the force sensor's unit in N (negative: a sensor that reads a push as "
+        "negative)", nonzero,
+    )  # fmt: skip
+    gauge: str = param(
+        "depth_gauge", "-", "column of the depth gauge's reading (where it reads the exit: "
+        "sensors.depth_hz > 0 under a hand)", _name,
+    )  # fmt: skip
+    gauge_scale: float = param(
+        1.0, "m/unit", "the depth gauge's unit in m (1e-3: mm; negative: a gauge that counts "
+        "down as the bit advances)", nonzero,
     )  # fmt: skip
 
 

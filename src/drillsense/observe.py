@@ -2,7 +2,9 @@
 
 The log is read and checked (:mod:`.io.recorded`), the electrical angle's offset taken from
 ``log.offset_deg`` or estimated, and the observer run at the log's own sample rate over each
-stretch between gaps (it restarts after a gap, from the angle and speed it finds there). When
+stretch between gaps (it restarts after a gap, from the angle and speed it finds there), with
+the readings of the sensors beside the motor that its detector reads (``log.thrust``,
+``log.gauge``). When
 the log carries truth (``depth`` and the scenario's layers, or the scenario's ``tissue.t``),
 the events are scored as a simulation's are.
 """
@@ -68,7 +70,8 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     """Run the scenario's observer and detector over the log at ``path``."""
     m = sc.motor
     top = sc.drive.v_dc / m.k_e
-    log = read_log(Path(path), sc.log, m.pole_pairs, top)
+    probe = StreamingObserver(sc)  # refuses what the scenario cannot run, says what it reads
+    log = read_log(Path(path), sc.log, m.pole_pairs, top, probe.needs)
     rate, control = 1.0 / log.h, sc.drive.control_hz
     if not control / RATE_SPAN <= rate <= control * RATE_SPAN:
         raise LogError(
@@ -88,7 +91,8 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         if a == 0 and abs(omega0 - start) <= START_MATCH * max(abs(start), 1e-9):
             omega0 = start  # the log starts where the scenario does: take its exact speed
         obs = StreamingObserver(sc, math.radians(offset_deg), omega0, float(th[0]), log.h)
-        cols, ev, n = obs.run(log.t[seg], log.i_a[seg], log.i_b[seg], th, log.i_c[seg])
+        sensed = {name: x[seg] for name, x in log.sensed.items()}
+        cols, ev, n = obs.run(log.t[seg], log.i_a[seg], log.i_b[seg], th, log.i_c[seg], **sensed)
         parts.append(cols)
         events += ev
         n_events += n

@@ -55,6 +55,26 @@ def _stored_change(sc: Scenario, before, after) -> tuple[float, float]:
     return magnetic, 0.5 * sc.inertia * (w1 - w0) * (w1 + w0)
 
 
+def at_their_samples(sc: Scenario, name: str, x: np.ndarray) -> np.ndarray:
+    """A logged sensor reading (``thrust_sensor``, ``depth_gauge``) moved onto the row of the
+    control sample that took it, as a drive logs it, where that is exact; else as logged.
+
+    A row is written just before the control sample at its instant, so it holds the reading
+    the sample before took. Where the rows fall on control samples and every sensor sample
+    falls on a row (the sensor's period a whole number of log steps: a 1 kHz sensor in the
+    1 ms log, any sensor in a log at the control rate), the next row holds the reading of the
+    row's own sample, and row k takes row k + 1's (the last keeps its own). Otherwise the
+    reading is left as logged, late by a control sample at most and never early. Under
+    continuous control a row is written after its step's detector sample: as logged."""
+    if sc.continuous or len(x) < 2:
+        return x
+    n_ctrl, n_log = sc.control_steps, sc.log_steps
+    every = max(1, round(sc.drive.control_hz / getattr(sc.sensors, kernel.SENSOR_COLUMNS[name])))
+    if n_log % n_ctrl != 0 or (every * n_ctrl) % n_log != 0:
+        return x
+    return np.concatenate([x[1:], x[-1:]])
+
+
 def simulate(
     sc: Scenario, progress: ProgressFn | None = None, metrics: bool = True
 ) -> SimulationResult:
@@ -87,7 +107,11 @@ def simulate(
         if progress is not None:
             progress(done * sc.sim.dt, sc.sim.t_end)
     rows = int(run[S_ROWS])
-    data = {name: log[:rows, j].copy() for j, name in enumerate(kernel.COLUMNS)}
+    # a sensor the drill does not carry, or one with no feed to read, has no column
+    absent = {name for name, key in kernel.SENSOR_COLUMNS.items()
+              if getattr(sc.sensors, key) == 0 or sc.feed.mode == "none"}  # fmt: skip
+    data = {name: log[:rows, j].copy() for j, name in enumerate(kernel.COLUMNS)
+            if name not in absent}  # fmt: skip
     n_events = int(run[S_EVENTS])
     events = detection.events_from_array(ev[: min(n_events, kernel.MAX_EVENTS)])
     e_mag, e_kin = _stored_change(sc, stored0, _stored(ki.s))

@@ -2,10 +2,13 @@
 loop calls them, or over a recorded log in one compiled pass.
 
 Both use the kernel's own compiled steps (:func:`.observers.dispatch.observe`,
-:func:`.detection.step`) with the scenario's motor, observer and detector, packed the way the
+:func:`.detection.watch`) with the scenario's motor, observer and detector, packed the way the
 kernel packs them. What they read is what a drive measures: the phase currents (i_c from
 i_a + i_b + i_c = 0 when not given) and the rotor angle theta_m; the electrical torque is eq
 14 on the currents with the shapes of the measured electrical angle, (P/2) theta_m + offset.
+Where the detector needs a sensor beside the motor, they read it too: the axial force
+sensor's thrust (N) for ``detector.signal = "thrust"``, the depth gauge's reading (m) where
+the gauge reads the exit (:func:`.detection.gauged`).
 
 >>> obs = StreamingObserver(load_scenario("femur-human-robot"))       # doctest: +SKIP
 >>> T_hat, B_hat, event = obs.update(t, i_a, i_b, theta_m)            # doctest: +SKIP
@@ -33,35 +36,45 @@ class SampleError(DrillsenseError):
 
 
 @njit(cache=True, inline="always")
-def _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, ev, n_ev):
-    """One sample: T_e (eq 14), the observer, the detector's watch as the kernel runs it.
+def _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, thrust,
+            depth, ev, n_ev):  # fmt: skip
+    """One sample: T_e (eq 14), the observer, the detector's watch as the kernel runs it (on
+    the force sensor's ``thrust`` and the gauge's ``depth`` where it reads them).
     Returns (T_e, T_hat, B_hat, omega, n_ev, code)."""
     fa, fb, fc = emf_shapes(pp * theta_m + offset)
     T_e = electrical_torque(k_e, fa, fb, fc, i_a, i_b, i_c)
     # the observers are the same for any angle's origin: they start at theta_ref
     t_hat, b_hat = dispatch.observe(op, os, T_e, theta_m - theta_ref, h)
-    n_ev, code = detection.watch(dp, ds, t, t_hat, b_hat, math.nan, math.nan, ev, n_ev)
+    n_ev, code = detection.watch(dp, ds, t, t_hat, b_hat, thrust, depth, ev, n_ev)
     return T_e, t_hat, b_hat, os[estimates.S_OMEGA_F], n_ev, code
 
 
 @njit(cache=True)
-def _one(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, ev):
+def _one(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, thrust,
+         depth, ev):  # fmt: skip
     _, t_hat, b_hat, _, _, code = _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t,
-                                          i_a, i_b, i_c, theta_m, ev, 0)  # fmt: skip
+                                          i_a, i_b, i_c, theta_m, thrust, depth, ev, 0)  # fmt: skip
     return t_hat, b_hat, code
 
 
 @njit(cache=True)
-def _run(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, out, ev):
+def _run(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, thrust, depth,
+         out, ev):  # fmt: skip
     """Every sample of a log; out[k] = (T_e, T_hat, B_hat, omega), ev rows (t, code, value).
     Returns the number of events (counted beyond ev's room too)."""
     n_ev = 0
     for k in range(len(t)):
         T_e, t_hat, b_hat, w, n_ev, _ = _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h,
-                                                t[k], i_a[k], i_b[k], i_c[k], theta_m[k], ev,
-                                                n_ev)  # fmt: skip
+                                                t[k], i_a[k], i_b[k], i_c[k], theta_m[k],
+                                                thrust[k], depth[k], ev, n_ev)  # fmt: skip
         out[k, 0], out[k, 1], out[k, 2], out[k, 3] = T_e, t_hat, b_hat, w
     return n_ev
+
+
+_NEEDED = {
+    "thrust": 'N, the force sensor\'s reading: detector.signal = "thrust"',
+    "depth": "m, the depth gauge's reading: the gauge reads the last cortex's exit",
+}
 
 
 class StreamingObserver:
@@ -79,6 +92,13 @@ class StreamingObserver:
     h : float or None
         The sample period (s); default the scenario's control period. Another period is
         checked as the scenario's is (stable, resolved) before the observer is built at it.
+
+    Attributes
+    ----------
+    needs : tuple of str
+        The sensors beside the motor the detector reads, which ``update`` and ``run`` then
+        need: ``"thrust"`` (N, ``detector.signal = "thrust"``), ``"depth"`` (m, the depth
+        gauge, where it reads the exit).
     """
 
     def __init__(self, scenario: Scenario, offset: float = 0.0, omega0: float | None = None,
@@ -98,14 +118,17 @@ class StreamingObserver:
         # first speed is omega0 (drillsense's own runs start at 0 and keep the kernel's start)
         if theta0 != 0.0:
             self._os[estimates.S_THETA_PREV] = -omega0 * self.h
-        if detection.gauged(sc):
-            raise ScenarioError(
-                f'{sc.name}: the depth gauge\'s exit (detector.exit = "{sc.detector.exit}" with '
-                "sensors.depth_hz > 0 under a hand) is not allowed here; expected detector.exit "
-                '= "torque" (a recorded log and the streaming observer carry no depth gauge)'
-            )
         self._dp, self._ds = np.zeros(detection.P_SIZE), np.zeros(detection.S_SIZE)
-        detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand")
+        detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand",
+                       sc.sensors.depth_hz > 0)  # fmt: skip
+        if detection.gauged(sc) and sc.detector.lunge_window_s < 2.0 * self.h:
+            raise ScenarioError(
+                f"{sc.name}: detector.lunge_window_s = {sc.detector.lunge_window_s:g} s is "
+                f"shorter than two samples at {1 / self.h:g} Hz; allowed: >= {2 * self.h:g} s"
+            )
+        # the sensors beside the motor the detector reads: the force sensor, the depth gauge
+        needs = {"thrust": sc.detector.signal == "thrust", "depth": detection.gauged(sc)}
+        self.needs = tuple(name for name, needed in needs.items() if needed)
         detection.init_state(self._ds)
         self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), float(theta0))
         self._hall = {"count": None, "edges": []}  # the hall tracker: sector count, edge times
@@ -135,14 +158,28 @@ class StreamingObserver:
 
     def update(self, t: float, i_a: float, i_b: float, theta_m: float | None = None,
                i_c: float | None = None, *, counts: float | None = None,
-               hall: tuple | None = None) -> tuple[float, float, dict | None]:  # fmt: skip
+               hall: tuple | None = None, thrust: float | None = None,
+               depth: float | None = None) -> tuple[float, float, dict | None]:  # fmt: skip
         """One control sample: returns (T_hat, B_hat, event or None). i_c defaults to
         -(i_a + i_b). The position is ``theta_m`` (rad), or an encoder's ``counts``
         (``log.counts_per_rev`` per turn), or ``hall`` = (a, b, c), interpolated from the
-        last two edges as :func:`.io.recorded.hall_angle` does. A non-finite sample raises
+        last two edges as :func:`.io.recorded.hall_angle` does. ``thrust`` (N, the force
+        sensor's reading) and ``depth`` (m, the depth gauge's) are needed where the detector
+        reads them (``needs``) and ignored elsewhere. A non-finite sample raises
         :class:`SampleError` and changes nothing."""
         if i_c is None:
             i_c = -(i_a + i_b)
+        # every reading checked before the hall tracker takes its edge: a refused sample
+        # changes nothing
+        given = {"thrust": thrust, "depth": depth}
+        sensed = [self._reading(given, name) for name in ("thrust", "depth")]
+        read = [self._reading(given, name) for name in self.needs]
+        if not all(math.isfinite(v) for v in (t, i_a, i_b, i_c, *read, *(hall or ()))):
+            extra = "".join(f", {name} = {given[name]!r}" for name in self.needs)
+            raise SampleError(
+                f"sample at t = {t!r}: i_a = {i_a!r}, i_b = {i_b!r}, i_c = {i_c!r}{extra}; "
+                "expected finite numbers (the state is unchanged)"
+            )
         if counts is not None:
             if self.scenario.log.counts_per_rev <= 0:
                 raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
@@ -151,25 +188,54 @@ class StreamingObserver:
             theta_m = self._hall_angle(t, hall)
         if theta_m is None:
             raise SampleError("update needs theta_m, counts or hall")
-        if not all(math.isfinite(v) for v in (t, i_a, i_b, i_c, theta_m)):
+        if not math.isfinite(theta_m):
             raise SampleError(
-                f"sample at t = {t!r}: i_a = {i_a!r}, i_b = {i_b!r}, i_c = {i_c!r}, "
-                f"theta_m = {theta_m!r}; expected finite numbers (the state is unchanged)"
+                f"sample at t = {t!r}: theta_m = {theta_m!r}; expected a finite number (the "
+                "state is unchanged)"
             )
         t_hat, b_hat, code = _one(self._op, self._os, self._dp, self._ds, *self._motor, self.h,
-                                  t, i_a, i_b, i_c, theta_m, self._ev)  # fmt: skip
+                                  t, i_a, i_b, i_c, theta_m, *sensed, self._ev)  # fmt: skip
         event = detection.events_from_array(self._ev)[0] if code else None
         return t_hat, b_hat, event
 
-    def run(self, t, i_a, i_b, theta_m, i_c=None, max_events: int = 256):
+    def _reading(self, given: dict, name: str) -> float:
+        """A sensor's reading for one sample: NaN where the detector does not read it."""
+        if name not in self.needs:
+            return math.nan
+        if given[name] is None:
+            raise SampleError(f"{self.scenario.name}: update needs {name} ({_NEEDED[name]})")
+        return float(given[name])
+
+    def run(self, t, i_a, i_b, theta_m, i_c=None, max_events: int = 256, *, thrust=None,
+            depth=None):  # fmt: skip
         """Every sample of a log at once (compiled): returns ``(columns, events, n_events)``,
-        columns a dict of T_e, T_hat, B_hat, omega arrays."""
+        columns a dict of T_e, T_hat, B_hat, omega arrays. ``thrust`` and ``depth``: the
+        sensors' readings at the same samples (finite: a sensor slower than the log holds its
+        last reading), where the detector reads them (``needs``)."""
         arrays = [np.ascontiguousarray(a, float) for a in (t, i_a, i_b, theta_m)]
         t, i_a, i_b, theta_m = arrays
         i_c = -(i_a + i_b) if i_c is None else np.ascontiguousarray(i_c, float)
+        given = {"thrust": thrust, "depth": depth}
+        for name in self.needs:
+            if given[name] is None:
+                raise SampleError(f"{self.scenario.name}: run needs {name} ({_NEEDED[name]})")
+        sensed = [np.ascontiguousarray(given[name], float) if name in self.needs
+                  else np.full(len(t), math.nan) for name in ("thrust", "depth")]  # fmt: skip
+        for name, x in zip(("i_b", "theta_m", "i_c", "thrust", "depth"),
+                           (i_b, theta_m, i_c, *sensed), strict=True):  # fmt: skip
+            if len(x) != len(t):
+                raise SampleError(f"run: {name} has {len(x)} samples against {len(t)} of t")
+        for name, x in zip(("thrust", "depth"), sensed, strict=True):
+            bad = ~np.isfinite(x)
+            if name in self.needs and bad.any():
+                k = int(np.argmax(bad))
+                raise SampleError(
+                    f"run: {name} = {float(x[k])!r} at sample {k}; expected finite readings "
+                    "(hold a sensor's last reading between its samples)"
+                )
         out = np.empty((len(t), 4))
         ev = np.zeros((max_events, 3))
         n = _run(self._op, self._os, self._dp, self._ds, *self._motor, self.h, t, i_a, i_b,
-                 i_c, theta_m, out, ev)  # fmt: skip
+                 i_c, theta_m, *sensed, out, ev)  # fmt: skip
         cols = {"T_e": out[:, 0], "T_hat": out[:, 1], "B_hat": out[:, 2], "omega": out[:, 3]}
         return cols, detection.events_from_array(ev[: min(n, max_events)]), n

@@ -15,13 +15,14 @@ import numpy as np
 
 from ..detection import gauged
 from ..drilling.outcome import true_transitions
+from ..kernel import SENSOR_COLUMNS
 from ..result import SimulationResult
-from ..simulation import simulate
+from ..simulation import at_their_samples, simulate
 from .spec import KINDS, SpecError, candidates, draw_values, scenario_of
 
-SIGNAL_COLUMNS = {"torque": "T_hat", "friction": "B_hat"}
-"""The logged estimate each detector signal watches (a force sensor's reading is not logged,
-so a thrust detector has no trace and no sweep)."""
+SIGNAL_COLUMNS = {"torque": "T_hat", "friction": "B_hat", "thrust": "thrust_sensor"}
+"""The logged signal each detector signal watches (the force sensor's reading moved onto the
+row of the sample that took it, :func:`.simulation.at_their_samples`)."""
 
 
 # the type of each column a row can carry besides its drawn values (pyarrow's type names)
@@ -122,6 +123,12 @@ def _false_stop(d: dict) -> bool:
     return t_exit is None or d["stop_t"] < t_exit
 
 
+def _watched(res: SimulationResult, column: str) -> np.ndarray:
+    if column in SENSOR_COLUMNS:
+        return at_their_samples(res.scenario, column, res[column])
+    return res[column]
+
+
 def trace_of(res: SimulationResult) -> dict:
     """What the offline threshold sweep needs of a run, compactly: the watched estimate and the
     tip's depth at the log step (float32), the true transitions, the detector's parameters,
@@ -139,7 +146,7 @@ def trace_of(res: SimulationResult) -> dict:
         detector["gauge_hz"] = sc.sensors.depth_hz
     return {
         "trace:dt": float(sc.sim.log_dt),
-        "trace:x": res[column].astype(np.float32).tobytes(),
+        "trace:x": _watched(res, column).astype(np.float32).tobytes(),
         "trace:depth": depth.astype(np.float32).tobytes(),
         "trace:truth": json.dumps(truth),
         "trace:detector": json.dumps(detector),

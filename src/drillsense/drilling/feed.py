@@ -211,6 +211,9 @@ def pack(block, state, sc) -> None:
     block[P_STOP_DEPTH] = 1e-3 * s.at_depth_mm if s.at_depth_mm > 0 else NEVER
     state[:] = 0.0
     state[S_Z] = state[S_XS] = state[S_Z_MAX] = 1e-3 * f.start_mm
+    # the readings before the first sample (only the log's first row shows them): the gauge
+    # at the start, no thrust in the air
+    state[S_DEPTH_MEAS] = 1e-3 * f.start_mm
     state[S_V] = block[P_RATE] if f.mode == "robot" else 0.0
     state[S_STOP_AT] = state[S_PERCEIVED_AT] = NEVER
 

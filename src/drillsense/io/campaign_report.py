@@ -375,8 +375,7 @@ def _sweep(summary: dict) -> str:
     if swept is not None and total is not None and swept < total:
         table += (
             f"<p>Over {_value(sw.get('runs'))} of the {_value(summary.get('runs'))} runs: the "
-            "others stored no trace (a force sensor's reading is not kept; a failed run has "
-            "none).</p>"
+            "others stored no trace (a failed run, or one with no feed, has none).</p>"
         )
     agree = _dict(sw.get("check"))
     if agree.get("runs"):

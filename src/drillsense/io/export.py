@@ -3,8 +3,11 @@ reads, with the sensor imperfections asked for, so that the way from a bench log
 estimates can be tested against the simulation that made it.
 
 The log holds the time, the three phase currents and the rotor position as a drive records
-them (an angle, an encoder counter or the hall states), and the truth a bench would know from
-elsewhere (T_L, depth). Noise is drawn from a seed the user sets.
+them (an angle, an encoder counter or the hall states), the readings of the sensors beside the
+motor where the run has them (``thrust_sensor``, ``depth_gauge``, each on the row of the
+sample that took it where the log's rows allow it: :func:`.simulation.at_their_samples`), and
+the truth a bench would know from elsewhere (T_L, depth). Noise is drawn from a
+seed the user sets.
 """
 
 from __future__ import annotations
@@ -15,7 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DrillsenseError
+from ..kernel import SENSOR_COLUMNS
 from ..logformat import hall_table
+from ..simulation import at_their_samples, simulate
 from .atomic import atomic
 from .output import csv_text, read_timeseries
 from .toml_text import load_scenario
@@ -76,6 +81,9 @@ def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool
         cols["theta_m"] = theta
     for truth in ("T_L", "depth", "T_hat"):
         cols[truth] = data[truth]
+    for sensed in SENSOR_COLUMNS:  # the force sensor's and the gauge's readings, where fitted
+        if sensed in data:
+            cols[sensed] = at_their_samples(sc, sensed, data[sensed])
     return cols
 
 
@@ -83,8 +91,6 @@ def _exact(data: dict, sc) -> dict:
     """The run's signals at full precision: the run again from its scenario.toml (the
     simulation is deterministic), checked against the file's 9 digits; the file's own
     columns if it does not match (a file from elsewhere, or edited)."""
-    from ..simulation import simulate
-
     if len(data["t"]) > EXACT_MAX_ROWS:
         return data
     res = simulate(sc, metrics=False)

@@ -20,6 +20,8 @@ from ..errors import DrillsenseError
 from ..logformat import LogParams, hall_code, hall_table
 
 MAX_CURRENT_A = 1000.0  # no drill motor's phase carries more: a bigger number is mA
+MAX_THRUST_N = 5000.0  # no drill is pushed harder (a hand: 100-200 N): a bigger number is mN
+MAX_SPAN_M = 1.0  # the drilling path's limit: a gauge moving further is in mm or um
 RATE_TOLERANCE = 0.01  # the sample period may wander by this fraction of its median
 SPEED_LAG = 200  # samples over which the angle's speed is read for the unit check
 
@@ -40,6 +42,9 @@ class RecordedLog:
     h: float
     gaps: list[dict] = field(default_factory=list)
     truth: dict[str, np.ndarray] = field(default_factory=dict)
+    sensed: dict[str, np.ndarray] = field(default_factory=dict)
+    """The readings of the sensors beside the motor that were asked for: ``thrust`` (N),
+    ``depth`` (m, the depth gauge's)."""
 
 
 def read_table(path: Path) -> dict[str, np.ndarray]:
@@ -158,9 +163,11 @@ def hall_angle(
     return theta
 
 
-def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float) -> RecordedLog:
+def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
+             needs: tuple = ()) -> RecordedLog:  # fmt: skip
     """Read and check a log (see the module's docstring); ``top_speed`` (rad/s) is the fastest
-    the scenario's drive turns the rotor, to tell an angle in degrees or counts from radians."""
+    the scenario's drive turns the rotor, to tell an angle in degrees or counts from radians;
+    ``needs``: the sensors beside the motor the detector reads (``"thrust"``, ``"depth"``)."""
     cols = read_table(path)
     t = _column(cols, "t", log.t) * log.time_scale
     if len(t) < 3:
@@ -208,7 +215,49 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float) -> R
             'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
         )
     truth = {k: cols[k] for k in ("T_L", "depth", "T_hat") if k in cols}
-    return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth)
+    return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, _sensed(cols, log, needs))
+
+
+def _sensed(cols: dict, log: LogParams, needs: tuple) -> dict[str, np.ndarray]:
+    """The sensors' readings the detector reads, in N and m, checked for their unit."""
+    out = {}
+    if "thrust" in needs:
+        x = _column(cols, "thrust", log.thrust) * log.thrust_scale
+        if np.max(np.abs(x)) > MAX_THRUST_N:
+            raise LogError(
+                f"log: a thrust of {np.max(np.abs(x)):g} N (log.{_key(log, 'thrust')}), more "
+                f"than any drill is pushed with: in mN? allowed: |thrust| <= {MAX_THRUST_N:g} N; "
+                "set log.thrust_scale (0.001 for mN)"
+            )
+        if np.median(x) < 0.0 and -np.min(x) > np.max(x):
+            raise LogError(
+                f"log: the thrust (log.{_key(log, 'thrust')}) is mostly negative, down to "
+                f"{np.min(x):g} N: a sensor that reads a push as negative? allowed: a push read "
+                "as positive; set log.thrust_scale negative (-1)"
+            )
+        out["thrust"] = x
+    if "depth" in needs:
+        x = _column(cols, "gauge", log.gauge) * log.gauge_scale
+        span = float(np.max(x) - np.min(x))
+        if span > MAX_SPAN_M:
+            raise LogError(
+                f"log: the depth gauge (log.{_key(log, 'gauge')}) moves {span:g} m, beyond any "
+                f"drilling path: in mm? allowed: a span <= {MAX_SPAN_M:g} m; set "
+                "log.gauge_scale (0.001 for mm)"
+            )
+        if x[0] - np.min(x) > np.max(x) - x[0]:
+            raise LogError(
+                f"log: the depth gauge (log.{_key(log, 'gauge')}) goes further up than down "
+                f"from its first reading ({x[0]:g} m): a gauge that counts down as the bit "
+                "advances? allowed: a depth growing into the bone; set log.gauge_scale negative"
+            )
+        out["depth"] = x
+    return out
+
+
+def _key(log: LogParams, key: str) -> str:
+    """The log's key and the column it names, for a message."""
+    return f"{key} = '{getattr(log, key)}'"
 
 
 def _position(cols: dict, log: LogParams, pole_pairs: int) -> np.ndarray:

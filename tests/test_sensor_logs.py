@@ -1,0 +1,219 @@
+"""The sensors beside the motor in a recorded log and in the streaming observer: the axial
+force sensor (``detector.signal = "thrust"``) and the depth gauge (its exit under a hand),
+read as the kernel's detector read them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from drillsense import load_scenario, simulate
+from drillsense.campaign.runs import trace_of
+from drillsense.errors import DrillsenseError, ScenarioError
+from drillsense.io.export import log_columns, write_log
+from drillsense.io.output import write_run
+from drillsense.observe import observe_log
+from drillsense.streaming import SampleError, StreamingObserver
+
+from .conftest import cli
+
+IDEAL = ["sim.log_dt=5e-5"]  # a log at the control rate: every sample the detector took
+# the observer then sees the logged currents and angle as the kernel's did: the layer count
+# (the torque's entries, which start the gauge's level) is the kernel's too
+CLEAN = ["sensors.current_noise_std=0", "sensors.encoder_counts=0", "sensors.current_adc_bits=0"]
+GAUGE = ["sensors.depth_hz=1000", *CLEAN]
+
+
+def _kinds_and_times(events):
+    return [(e["kind"], round(e["t"], 9)) for e in events]
+
+
+@pytest.fixture(scope="module")
+def force_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("force")
+    res = simulate(load_scenario("femur-human-force", IDEAL))
+    write_run(out, res, figure=False)
+    return out, res
+
+
+@pytest.fixture(scope="module")
+def gauge_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("gauge")
+    res = simulate(load_scenario("femur-human-hand", IDEAL + GAUGE))
+    write_run(out, res, figure=False)
+    return out, res
+
+
+@pytest.mark.parametrize("which", ["force_run", "gauge_run"])
+def test_the_streaming_observer_reads_the_sensors_as_the_kernel(which, request):
+    """Fed the run's own readings, the detector's events are the kernel's to the sample. The
+    force sensor's run keeps its current noise (its detector watches the thrust alone)."""
+    _, res = request.getfixturevalue(which)
+    sc = res.scenario
+    obs = StreamingObserver(sc)
+    # row k + 1 holds the reading the sample at row k took (as it holds its estimate)
+    sensed = {"thrust": "thrust_sensor", "depth": "depth_gauge"}
+    kw = {name: res[sensed[name]][1:] for name in obs.needs}
+    assert list(kw) == (["thrust"] if which == "force_run" else ["depth"])
+    signals = [res[name][:-1] for name in ("t", "i_a", "i_b", "theta_m", "i_c")]
+    _, events, _ = obs.run(*signals, **kw)
+    assert _kinds_and_times(events) == _kinds_and_times(res.events)
+    assert [e["kind"] for e in events][-1] == "breakthrough"
+    # must differ: the readings late, by a sample (the thrust) or by a window of the gauge's
+    # rate (5 ms: a sample late falls in the same window), move the exit's event
+    lag = 1 if which == "force_run" else 100
+    late = {name: np.concatenate([np.repeat(x[:1], lag), x[:-lag]]) for name, x in kw.items()}
+    _, shifted, _ = StreamingObserver(sc).run(*signals, **late)
+    assert _kinds_and_times(shifted) != _kinds_and_times(res.events)
+
+
+@pytest.mark.parametrize("which", ["force_run", "gauge_run"])
+def test_export_then_observe_gives_the_kernels_events(which, request):
+    """The exported log carries each reading with the sample that took it; observe reads its
+    column and scores the events against the log's depth."""
+    out, res = request.getfixturevalue(which)
+    path = write_log(log_columns(out), out / "log.parquet", "parquet")
+    obs = observe_log(path, load_scenario(str(out / "scenario.toml")))
+    assert _kinds_and_times(obs.events) == _kinds_and_times(res.events)
+    d = obs.metrics["detection"]
+    assert d["missed"] == 0 and d["plunge_mm"] == pytest.approx(
+        res.metrics["drilling"]["plunge_mm"], abs=0.05
+    )
+
+
+def _scaled(name, factor):
+    return lambda c: c.update({name: c[name] * factor})
+
+
+@pytest.mark.parametrize(
+    "which, change, words",
+    [
+        ("force_run", lambda c: c.pop("thrust_sensor"), "'thrust_sensor' (log.thrust)"),
+        ("force_run", _scaled("thrust_sensor", 1e3), "<= 5000 N; set log.thrust_scale"),
+        ("force_run", _scaled("thrust_sensor", -1.0), "set log.thrust_scale negative"),
+        ("gauge_run", lambda c: c.pop("depth_gauge"), "'depth_gauge' (log.gauge)"),
+        ("gauge_run", _scaled("depth_gauge", 1e3), "span <= 1 m; set log.gauge_scale"),
+        ("gauge_run", _scaled("depth_gauge", -1.0), "set log.gauge_scale negative"),
+    ],
+)
+def test_a_sensor_column_missing_or_in_the_wrong_unit_gets_one_line(
+    which, change, words, request, tmp_path
+):
+    out, _ = request.getfixturevalue(which)
+    cols = log_columns(out)  # the whole run: a unit is told by the drilling's readings
+    change(cols)
+    path = write_log(cols, tmp_path / "bad.parquet", "parquet")
+    r = cli("observe", str(path), "--scenario", str(out / "scenario.toml"),
+            "--out", str(tmp_path / "o"), "--no-figure")  # fmt: skip
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert words in lines[0], lines[0]
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("scale", [1e-3, -1e-3])
+def test_a_foreign_gauge_in_mm_is_read_with_its_scale(gauge_run, tmp_path, scale):
+    """In mm, and in mm counting down (a negative scale)."""
+    out, res = gauge_run
+    cols = log_columns(out)
+    cols["gauge_mm"] = cols.pop("depth_gauge") / scale
+    path = write_log(cols, tmp_path / "mm.parquet", "parquet")
+    sets = ["log.gauge=gauge_mm", f"log.gauge_scale={scale!r}"]
+    events = observe_log(path, load_scenario(str(out / "scenario.toml"), sets)).events
+    assert _kinds_and_times(events) == _kinds_and_times(res.events)
+
+
+def test_the_export_at_the_1_ms_log_holds_the_readings_of_the_control_rate_export(tmp_path):
+    """A 1 kHz sensor's samples fall on the 1 ms rows: its column there is the control-rate
+    export's every 20th row (the same seed, the same run)."""
+    fine, coarse = tmp_path / "fine", tmp_path / "coarse"
+    end = ["sim.t_end=3"]
+    write_run(fine, simulate(load_scenario("femur-human-force", IDEAL + end)), figure=False)
+    write_run(coarse, simulate(load_scenario("femur-human-force", end)), figure=False)
+    a, b = log_columns(fine)["thrust_sensor"], log_columns(coarse)["thrust_sensor"]
+    assert len(b) == 3001 and np.array_equal(a[::20][:-1], b[:-1])
+    assert not np.array_equal(b[:-1], b[1:])  # it moves: the comparison could fail
+
+
+def test_update_needs_the_sensor_and_refuses_a_nan_reading(force_run):
+    """Sample by sample over the first 2.5 s (its cortex entry at 2.08 s), a NaN reading
+    refused on the way, gives run's estimates and events; run refuses a NaN reading too."""
+    _, res = force_run
+    sc = res.scenario
+    n = 50000
+    args = [res.t[:n], res["i_a"][:n], res["i_b"][:n], res["theta_m"][:n]]
+    thrust = res["thrust_sensor"][1 : n + 1]
+    batch, batch_events, _ = StreamingObserver(sc).run(*args, thrust=thrust)
+    assert [e["kind"] for e in batch_events] == ["enter_cortical"]
+    obs = StreamingObserver(sc)
+    with pytest.raises(SampleError, match="update needs thrust"):
+        obs.update(res.t[0], res["i_a"][0], res["i_b"][0], res["theta_m"][0])
+    with pytest.raises(SampleError, match="run needs thrust"):
+        StreamingObserver(sc).run(*args)
+    with pytest.raises(SampleError, match="thrust = nan at sample 7"):
+        StreamingObserver(sc).run(*args, thrust=np.where(np.arange(n) == 7, math.nan, thrust))
+    one, events = [], []
+    for k in range(n):
+        if k == 1000:
+            with pytest.raises(SampleError, match="thrust = nan"):
+                obs.update(res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k],
+                           thrust=math.nan)  # fmt: skip
+        t_hat, _, event = obs.update(res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k],
+                                     thrust=thrust[k])  # fmt: skip
+        one.append(t_hat)
+        events += [event] if event else []
+    assert np.array_equal(np.array(one), batch["T_hat"])
+    assert events == batch_events
+
+
+def test_a_refused_reading_leaves_the_hall_tracker_as_it_was(force_run):
+    _, res = force_run
+    obs = StreamingObserver(res.scenario)
+    before = {k: list(v) if isinstance(v, list) else v for k, v in obs._hall.items()}
+    with pytest.raises(SampleError):
+        obs.update(0.0, 0.1, -0.05, hall=(1, 0, 1), thrust=math.nan)
+    assert obs._hall == before
+
+
+def test_the_c_export_refuses_a_thrust_detector(tmp_path):
+    """The C step reads the currents and the angle only: it would watch the friction
+    estimate in the thrust's place."""
+    from drillsense.export_c import export_c
+
+    with pytest.raises(DrillsenseError, match='detector.signal = "thrust"'):
+        export_c(load_scenario("femur-human-force"), tmp_path)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_campaign_stores_the_force_sensors_trace_for_the_sweep(force_run):
+    _, res = force_run
+    trace = trace_of(res)
+    x = np.frombuffer(trace["trace:x"], np.float32)
+    # each reading on the row of the sample that took it (1 kHz on the 1 ms rows: exact)
+    assert np.array_equal(x[:-1], res["thrust_sensor"][1:].astype(np.float32))
+    assert "thrust_sensor" not in simulate(load_scenario("femur-human-robot"),
+                                           metrics=False).columns  # fmt: skip
+
+
+def test_a_gauge_window_of_less_than_two_log_samples_is_refused():
+    """A 3 ms window is two samples of a 1 kHz gauge, and not two of a 500 Hz log."""
+    sc = load_scenario(
+        "femur-human-hand", ["sensors.depth_hz=1000", "detector.lunge_window_s=0.003"]
+    )
+    assert StreamingObserver(sc).needs == ("depth",)
+    with pytest.raises(ScenarioError, match="lunge_window_s = 0.003 s is shorter than two samples"):
+        StreamingObserver(sc, h=1 / 500)
+
+
+def test_observe_refuses_a_gauge_window_of_one_log_sample_in_one_line(gauge_run, tmp_path):
+    out, _ = gauge_run
+    cols = {k: v[::40] for k, v in log_columns(out).items()}  # 500 Hz
+    path = write_log(cols, tmp_path / "slow.parquet", "parquet")
+    window = ["--set", "detector.lunge_window_s=0.003"]
+    r = cli("observe", str(path), "--scenario", str(out / "scenario.toml"), *window,
+            "--out", str(tmp_path / "o"), "--no-figure")  # fmt: skip
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "shorter than two samples at 500 Hz" in lines[0]
