@@ -179,7 +179,16 @@ def test_an_interrupt_leaves_whole_files_and_says_what_was_written(tmp_path):
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(3.0)
     assert p.poll() is None  # 3e8 steps: still running
-    p.send_signal(signal.SIGINT)
+    # an interrupt that lands while numba compiles can be lost (seen in the full suite: the
+    # run went on to its end, exit 0; reproduced with an interrupt 0.5 s into a run compiling
+    # without a cache), so it is sent again until the run ends: each one in the loop stops it
+    for _ in range(60):
+        p.send_signal(signal.SIGINT)
+        try:
+            p.wait(timeout=1.0)
+            break
+        except subprocess.TimeoutExpired:
+            continue
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
     lines = err.strip().splitlines()
