@@ -171,26 +171,33 @@ def test_output_faults_are_refused_before_the_run(tmp_path):
     assert a_file.read_text() == "keep"
 
 
+def _signals_of_this_process() -> str:
+    """The SIGINT lines of /proc/self/status: what a child started from here inherits."""
+    with open("/proc/self/status") as fh:
+        return " ".join(line.strip() for line in fh if line.startswith(("SigBlk", "SigIgn")))
+
+
+def _as_a_shell_starts_it() -> None:
+    # a terminal starts a command with SIGINT at its default, unblocked; the suite's own
+    # process may not hold it so by this test (in two full runs the child ignored the
+    # interrupt and ran to its end, exit 0; alone it never did), and a child inherits both
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_an_interrupt_leaves_whole_files_and_says_what_was_written(tmp_path):
     exe = Path(sys.executable).with_name("drillsense")
     out = tmp_path / "o"
+    inherited = _signals_of_this_process()
     p = subprocess.Popen([str(exe), "run", "paper-torque", "--no-figure", "--out", str(out),
                           "--set", "sim.t_end=300", "--set", "sim.dt=1e-6"],
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=_as_a_shell_starts_it)  # fmt: skip
     time.sleep(3.0)
     assert p.poll() is None  # 3e8 steps: still running
-    # an interrupt that lands while numba compiles can be lost (seen in the full suite: the
-    # run went on to its end, exit 0; reproduced with an interrupt 0.5 s into a run compiling
-    # without a cache), so it is sent again until the run ends: each one in the loop stops it
-    for _ in range(60):
-        p.send_signal(signal.SIGINT)
-        try:
-            p.wait(timeout=1.0)
-            break
-        except subprocess.TimeoutExpired:
-            continue
+    p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err
+    assert p.returncode == 130, (err, inherited)
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("interrupted:"), err
     assert not list(tmp_path.rglob("*.tmp*"))
