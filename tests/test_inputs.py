@@ -178,9 +178,9 @@ def _signals_of_this_process() -> str:
 
 
 def _as_a_shell_starts_it() -> None:
-    # a terminal starts a command with SIGINT at its default, unblocked; the suite's own
-    # process may not hold it so by this test (in two full runs the child ignored the
-    # interrupt and ran to its end, exit 0; alone it never did), and a child inherits both
+    # a terminal starts a command with SIGINT at its default; a shell without job control
+    # starts `cmd &` with SIGINT ignored, and a child inherits that (two full runs of the
+    # suite started so: the child ignored the interrupt and ran to its end, exit 0)
     signal.pthread_sigmask(signal.SIG_UNBLOCK, [signal.SIGINT])
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
