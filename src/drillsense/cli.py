@@ -445,7 +445,7 @@ def _campaign_table(sp: dict, result: dict):
             continue
         t.add_row(f"{mode} ({feed['plunge_runs']} runs to the exit): plunge p50 / p99 / max (mm)",
                   f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.2f}")  # fmt: skip
-    from .io.campaign_report import per_feed
+    from .io.campaign_report import NO_TRACE, per_feed
 
     feeds = {mode: d for mode, d in per_feed(result, "latency_mm").items() if mode}
     for kind, lat in result.get("latency_mm", {}).items():
@@ -468,8 +468,8 @@ def _campaign_table(sp: dict, result: dict):
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
                   f"({p['unscorable']} runs undecided){at_exit}")  # fmt: skip
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
-        note = "no trace: a failed run, or one with no feed, has none"
-        t.add_row("sweep over", f"{sw['runs']} of {result['runs']} runs (the others stored {note})")
+        over = f"{sw['runs']} of {result['runs']} runs"
+        t.add_row("sweep over", f"{over} (the others stored no trace: {NO_TRACE})")
     agree = sw.get("check", {})
     if agree.get("runs"):
         t.add_row("sweep at the nominal value, runs as their own detector",

@@ -171,9 +171,9 @@ class StreamingObserver:
             i_c = -(i_a + i_b)
         # every reading checked before the hall tracker takes its edge: a refused sample
         # changes nothing
-        given = {"thrust": thrust, "depth": depth}
-        sensed = [self._reading(given, name) for name in ("thrust", "depth")]
-        read = [self._reading(given, name) for name in self.needs]
+        given = self._given("update", thrust=thrust, depth=depth)
+        sensed = [math.nan if x is None else float(x) for x in given.values()]
+        read = [x for name, x in zip(given, sensed, strict=True) if name in self.needs]
         if not all(math.isfinite(v) for v in (t, i_a, i_b, i_c, *read, *(hall or ()))):
             extra = "".join(f", {name} = {given[name]!r}" for name in self.needs)
             raise SampleError(
@@ -198,13 +198,13 @@ class StreamingObserver:
         event = detection.events_from_array(self._ev)[0] if code else None
         return t_hat, b_hat, event
 
-    def _reading(self, given: dict, name: str) -> float:
-        """A sensor's reading for one sample: NaN where the detector does not read it."""
-        if name not in self.needs:
-            return math.nan
-        if given[name] is None:
-            raise SampleError(f"{self.scenario.name}: update needs {name} ({_NEEDED[name]})")
-        return float(given[name])
+    def _given(self, caller: str, **readings) -> dict:
+        """The sensors' readings (``thrust``, ``depth``, in that order) the detector reads, the
+        others None: one it reads and was not given is refused."""
+        for name in self.needs:
+            if readings[name] is None:
+                raise SampleError(f"{self.scenario.name}: {caller} needs {name} ({_NEEDED[name]})")
+        return {name: x if name in self.needs else None for name, x in readings.items()}
 
     def run(self, t, i_a, i_b, theta_m, i_c=None, max_events: int = 256, *, thrust=None,
             depth=None):  # fmt: skip
@@ -215,17 +215,14 @@ class StreamingObserver:
         arrays = [np.ascontiguousarray(a, float) for a in (t, i_a, i_b, theta_m)]
         t, i_a, i_b, theta_m = arrays
         i_c = -(i_a + i_b) if i_c is None else np.ascontiguousarray(i_c, float)
-        given = {"thrust": thrust, "depth": depth}
-        for name in self.needs:
-            if given[name] is None:
-                raise SampleError(f"{self.scenario.name}: run needs {name} ({_NEEDED[name]})")
-        sensed = [np.ascontiguousarray(given[name], float) if name in self.needs
-                  else np.full(len(t), math.nan) for name in ("thrust", "depth")]  # fmt: skip
+        given = self._given("run", thrust=thrust, depth=depth)
+        sensed = [np.full(len(t), math.nan) if x is None else np.ascontiguousarray(x, float)
+                  for x in given.values()]  # fmt: skip
         for name, x in zip(("i_b", "theta_m", "i_c", "thrust", "depth"),
                            (i_b, theta_m, i_c, *sensed), strict=True):  # fmt: skip
             if len(x) != len(t):
                 raise SampleError(f"run: {name} has {len(x)} samples against {len(t)} of t")
-        for name, x in zip(("thrust", "depth"), sensed, strict=True):
+        for name, x in zip(given, sensed, strict=True):
             bad = ~np.isfinite(x)
             if name in self.needs and bad.any():
                 k = int(np.argmax(bad))

@@ -42,6 +42,10 @@ pre{background:#f6f6f6;padding:0.6em;overflow-x:auto} .none{color:#666;font-styl
 """
 
 
+NO_TRACE = "a failed run, or one with no feed, has none"
+"""Why a sweep covers fewer runs than its campaign (the report and the printed table)."""
+
+
 def _float(v: Any) -> float | None:
     """A finite number, or None for anything else (None, NaN, text, a bool)."""
     if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating):
@@ -375,7 +379,7 @@ def _sweep(summary: dict) -> str:
     if swept is not None and total is not None and swept < total:
         table += (
             f"<p>Over {_value(sw.get('runs'))} of the {_value(summary.get('runs'))} runs: the "
-            "others stored no trace (a failed run, or one with no feed, has none).</p>"
+            f"others stored no trace ({NO_TRACE}).</p>"
         )
     agree = _dict(sw.get("check"))
     if agree.get("runs"):
