@@ -4,19 +4,16 @@ compared sample by sample with the StreamingObserver."""
 from __future__ import annotations
 
 import ctypes
-import shutil
-import subprocess
 import time
 
 import numpy as np
 import pytest
 
 from drillsense import detection, load_scenario, simulate
-from drillsense.export_c import export_c
 from drillsense.observers import dispatch
 from drillsense.streaming import StreamingObserver
 
-CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
+from .helpers import CC, build_c, c_events
 
 
 @pytest.fixture(autouse=True)
@@ -26,11 +23,7 @@ def _a_compiler():
 
 
 def _build(sc, tmp_path, float32: bool):
-    h, c = export_c(sc, tmp_path / ("f32" if float32 else "f64"), float32)
-    lib = c.with_suffix(".so")
-    flags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC"]
-    subprocess.run([CC, *flags, str(c), "-o", str(lib), "-lm"], check=True, capture_output=True)
-    return ctypes.CDLL(str(lib))
+    return build_c(sc, tmp_path / ("f32" if float32 else "f64"), float32)
 
 
 def _run_c(lib, sc, res, float32: bool, wrapped: bool = False):
@@ -79,19 +72,38 @@ def test_c_detector_gives_the_same_events(spread, tmp_path):
     lib = _build(sc, tmp_path, False)
     state = ctypes.create_string_buffer(8 * 64)
     lib.ds_init(state)
-    lib.ds_step.restype = ctypes.c_int
-    d = ctypes.c_double
-    t_hat, b_hat = d(), d()
-    got = []
-    for k in range(len(res.t)):
-        code = lib.ds_step(state, d(res.t[k]), d(res["i_a"][k]), d(res["i_b"][k]),
-                           d(res["i_c"][k]), d(res["theta_m"][k]), ctypes.byref(t_hat),
-                           ctypes.byref(b_hat))  # fmt: skip
-        if code:
-            got.append((code, round(res.t[k], 9)))
+    got = c_events(lib, [res[k] for k in ("t", "i_a", "i_b", "i_c", "theta_m")], state=state)
     kinds = {"enter_cortical": 1, "enter_cancellous": 2, "breakthrough": 3}
     assert got == [(kinds[e["kind"]], round(e["t"], 9)) for e in events] and len(got) == 2
     # the detector's whole state, C against Python: the spread's measure too, when it is on
     c_ds = np.frombuffer(state, np.float64, detection.S_SIZE, 8 * dispatch.S_SIZE)
     assert np.allclose(c_ds, obs._ds, rtol=1e-9, atol=1e-12)
     assert (c_ds[detection.S_N] > 0) == (spread > 0)
+
+
+def test_a_sample_that_is_not_finite_is_refused_and_changes_nothing(tmp_path):
+    """As the streaming observer's SampleError: DS_BAD_SAMPLE, the state as it was; ds_run
+    says which sample, having taken those before it."""
+    sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", "sim.t_end=0.05"])
+    res = simulate(sc, metrics=False)
+    lib = _build(sc, tmp_path, False)
+    lib.ds_step.restype = lib.ds_run.restype = ctypes.c_int
+    state = ctypes.create_string_buffer(8 * 64)
+    lib.ds_init(state)
+    d = ctypes.c_double
+    t_hat, b_hat = d(), d()
+    c_events(lib, [res[k][:400] for k in ("t", "i_a", "i_b", "i_c", "theta_m")], state=state)
+    before = state.raw
+    for bad in range(5):
+        row = [res[k][400] for k in ("t", "i_a", "i_b", "i_c", "theta_m")]
+        row[bad] = np.nan if bad % 2 else np.inf
+        code = lib.ds_step(state, *map(d, row), ctypes.byref(t_hat), ctypes.byref(b_hat))
+        assert code == -1 and state.raw == before
+    cols = [np.ascontiguousarray(res[k][400:500], float) for k in ("t", "i_a", "i_b", "i_c")]
+    theta = np.array(res["theta_m"][400:500])
+    theta[37] = np.nan
+    out = np.zeros(100)
+    ptr = [c.ctypes.data_as(ctypes.c_void_p) for c in (*cols, theta)]
+    assert lib.ds_run(state, ctypes.c_int(100), *ptr, out.ctypes.data_as(ctypes.c_void_p)) == -38
+    # must differ: the 37 samples before it were taken
+    assert state.raw != before and np.all(out[:37] != 0.0) and np.all(out[37:] == 0.0)

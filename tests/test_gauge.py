@@ -7,7 +7,6 @@ import pytest
 
 from drillsense import load_scenario, sensors, simulate
 from drillsense.detection import DetectorParams, detect_offline
-from drillsense.errors import DrillsenseError
 from drillsense.sensors import SensorsParams
 
 from .conftest import assert_run_refused
@@ -121,13 +120,14 @@ def test_gauge_settings_that_cannot_work_are_refused(sets, words):
     assert_run_refused("femur-human-hand", sets, words)
 
 
-def test_the_c_export_refuses_the_gauge_exit_and_the_streaming_observer_reads_it(tmp_path):
+def test_the_streaming_observer_and_the_c_read_the_gauge_only_where_it_reads_the_exit(tmp_path):
     from drillsense.export_c import export_c
     from drillsense.streaming import StreamingObserver
 
-    with pytest.raises(DrillsenseError, match="depth gauge's exit"):
-        export_c(load_scenario("femur-human-hand", GAUGE), tmp_path)
-    # the streaming observer reads the gauge (tests/test_sensor_logs.py), where it reads the exit
+    # both read it as the kernel does (tests/test_sensor_logs.py), where it reads the exit
     assert StreamingObserver(load_scenario("femur-human-hand", GAUGE)).needs == ("depth",)
     torque = load_scenario("femur-human-hand", [*GAUGE, "detector.exit=torque"])
     assert StreamingObserver(torque).needs == ()
+    h, c = export_c(torque, tmp_path)
+    assert "ds_real theta_m, ds_real *t_hat" in h.read_text()
+    assert "lunge_step" not in c.read_text()

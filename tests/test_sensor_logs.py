@@ -4,20 +4,25 @@ read as the kernel's detector read them."""
 
 from __future__ import annotations
 
+import ctypes
 import math
+import subprocess
 
 import numpy as np
 import pytest
 
-from drillsense import load_scenario, simulate
+from drillsense import detection, load_scenario, simulate
 from drillsense.campaign.runs import trace_of
-from drillsense.errors import DrillsenseError, ScenarioError
+from drillsense.campaign.sweep import sweep
+from drillsense.errors import ScenarioError
 from drillsense.io.export import log_columns, write_log
 from drillsense.io.output import write_run
 from drillsense.observe import observe_log
+from drillsense.observers import dispatch
 from drillsense.streaming import SampleError, StreamingObserver
 
 from .conftest import cli
+from .helpers import C_FLAGS, CC, build_c, c_events
 
 IDEAL = ["sim.log_dt=5e-5"]  # a log at the control rate: every sample the detector took
 # the observer then sees the logged currents and angle as the kernel's did: the layer count
@@ -177,14 +182,58 @@ def test_a_refused_reading_leaves_the_hall_tracker_as_it_was(force_run):
     assert obs._hall == before
 
 
-def test_the_c_export_refuses_a_thrust_detector(tmp_path):
-    """The C step reads the currents and the angle only: it would watch the friction
-    estimate in the thrust's place."""
+@pytest.mark.parametrize("which", ["force_run", "gauge_run"])
+def test_the_c_export_reads_the_sensors_as_the_kernel(which, request, tmp_path):
+    """The C step takes the sensor's reading after theta_m. Fed the run's own, it gives the
+    kernel's events to the sample and the streaming observer's detector state; a reading late
+    moves the exit, and one that is not finite is refused."""
+    _, res = request.getfixturevalue(which)
+    sc = res.scenario
+    obs = StreamingObserver(sc)
+    sensed = {"thrust": "thrust_sensor", "depth": "depth_gauge"}
+    readings = [res[sensed[name]][1:] for name in obs.needs]
+    signals = [res[name][:-1] for name in ("t", "i_a", "i_b", "i_c", "theta_m")]
+    obs.run(*(signals[k] for k in (0, 1, 2, 4, 3)), **dict(zip(obs.needs, readings, strict=True)))
+    lib = build_c(sc, tmp_path)
+    header = (tmp_path / "drillsense_observer.h").read_text()
+    assert f"ds_real theta_m, ds_real {obs.needs[0]}, ds_real *t_hat" in header
+    state = ctypes.create_string_buffer(8 * 64)
+    lib.ds_init(state)
+    got = c_events(lib, signals, readings, state)
+    kinds = {"enter_cortical": 1, "enter_cancellous": 2, "breakthrough": 3}
+    assert got == [(kinds[e["kind"]], round(e["t"], 9)) for e in res.events]
+    assert got[-1][0] == 3
+    c_ds = np.frombuffer(state, np.float64, detection.S_SIZE, 8 * dispatch.S_SIZE)
+    assert np.allclose(c_ds, obs._ds, rtol=1e-9, atol=1e-12)
+    # must differ: late by a sample (the thrust) or by a gauge window (5 ms)
+    lag = 1 if which == "force_run" else 100
+    late = [np.concatenate([np.repeat(x[:1], lag), x[:-lag]]) for x in readings]
+    assert c_events(lib, signals, late) != got
+    # a reading that is not finite: refused, nothing changed
+    before = state.raw
+    d = ctypes.c_double
+    row = [x[-1] for x in signals] + [math.nan]
+    lib.ds_step.restype = ctypes.c_int
+    assert lib.ds_step(state, *map(d, row), ctypes.byref(d()), ctypes.byref(d())) == -1
+    assert state.raw == before
+
+
+def test_a_caller_that_leaves_the_reading_out_does_not_compile(tmp_path):
+    """The reading is in ds_step's signature: the call of a detector on the motor alone is
+    refused by the compiler, not run on a missing thrust."""
     from drillsense.export_c import export_c
 
-    with pytest.raises(DrillsenseError, match='detector.signal = "thrust"'):
-        export_c(load_scenario("femur-human-force"), tmp_path)
-    assert not list(tmp_path.iterdir())
+    export_c(load_scenario("femur-human-force"), tmp_path)
+    call = (
+        '#include "drillsense_observer.h"\nint main(void) {{ ds_observer o; ds_real y, b; '
+        "ds_init(&o); return ds_step(&o, 0.0, 0.1, -0.05, -0.05, 0.0{reading}, &y, &b); }}\n"
+    )
+    for reading, compiles in (("", False), (", 20.0", True)):
+        main = tmp_path / "main.c"
+        main.write_text(call.format(reading=reading))
+        cmd = [CC, *C_FLAGS, str(main), str(tmp_path / "drillsense_observer.c"), "-o",
+               str(tmp_path / "main"), "-lm"]  # fmt: skip
+        assert (subprocess.run(cmd, capture_output=True).returncode == 0) is compiles
 
 
 def test_a_campaign_stores_the_force_sensors_trace_for_the_sweep(force_run):
@@ -195,6 +244,28 @@ def test_a_campaign_stores_the_force_sensors_trace_for_the_sweep(force_run):
     assert np.array_equal(x[:-1], res["thrust_sensor"][1:].astype(np.float32))
     assert "thrust_sensor" not in simulate(load_scenario("femur-human-robot"),
                                            metrics=False).columns  # fmt: skip
+
+
+def test_a_campaign_stores_the_gauges_readings_for_the_sweep(gauge_run):
+    """The sweep re-scores a gauged run on the readings its detector took (before, it read the
+    gauge off the tip's depth, so a noisy gauge was scored noise-free)."""
+    _, res = gauge_run
+    trace = trace_of(res)
+    g = np.frombuffer(trace["trace:gauge"], np.float32)
+    assert np.array_equal(g[:-1], res["depth_gauge"][1:].astype(np.float32))
+    point = sweep([trace], "lunge")["points"]
+    nominal = next(p for p in point if p["value"] == 4.0)
+    assert nominal["by_kind"]["breakthrough"] == 1.0 and nominal["runs_with_false_stops"] == 0
+    # must differ: without the gauge's readings the sweep cannot read this exit
+    with pytest.raises(ValueError, match="depth gauge"):
+        sweep([{**trace, "trace:gauge": None}], "lunge")
+    noisy = simulate(load_scenario("femur-human-hand", [*GAUGE, "sensors.depth_noise_um=5",
+                                                        "sim.t_end=2"]), metrics=False)  # fmt: skip
+    g = np.frombuffer(trace_of(noisy)["trace:gauge"], np.float32).astype(float)
+    assert np.array_equal(g[:-1], noisy["depth_gauge"][1:].astype(np.float32))
+    assert np.std(g - noisy["depth"]) > 3e-6  # the gauge's noise, as its detector read it
+    assert trace_of(simulate(load_scenario("femur-human-hand", ["sim.t_end=1"]),
+                             metrics=False))["trace:gauge"] is None  # fmt: skip
 
 
 def test_a_gauge_window_of_less_than_two_log_samples_is_refused():

@@ -12,7 +12,14 @@ Interface, for an interrupt at the control rate::
     ds_init(&obs);                                   /* the scenario's start */
     int event = ds_step(&obs, t, i_a, i_b, i_c, theta_m, &t_hat, &b_hat);
 
-``event`` is 0 or 1 (enter cortical), 2 (enter cancellous), 3 (breakthrough).
+``event`` is 0 or 1 (enter cortical), 2 (enter cancellous), 3 (breakthrough), or
+``DS_BAD_SAMPLE`` (-1) for a sample that is not finite, which changes nothing (as
+:class:`.streaming.SampleError`). Where the detector reads a sensor beside the motor, the
+step takes its reading after ``theta_m``, as :class:`.streaming.StreamingObserver` does: the
+axial force sensor's ``thrust`` (N) for ``detector.signal = "thrust"``, the depth gauge's
+``depth`` (m) where it reads a hand's exit (:func:`.detection.gauged`), in that order. The
+signature then differs, so a caller that does not pass a reading the detector needs does
+not compile.
 """
 
 from __future__ import annotations
@@ -43,7 +50,11 @@ def _defines() -> str:
                           "P_SURGE", "P_SPREAD", "P_SPREAD_AFTER", "P_CANAL", "S_BASE",
                           "S_HOLD_UNTIL", "S_N_CORTEX", "S_STARTED", "S_UP", "S_DOWN",
                           "S_IN_CORTEX", "S_DONE", "S_DIR", "S_N", "S_MEAN", "S_MEAN2", "S_AN",
-                          "S_A1", "S_A2", "S_BN", "S_B1", "S_B2", "S_WINDOW", "KIND_CUSUM"]),
+                          "S_A1", "S_A2", "S_BN", "S_B1", "S_B2", "S_WINDOW", "KIND_CUSUM",
+                          "P_EXIT_FEED", "P_LUNGE", "P_LUNGE_WINDOW", "P_LUNGE_N",
+                          "P_LUNGE_BETA", "P_LUNGE_BAND", "P_LUNGE_FLOOR", "P_LUNGE_HOLD_N",
+                          "S_G_SUM", "S_G_N", "S_G_PREV", "S_G_HAVE", "S_G_LEVEL", "S_G_LN",
+                          "S_G_IN", "S_G_LOW"]),
     }  # fmt: skip
     lines = [f"#define {p}_{n} {getattr(mod, n)}" for p, (mod, ns) in names.items() for n in ns]
     lines.append(f"#define ENGINE_PID {ENGINE_PID}")
@@ -69,17 +80,19 @@ typedef struct {{
     ds_real os[DS_OBS_S]; ds_real ds[DS_DET_S];
     ds_real rel, prev_in; int started;  /* the angle unwrapped from its turn, kept small */
 }} ds_observer;
+#define DS_BAD_SAMPLE (-1) /* a sample that is not finite: nothing changed */
 /* the scenario's start: the observer steady at its initial speed, nothing estimated */
 void ds_init(ds_observer *o);
 /* one control sample; returns 0 or the event: 1 enter cortical, 2 enter cancellous,
- * 3 breakthrough. theta_m in rad (mechanical, wrapped to a turn or not: the step unwraps
- * it and keeps its own angles within a turn, so float32 keeps its resolution), currents in
- * A, t in s. */
+ * 3 breakthrough; DS_BAD_SAMPLE where an input is not finite (the state is unchanged).
+ * theta_m in rad (mechanical, wrapped to a turn or not: the step unwraps it and keeps its
+ * own angles within a turn, so float32 keeps its resolution), currents in A, t in s.{reads_doc} */
 int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
-            ds_real theta_m, ds_real *t_hat, ds_real *b_hat);
-/* n samples at once (arrays), T_hat into t_hat_out; returns the number of events */
+            ds_real theta_m{step_params}, ds_real *t_hat, ds_real *b_hat);
+/* n samples at once (arrays), T_hat into t_hat_out; returns the number of events, or
+ * -1 - k where sample k was not finite (the samples before it taken, it and the rest not) */
 int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds_real *i_b,
-           const ds_real *i_c, const ds_real *theta_m, ds_real *t_hat_out);
+           const ds_real *i_c, const ds_real *theta_m{run_params}, ds_real *t_hat_out);
 #endif
 """
 
@@ -183,7 +196,7 @@ static void spread_measure(const ds_real *dp, ds_real *ds, ds_real t, ds_real d,
 static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
     ds_real base = ds[D_S_BASE], k = spread_band(dp, ds), dt = dp[D_P_DT], kd;
     ds_real d = (x - base) / fmax(fabs(base), dp[D_P_FLOOR]);
-    int held = fabs(d) < k, last, surge, code = 0;
+    int held = fabs(d) < k, last, gauged, surge, code = 0;
     if (held) ds[D_S_BASE] = base + dp[D_P_ALPHA] * (x - base);
     if (dp[D_P_SPREAD] > 0.0) spread_measure(dp, ds, t, d, base, held);
     if (ds[D_S_DONE] != 0.0) return 0;
@@ -198,7 +211,8 @@ static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
         ds[D_S_HOLD_UNTIL] = t;
     }}
     last = ds[D_S_N_CORTEX] >= dp[D_P_CORTICES];
-    surge = last && ds[D_S_IN_CORTEX] != 0.0 && dp[D_P_RISE] != 0.0;
+    gauged = last && dp[D_P_EXIT_FEED] != 0.0;  /* the depth gauge reads this cortex's exit */
+    surge = last && ds[D_S_IN_CORTEX] != 0.0 && dp[D_P_RISE] != 0.0 && !gauged;
     ds[D_S_UP] = fmax(0.0, ds[D_S_UP] + (d - (surge ? dp[D_P_SURGE] : k)) * dt);
     /* out of a cortex that is not the last, the drop into the canal: the wider band */
     kd = ds[D_S_IN_CORTEX] != 0.0 && !last ? fmax(k, dp[D_P_CANAL]) : k;
@@ -210,6 +224,9 @@ static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
             ds[D_S_IN_CORTEX] = 1.0;
         }}
         if (ds[D_S_DOWN] > dp[D_P_ALARM]) {{ ds[D_S_BASE] = x; ds[D_S_DOWN] = 0.0; }}
+    }} else if (gauged) {{  /* the torque's rises and drops: no exit here */
+        ds[D_S_UP] = fmin(ds[D_S_UP], dp[D_P_ALARM]);
+        ds[D_S_DOWN] = fmin(ds[D_S_DOWN], dp[D_P_ALARM]);
     }} else {{
         int down = ds[D_S_DOWN] > dp[D_P_ALARM];
         if (down || (ds[D_S_UP] > dp[D_P_ALARM] && surge)) {{
@@ -229,7 +246,7 @@ static int cusum_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
     return code;
 }}
 
-static int detect_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
+{lunge_fn}static int detect_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real x) {{
     ds_real d;
     int code = 0;
     if (ds[D_S_STARTED] == 0.0) {{
@@ -274,30 +291,101 @@ static ds_real unwrap(ds_observer *o, ds_real theta_in) {{
 }}
 
 int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
-            ds_real theta_m, ds_real *t_hat, ds_real *b_hat) {{
-    ds_real th_e = POLE_PAIRS * theta_m + OFFSET;
+            ds_real theta_m{step_params}, ds_real *t_hat, ds_real *b_hat) {{
+    ds_real th_e, T_e, y, b;
+    int code;
+    /* checked before anything moves: a refused sample changes nothing */
+    if (!(isfinite(t) && isfinite(i_a) && isfinite(i_b) && isfinite(i_c)
+          && isfinite(theta_m){step_checks}))
+        return DS_BAD_SAMPLE;
+    th_e = POLE_PAIRS * theta_m + OFFSET;
     theta_m = unwrap(o, theta_m);
-    ds_real T_e = 0.5 * K_E * (trapezoidal(th_e) * i_a
-                               + trapezoidal(th_e - 2.0 * PI / 3.0) * i_b
-                               + trapezoidal(th_e - 4.0 * PI / 3.0) * i_c);
-    ds_real y = OBS_P[E_P_ENGINE] == ENGINE_PID
+    T_e = 0.5 * K_E * (trapezoidal(th_e) * i_a
+                       + trapezoidal(th_e - 2.0 * PI / 3.0) * i_b
+                       + trapezoidal(th_e - 4.0 * PI / 3.0) * i_c);
+    y = OBS_P[E_P_ENGINE] == ENGINE_PID
         ? pid_step(OBS_P + E_P_HEAD, o->os + E_S_HEAD, T_e, theta_m)
         : ss_step(OBS_P + E_P_HEAD, o->os + E_S_HEAD, T_e, theta_m);
-    ds_real b = friction_step(OBS_P, o->os, y, theta_m);
+    b = friction_step(OBS_P, o->os, y, theta_m);
     *t_hat = y;
     *b_hat = b;
-    return detect_step(DET_P, o->ds, t, {signal});
+    code = detect_step(DET_P, o->ds, t, {signal});{lunge_call}
+    return code;
 }}
 
 int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds_real *i_b,
-           const ds_real *i_c, const ds_real *theta_m, ds_real *t_hat_out) {{
-    int k, events = 0;
+           const ds_real *i_c, const ds_real *theta_m{run_params}, ds_real *t_hat_out) {{
+    int k, code, events = 0;
     ds_real b;
-    for (k = 0; k < n; k++)
-        events += ds_step(o, t[k], i_a[k], i_b[k], i_c[k], theta_m[k], &t_hat_out[k], &b) != 0;
+    for (k = 0; k < n; k++) {{
+        code = ds_step(o, t[k], i_a[k], i_b[k], i_c[k], theta_m[k]{run_args}, &t_hat_out[k],
+                       &b);
+        if (code == DS_BAD_SAMPLE) return -1 - k;
+        events += code != 0;
+    }}
     return events;
 }}
 """
+
+# the depth gauge's exit (:func:`.detection.lunge_step`), written only where it is read
+LUNGE = r"""/* the depth gauge's reading depth (m): in the last cortex, a window's feed rate beyond
+ * lunge times its level is the breakthrough (3) */
+static int lunge_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real depth) {{
+    ds_real mean, prev, had, rate, level, n;
+    int settled;
+    if (ds[D_S_DONE] != 0.0 || ds[D_S_IN_CORTEX] == 0.0 || ds[D_S_N_CORTEX] < dp[D_P_CORTICES])
+        return 0;
+    if (ds[D_S_G_IN] == 0.0) ds[D_S_G_IN] = t > 0.0 ? t : {tiny};  /* 0: not yet */
+    ds[D_S_G_SUM] += depth;
+    ds[D_S_G_N] += 1.0;
+    if (ds[D_S_G_N] < dp[D_P_LUNGE_N]) return 0;
+    mean = ds[D_S_G_SUM] / ds[D_S_G_N];
+    ds[D_S_G_SUM] = ds[D_S_G_N] = 0.0;
+    prev = ds[D_S_G_PREV];
+    had = ds[D_S_G_HAVE];
+    ds[D_S_G_PREV] = mean;
+    ds[D_S_G_HAVE] = 1.0;
+    if (had == 0.0 || t < ds[D_S_G_IN] + dp[D_P_HOLD]) return 0;  /* the canal's lunge */
+    rate = (mean - prev) / dp[D_P_LUNGE_WINDOW];
+    level = ds[D_S_G_LEVEL];
+    n = ds[D_S_G_LN];
+    settled = n >= dp[D_P_LUNGE_HOLD_N];
+    if (settled && rate > dp[D_P_LUNGE] * level) {{
+        ds[D_S_DONE] = 1.0;
+        return 3;
+    }}
+    if (!settled) {{
+        /* the level's start: the mean rate over hold_s; a hand that did not advance over it
+         * starts again */
+        level += (rate - level) / (n + 1.0);
+        n += 1.0;
+        if (n >= dp[D_P_LUNGE_HOLD_N] && level <= dp[D_P_LUNGE_FLOOR]) level = n = 0.0;
+        ds[D_S_G_LEVEL] = level;
+        ds[D_S_G_LN] = n;
+    }} else if (level < rate * dp[D_P_LUNGE_BAND] && rate < dp[D_P_LUNGE_BAND] * level) {{
+        /* an average of the rates within sqrt(lunge) of it either way */
+        ds[D_S_G_LEVEL] = level + (rate - level) * fmax(1.0 / (n + 1.0), dp[D_P_LUNGE_BETA]);
+        ds[D_S_G_LN] = n + 1.0;
+        ds[D_S_G_LOW] = 0.0;
+    }} else if (rate * dp[D_P_LUNGE_BAND] <= level) {{
+        /* below the band for hold_s: a pause; the level starts again */
+        ds[D_S_G_LOW] += 1.0;
+        if (ds[D_S_G_LOW] >= dp[D_P_LUNGE_HOLD_N])
+            ds[D_S_G_LEVEL] = ds[D_S_G_LN] = ds[D_S_G_LOW] = 0.0;
+    }} else {{
+        ds[D_S_G_LOW] = 0.0;
+    }}
+    return 0;
+}}
+
+"""
+
+# what each sensor's reading is, for the header
+READS = {
+    "thrust": 'the axial force sensor\'s last reading, N (detector.signal = "thrust")',
+    "depth": "the depth gauge's last reading, m, growing into the bone (its zero anywhere): "
+    "it reads the last cortex's exit",
+}
 
 
 def angle_shift(op: np.ndarray, h: float) -> np.ndarray:
@@ -343,32 +431,37 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
     omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
     op, os_ = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
     pack_observer(sc, op, os_, h, omega0)
-    if detection.gauged(sc):
-        raise DrillsenseError(
-            "export-c: the depth gauge's exit (detector.exit, with sensors.depth_hz > 0 under a "
-            'hand) is not exported; export with detector.exit = "torque"'
-        )
-    if sc.detector.signal == "thrust":
-        # the C step takes the currents and the angle only: a thrust detector would watch
-        # the friction estimate in its place
-        raise DrillsenseError(
-            'export-c: detector.signal = "thrust" (the axial force sensor) is not exported; '
-            'allowed: "torque" or "friction"'
-        )
     dp = np.zeros(detection.P_SIZE)
-    detection.pack(dp, sc.detector, h, sc.feed.mode == "hand")
+    gauged = detection.gauged(sc)
+    detection.pack(dp, sc.detector, h, sc.feed.mode == "hand", gauged)
+    # the sensors beside the motor the detector reads, in the streaming observer's order
+    reads = [name for name, read in (("thrust", sc.detector.signal == "thrust"),
+                                     ("depth", gauged)) if read]  # fmt: skip
     real = "float" if float32 else "double"
-    signal = "y" if sc.detector.signal == "torque" else "b"
+    signal = {"torque": "y", "friction": "b", "thrust": "thrust"}[sc.detector.signal]
     header = HEADER.format(
         version=version("drillsense"), name=sc.name, real=real, rate=1.0 / h, h=h, op=len(op),
         os=len(os_), dp=len(dp), ds=detection.S_SIZE,
         real_doc="float32 (ds_real = float)." if float32 else "float64 (ds_real = double).",
+        reads_doc="".join(f"\n * {name}: {READS[name]}." for name in reads),
+        step_params="".join(f", ds_real {name}" for name in reads),
+        run_params="".join(f", const ds_real *{name}" for name in reads),
     )  # fmt: skip
+    lunge_fn = LUNGE.format(tiny="1e-30" if float32 else "1e-300") if gauged else ""
+    lunge_call = (
+        "\n    if (code == 0 && DET_P[D_P_EXIT_FEED] != 0.0) code = lunge_step(DET_P, o->ds, t, "
+        "depth);"
+    ) if gauged else ""  # fmt: skip
     source = SOURCE.format(
         name=sc.name, defines=_defines(), k_e=sc.motor.k_e, pp=float(sc.motor.pole_pairs),
         offset=math.radians(sc.log.offset_deg), h=h, op_table=_table("OBS_P", op),
         shift_table=_table("SHIFT", angle_shift(op, h)),
         os_table=_table("OBS_S0", os_), dp_table=_table("DET_P", dp), signal=signal,
+        lunge_fn=lunge_fn, lunge_call=lunge_call,
+        step_params="".join(f", ds_real {name}" for name in reads),
+        step_checks="".join(f" && isfinite({name})" for name in reads),
+        run_params="".join(f", const ds_real *{name}" for name in reads),
+        run_args="".join(f", {name}[k]" for name in reads),
     )  # fmt: skip
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

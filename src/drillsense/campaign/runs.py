@@ -34,6 +34,7 @@ ROW_TYPES = {
     "drilled_mm": "float64", "false_stop": "bool",
     "trace:dt": "float64", "trace:x": "binary", "trace:depth": "binary", "trace:truth": "string",
     "trace:detector": "string", "trace:hand": "bool", "trace:stop_t": "float64",
+    "trace:gauge": "binary",
 }  # fmt: skip
 
 
@@ -132,7 +133,9 @@ def _watched(res: SimulationResult, column: str) -> np.ndarray:
 def trace_of(res: SimulationResult) -> dict:
     """What the offline threshold sweep needs of a run, compactly: the watched estimate and the
     tip's depth at the log step (float32), the true transitions, the detector's parameters,
-    the feed and the stop."""
+    the feed and the stop; where the depth gauge reads the exit, its readings too (float32, on
+    their samples' rows where exact: :func:`.simulation.at_their_samples`), noise and steps as
+    the run's detector read them."""
     sc = res.scenario
     column = SIGNAL_COLUMNS.get(sc.detector.signal)
     if column is None or sc.feed.mode == "none":
@@ -140,10 +143,10 @@ def trace_of(res: SimulationResult) -> dict:
     t, depth = res["t"], res["depth"]
     truth = [(z, kind, t_true) for z, kind, t_true in true_transitions(sc, t, depth)]
     detector = {f: getattr(sc.detector, f) for f in sc.detector.__dataclass_fields__}
+    gauge = None
     if gauged(sc):
-        # the sweep reads the gauge off the stored tip's depth, in the gauge's steps
-        detector["exit"], detector["gauge_step_m"] = "feed", 1e-6 * sc.sensors.depth_step_um
-        detector["gauge_hz"] = sc.sensors.depth_hz
+        detector["exit"] = "feed"
+        gauge = _watched(res, "depth_gauge").astype(np.float32).tobytes()
     return {
         "trace:dt": float(sc.sim.log_dt),
         "trace:x": _watched(res, column).astype(np.float32).tobytes(),
@@ -152,4 +155,5 @@ def trace_of(res: SimulationResult) -> dict:
         "trace:detector": json.dumps(detector),
         "trace:hand": sc.feed.mode == "hand",
         "trace:stop_t": res.final.get("stop_t"),
+        "trace:gauge": gauge,
     }

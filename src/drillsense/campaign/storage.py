@@ -15,9 +15,10 @@ from .spec import SpecError
 
 TRACE_PREFIX = "trace:"
 IDENTITY = "campaign-spec.json"
-LAYOUT = 2
-"""The parts' layout: 2, every part with every column of one type (1 had each part's own
-columns and types). A folder of another layout is not resumed into."""
+LAYOUT = 3
+"""The parts' layout: 3, every part with every column of one type, a gauged run's trace with
+the gauge's readings (2 read the gauge off the tip's depth, noise-free; 1 had each part's
+own columns and types). A folder of another layout is not resumed into."""
 
 
 def _identity(spec: dict) -> dict:

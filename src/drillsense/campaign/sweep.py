@@ -1,12 +1,12 @@
 """The threshold sweep: the detector re-scored offline over a campaign's stored estimates, for
 the curve of detection rate against false stops, without simulating again.
 
-Each run stored its watched estimate and the tip's depth at the log step (:func:`.runs.
-trace_of`). For each value of the swept parameter (``drift`` by default: the smaller, the
-earlier and the more often falsely it stops) the same compiled detector runs over every trace
-(:func:`.detection.detect_offline`, at the log step instead of the control step) and its
-events are matched to the true transitions as a run's own are (:func:`.drilling.outcome.
-match_events`).
+Each run stored its watched estimate and the tip's depth at the log step, and where a depth
+gauge read its exit the gauge's readings (:func:`.runs.trace_of`). For each value of the
+swept parameter (``drift`` by default: the smaller, the earlier and the more often falsely it
+stops) the same compiled detector runs over every trace (:func:`.detection.detect_offline`,
+at the log step instead of the control step) and its events are matched to the true
+transitions as a run's own are (:func:`.drilling.outcome.match_events`).
 
 What it cannot know: the record is the run's own, stopped on the nominal detector's event. A
 setting that stops the drill earlier is scored exactly (the record before the stop is the
@@ -78,26 +78,15 @@ def detector_of(trace: dict) -> DetectorParams:
     absent) had the canal's band at the drift: it is re-scored with that rule, as its own
     detector ran, not with the newer default."""
     d = json.loads(trace["trace:detector"])
-    d.pop("gauge_step_m", None)
-    d.pop("gauge_hz", None)
     if "canal_drift" not in d:
         d["canal_drift"] = min(d.get("drift", DetectorParams.drift), 0.99)
     return DetectorParams(**d)
 
 
-def gauge_of(trace: dict, depth: np.ndarray) -> np.ndarray | None:
-    """The depth gauge's readings of a run that read its exit from one: the stored tip's depth
-    at the log step, in the gauge's steps, held between its samples where it reads slower than
-    the log (at most one a log step where it reads faster). Its noise is not stored: a noisy
-    gauge's runs are re-scored as if it had none."""
-    d = json.loads(trace["trace:detector"])
-    step = d.get("gauge_step_m")
-    if step is None:
-        return None
-    hz = d.get("gauge_hz")
-    every = max(1, round(1.0 / (hz * trace["trace:dt"]))) if hz else 1
-    held = np.repeat(depth[::every], every)[: len(depth)]
-    return np.floor(held / step) * step if step > 0 else held
+def gauge_of(trace: dict) -> np.ndarray | None:
+    """The depth gauge's readings a run stored, where the gauge read its exit (else None)."""
+    gauge = trace.get("trace:gauge")
+    return None if gauge is None else np.frombuffer(gauge, np.float32).astype(float)
 
 
 def _score(trace: dict, params: DetectorParams) -> Score:
@@ -106,7 +95,7 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     depth = np.frombuffer(trace["trace:depth"], np.float32).astype(float)
     t = trace["trace:dt"] * np.arange(len(x))
     truth = [tuple(z) for z in json.loads(trace["trace:truth"])]
-    events = detect_offline(t, x, params, bool(trace["trace:hand"]), gauge_of(trace, depth))
+    events = detect_offline(t, x, params, bool(trace["trace:hand"]), gauge_of(trace))
     stop_t = trace["trace:stop_t"]
     if stop_t is not None:  # after the recorded stop the drill was braking: not scorable
         events = [ev for ev in events if ev["t"] <= stop_t + LATE_S]
