@@ -130,6 +130,84 @@ def test_a_foreign_gauge_in_mm_is_read_with_its_scale(gauge_run, tmp_path, scale
     assert _kinds_and_times(events) == _kinds_and_times(res.events)
 
 
+def _sparse(cols, name, path):
+    """The log with ``name`` blank except on the rows where a new reading arrives, as a DAQ
+    writes a slow sensor (CSV: an empty cell; Parquet: a null); returns the rows left blank."""
+    x = cols[name]
+    blank = np.concatenate([[False], x[1:] == x[:-1]])
+    if path.suffix == ".parquet":
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        pq.write_table(pa.table({k: pa.array(v, mask=blank) if k == name else v
+                                 for k, v in cols.items()}), path)  # fmt: skip
+        return blank
+    lines = write_log(cols, path, "csv").read_text().splitlines()
+    j = lines[0].split(",").index(name)
+    rows = [line.split(",") for line in lines[1:]]
+    for row, empty in zip(rows, blank, strict=True):
+        row[j] = "" if empty else row[j]
+    path.write_text("\n".join([lines[0], *(",".join(r) for r in rows)]) + "\n")
+    return blank
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "csv"])
+def test_a_slow_sensor_written_only_at_its_own_samples_is_held_between_them(
+    force_run, tmp_path, fmt
+):
+    """A bench DAQ writes the 1 kHz force sensor on its own rows of the 20 kHz log and leaves
+    the others blank: each blank holds the reading above, so observe gives the events of the
+    log held throughout (the whole run in Parquet, its first 2.5 s in CSV)."""
+    out, res = force_run
+    cols = log_columns(out)
+    n = len(cols["t"]) if fmt == "parquet" else 50000
+    cols = {k: v[:n] for k, v in cols.items()}
+    sc = load_scenario(str(out / "scenario.toml"))
+    full = observe_log(write_log(cols, tmp_path / f"full.{fmt}", fmt), sc)
+    if fmt == "parquet":
+        assert _kinds_and_times(full.events) == _kinds_and_times(res.events)
+    path = tmp_path / f"sparse.{fmt}"
+    blank = _sparse(cols, "thrust_sensor", path)
+    assert blank.sum() > 0.9 * n  # a reading on about one row in 20
+    sparse = observe_log(path, sc)
+    assert sparse.events and _kinds_and_times(sparse.events) == _kinds_and_times(full.events)
+    assert sparse.metrics["log"]["sensors"] == {"thrust": {"rows_held": int(blank.sum())}}
+    assert full.metrics["log"]["sensors"] == {"thrust": {"rows_held": 0}}
+
+
+def test_a_blank_that_cannot_be_held_gets_one_line(force_run, tmp_path):
+    """Nothing to hold before the first reading; a NaN reading is a fault, not a missing
+    sample; a blank in a motor column is no sample at all. Each: one line, exit 2."""
+    out, _ = force_run
+    cols = {k: v[:4000] for k, v in log_columns(out).items()}
+    scenario = str(out / "scenario.toml")
+    first = dict(cols, thrust_sensor=np.where(np.arange(4000) < 30, np.nan, cols["thrust_sensor"]))
+    nan = dict(cols, thrust_sensor=np.where(np.arange(4000) == 45, np.nan, cols["thrust_sensor"]))
+    cases = [
+        (first, "thrust_sensor", "blank until row 31"),
+        (nan, None, "1 non-finite readings, the first at row 46"),
+        (cols, "i_a", "non-finite or blank samples"),
+    ]
+    for k, (c, blank_of, words) in enumerate(cases):
+        path = tmp_path / f"bad{k}.parquet"
+        if blank_of == "thrust_sensor":  # NaN before row 31 written as null
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            x = c["thrust_sensor"]
+            pq.write_table(pa.table({**c, "thrust_sensor": pa.array(x, mask=np.isnan(x))}), path)
+        elif blank_of == "i_a":
+            _sparse(c, "i_a", path)
+        else:
+            write_log(c, path, "parquet")  # a NaN value: not a null
+        r = cli("observe", str(path), "--scenario", scenario, "--out", str(tmp_path / "o"),
+                "--no-figure")  # fmt: skip
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1, r.stderr
+        assert words in lines[0], lines[0]
+        assert not (tmp_path / "o").exists()
+
+
 def test_the_export_at_the_1_ms_log_holds_the_readings_of_the_control_rate_export(tmp_path):
     """A 1 kHz sensor's samples fall on the 1 ms rows: its column there is the control-rate
     export's every 20th row (the same seed, the same run)."""

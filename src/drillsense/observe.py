@@ -99,7 +99,8 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     columns = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     metrics: dict[str, Any] = {
         "log": {"samples": len(log.t), "rate_hz": 1.0 / log.h, "offset_deg": offset_deg,
-                "offset_estimated": sc.log.estimate_offset, "gaps": log.gaps},
+                "offset_estimated": sc.log.estimate_offset, "gaps": log.gaps,
+                "sensors": {name: {"rows_held": log.held.get(name, 0)} for name in log.sensed}},
         "events": len(events),
         "events_not_kept": max(0, n_events - len(events)),
     }  # fmt: skip

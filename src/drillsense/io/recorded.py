@@ -44,11 +44,23 @@ class RecordedLog:
     truth: dict[str, np.ndarray] = field(default_factory=dict)
     sensed: dict[str, np.ndarray] = field(default_factory=dict)
     """The readings of the sensors beside the motor that were asked for: ``thrust`` (N),
-    ``depth`` (m, the depth gauge's)."""
+    ``depth`` (m, the depth gauge's), at every row (a blank cell holds the reading above)."""
+    held: dict[str, int] = field(default_factory=dict)
+    """Per sensor read, the rows whose cell was blank and held the reading above it."""
 
 
-def read_table(path: Path) -> dict[str, np.ndarray]:
-    """Every column of a CSV (header row) or Parquet file, as float arrays."""
+class Table(dict):
+    """A log's columns as float arrays (a blank cell as NaN), and where each was blank."""
+
+    def __init__(self, columns: dict[str, np.ndarray], blank: dict[str, np.ndarray]) -> None:
+        super().__init__(columns)
+        self.blank = blank
+        """Per column, the rows whose cell was empty (CSV) or null (Parquet), where any was."""
+
+
+def read_table(path: Path) -> Table:
+    """Every column of a CSV (header row) or Parquet file, as float arrays; an empty (CSV) or
+    null (Parquet) cell is NaN, and :attr:`Table.blank` says where."""
     path = Path(path)
     if not path.is_file():
         raise LogError(f"log: '{path}' is not a file")
@@ -63,10 +75,13 @@ def read_table(path: Path) -> dict[str, np.ndarray]:
             table = pq.read_table(path)
         except Exception as exc:  # pyarrow raises its own kinds for a damaged file
             raise LogError(f"log: '{path}' is not a readable Parquet file ({exc})") from None
-        return {
+        columns = {
             name: _floats(table.column(name).to_numpy(zero_copy_only=False), name, path)
             for name in table.column_names
         }
+        blank = {name: np.asarray(table.column(name).is_null(), bool)
+                 for name in table.column_names if table.column(name).null_count}  # fmt: skip
+        return Table(columns, blank)
     try:
         with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
             header = [h.strip() for h in fh.readline().strip().split(",")]
@@ -89,10 +104,12 @@ def read_table(path: Path) -> dict[str, np.ndarray]:
                 f"{len(header)} columns (a truncated file?)"
             )
     try:
-        data = np.array([[float(x) for x in f] for f in fields])
+        data = np.array([[float(x) if x.strip() else math.nan for x in f] for f in fields])
     except ValueError as exc:
         raise LogError(f"log: '{path}': a value is not a number ({exc})") from None
-    return {name: data[:, j] for j, name in enumerate(header)}
+    empty = np.array([[not x.strip() for x in f] for f in fields])
+    blank = {name: empty[:, j] for j, name in enumerate(header) if empty[:, j].any()}
+    return Table({name: data[:, j] for j, name in enumerate(header)}, blank)
 
 
 def _floats(a, name: str, path: Path) -> np.ndarray:
@@ -113,10 +130,37 @@ def _column(cols: dict, key: str, name: str) -> np.ndarray:
     if bad.any():
         k = int(np.argmax(bad))
         raise LogError(
-            f"log: column '{name}' (log.{key}) has {int(bad.sum())} non-finite "
+            f"log: column '{name}' (log.{key}) has {int(bad.sum())} non-finite or blank "
             f"samples, the first at row {k + 1}; allowed: finite numbers"
         )
     return x
+
+
+def _held(cols: Table, key: str, name: str) -> tuple[np.ndarray, int]:
+    """A sensor's column, a blank cell holding the reading above it (a sensor slower than the
+    log writes a row only at its own samples, as a drive holds its last reading); returns the
+    readings and the rows held. A blank first row (nothing to hold yet) and a NaN or Inf
+    reading (a fault, not a missing sample) are refused."""
+    if name not in cols:
+        return _column(cols, key, name), 0
+    x = cols[name]
+    blank = getattr(cols, "blank", {}).get(name, np.zeros(len(x), bool))
+    if blank[0]:
+        k = int(np.argmax(~blank))
+        raise LogError(
+            f"log: column '{name}' (log.{key}) is blank until row {k + 1}: no reading to hold "
+            "before it; allowed: a reading in the first row (trim the log to start there)"
+        )
+    bad = ~np.isfinite(x) & ~blank
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise LogError(
+            f"log: column '{name}' (log.{key}) has {int(bad.sum())} non-finite readings, the "
+            f"first at row {k + 1} ({x[k]:g}); allowed: finite numbers, or a blank cell where "
+            "the sensor took no sample"
+        )
+    last = np.maximum.accumulate(np.where(blank, 0, np.arange(len(x))))
+    return x[last], int(blank.sum())
 
 
 def hall_angle(
@@ -215,14 +259,27 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
             'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
         )
     truth = {k: cols[k] for k in ("T_L", "depth", "T_hat") if k in cols}
-    return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, _sensed(cols, log, needs))
+    for name, x in truth.items():
+        if not np.isfinite(x).all():
+            k = int(np.argmax(~np.isfinite(x)))
+            raise LogError(
+                f"log: column '{name}' (the truth the events are scored against) has "
+                f"{int((~np.isfinite(x)).sum())} non-finite or blank samples, the first at row "
+                f"{k + 1}; allowed: finite numbers, or no such column"
+            )
+    held: dict[str, int] = {}
+    sensed = _sensed(cols, log, needs, held)
+    return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, sensed, held)
 
 
-def _sensed(cols: dict, log: LogParams, needs: tuple) -> dict[str, np.ndarray]:
-    """The sensors' readings the detector reads, in N and m, checked for their unit."""
+def _sensed(cols: Table, log: LogParams, needs: tuple, held: dict[str, int]
+            ) -> dict[str, np.ndarray]:  # fmt: skip
+    """The sensors' readings the detector reads, in N and m, checked for their unit, each
+    blank cell holding the reading above it (the rows held counted into ``held``)."""
     out = {}
     if "thrust" in needs:
-        x = _column(cols, "thrust", log.thrust) * log.thrust_scale
+        x, held["thrust"] = _held(cols, "thrust", log.thrust)
+        x = x * log.thrust_scale
         if np.max(np.abs(x)) > MAX_THRUST_N:
             raise LogError(
                 f"log: a thrust of {np.max(np.abs(x)):g} N (log.{_key(log, 'thrust')}), more "
@@ -237,7 +294,8 @@ def _sensed(cols: dict, log: LogParams, needs: tuple) -> dict[str, np.ndarray]:
             )
         out["thrust"] = x
     if "depth" in needs:
-        x = _column(cols, "gauge", log.gauge) * log.gauge_scale
+        x, held["depth"] = _held(cols, "gauge", log.gauge)
+        x = x * log.gauge_scale
         span = float(np.max(x) - np.min(x))
         if span > MAX_SPAN_M:
             raise LogError(
