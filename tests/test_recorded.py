@@ -96,7 +96,33 @@ def test_a_hall_only_log(run_dir, tmp_path):
     assert _events_within(observe_log(path, sc).metrics)
 
 
-def test_a_gap_restarts_the_observer_and_is_listed(run_dir, tmp_path):
+@pytest.mark.parametrize("mode", ["carry", "restart"])
+def test_over_a_gap_the_observer_goes_on_where_it_was_or_starts_again(run_dir, tmp_path, mode):
+    """50 ms missing in the first cortex, its level steady (entered at 1.03 s): carried over,
+    the estimate goes on within 1 % of the log without the gap and the events are its events;
+    started again (must differ), the estimate starts from nothing and its rise is read as a
+    second cortex."""
+    cols = log_columns(run_dir)
+    sc = load_scenario(str(run_dir / "scenario.toml"), [f"log.after_gap={mode}"])
+    full = observe_log(write_log(cols, tmp_path / "full.parquet", "parquet"), sc)
+    keep = (cols["t"] < 1.5) | (cols["t"] > 1.55)
+    obs = observe_log(write_log({k: v[keep] for k, v in cols.items()}, tmp_path / "gap.parquet",
+                                "parquet"), sc)  # fmt: skip
+    assert [round(g["t"], 4) for g in obs.metrics["log"]["gaps"]] == [1.5]
+    k = int(np.searchsorted(obs.t, 1.55))
+    j = int(np.searchsorted(full.t, obs.t[k]))
+    after, same = obs.columns["T_hat"][k : k + 200], full.columns["T_hat"][j : j + 200]
+    assert np.array_equal(obs.t[k : k + 200], full.t[j : j + 200])
+    err = np.max(np.abs(after - same)) / np.mean(np.abs(same))
+    kinds = [[(e["kind"], round(e["t"], 4)) for e in o.events] for o in (obs, full)]
+    if mode == "carry":
+        assert err < 0.01 and kinds[0] == kinds[1]
+    else:
+        assert err > 0.5 and kinds[0] != kinds[1]
+        assert ("enter_cortical", pytest.approx(1.58, abs=0.02)) in kinds[0]
+
+
+def test_a_gap_is_listed(run_dir, tmp_path):
     cols = log_columns(run_dir)
     keep = (cols["t"] < 0.5) | (cols["t"] > 0.6)
     path = write_log({k: v[keep] for k, v in cols.items()}, tmp_path / "gap.csv", "csv")

@@ -208,6 +208,30 @@ def test_a_blank_that_cannot_be_held_gets_one_line(force_run, tmp_path):
         assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("mode", ["carry", "restart"])
+def test_a_gap_in_the_far_cortex_keeps_the_gauges_exit(gauge_run, tmp_path, mode):
+    """50 ms missing at 80 % of the far cortex, the hand's run with its gauge: carried over,
+    the gauge reads the exit within 5 ms of the log without the gap (its window starts again
+    after the gap: a rate across it would be the hand's travel during it); started again
+    (must differ), the detector no longer knows its layer and reads the exit as the canal."""
+    out, res = gauge_run
+    cols = log_columns(out)
+    sc = load_scenario(str(out / "scenario.toml"), [f"log.after_gap={mode}"])
+    full = observe_log(write_log(cols, tmp_path / "full.parquet", "parquet"), sc)
+    far, exit_t = res.events[2]["t"], res.events[3]["t"]
+    a = far + 0.8 * (exit_t - far)
+    keep = (cols["t"] < a) | (cols["t"] > a + 0.05)
+    obs = observe_log(write_log({k: v[keep] for k, v in cols.items()}, tmp_path / "gap.parquet",
+                                "parquet"), sc)  # fmt: skip
+    assert len(obs.metrics["log"]["gaps"]) == 1
+    kinds = [e["kind"] for e in obs.events]
+    if mode == "carry":
+        assert kinds == [e["kind"] for e in full.events] and kinds[-1] == "breakthrough"
+        assert obs.events[-1]["t"] == pytest.approx(full.events[-1]["t"], abs=0.005)
+    else:
+        assert kinds[-1] == "enter_cancellous" and "breakthrough" not in kinds
+
+
 def test_the_export_at_the_1_ms_log_holds_the_readings_of_the_control_rate_export(tmp_path):
     """A 1 kHz sensor's samples fall on the 1 ms rows: its column there is the control-rate
     export's every 20th row (the same seed, the same run)."""

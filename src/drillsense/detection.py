@@ -233,6 +233,13 @@ def init_state(block) -> None:
     block[:] = 0.0
 
 
+def after_gap(block) -> None:
+    """A gap in a log's samples, bridged: the depth gauge's window and its last window's mean
+    start again (a rate taken across the gap would read the hand's travel during it as a
+    lunge); the layer, the baseline and the rest carry on."""
+    block[S_G_SUM] = block[S_G_N] = block[S_G_HAVE] = 0.0
+
+
 @njit(cache=True, inline="always")
 def step(dp, ds, t: float, x: float) -> int:
     """One detector sample at time t with signal x; returns an event code (0 = none)."""

@@ -1,12 +1,12 @@
 """``drillsense observe``: the scenario's observer and detector over a recorded log.
 
 The log is read and checked (:mod:`.io.recorded`), the electrical angle's offset taken from
-``log.offset_deg`` or estimated, and the observer run at the log's own sample rate over each
-stretch between gaps (it restarts after a gap, from the angle and speed it finds there), with
+``log.offset_deg`` or estimated, and the observer run at the log's own sample rate, with
 the readings of the sensors beside the motor that its detector reads (``log.thrust``,
-``log.gauge``). When
-the log carries truth (``depth`` and the scenario's layers, or the scenario's ``tissue.t``),
-the events are scored as a simulation's are.
+``log.gauge``); over a gap it carries on where it was, its detector in its layer
+(``log.after_gap = "carry"``), or starts again (``"restart"``). When the log carries truth
+(``depth`` and the scenario's layers, or the scenario's ``tissue.t``), the events are scored
+as a simulation's are.
 """
 
 from __future__ import annotations
@@ -82,15 +82,19 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         else sc.log.offset_deg  # fmt: skip
     starts = [0] + [int(np.searchsorted(log.t, g["t"])) + 1 for g in log.gaps] + [len(log.t)]
     parts, events, n_events = [], [], 0
+    obs = None
     for a, b in zip(starts[:-1], starts[1:], strict=True):
         seg = slice(a, b)
         th = log.theta_m[seg]
-        lag = min(SPEED_LAG, b - a - 1)  # a quantised (hall) angle needs many samples
-        omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else 0.0
-        start = drive.initial_speed(sc.drive, m.k_e, sc.sim.start)
-        if a == 0 and abs(omega0 - start) <= START_MATCH * max(abs(start), 1e-9):
-            omega0 = start  # the log starts where the scenario does: take its exact speed
-        obs = StreamingObserver(sc, math.radians(offset_deg), omega0, float(th[0]), log.h)
+        if obs is not None and sc.log.after_gap == "carry":
+            obs.bridge(float(th[0]))  # on where it was, its layer kept
+        else:
+            lag = min(SPEED_LAG, b - a - 1)  # a quantised (hall) angle needs many samples
+            omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else 0.0
+            start = drive.initial_speed(sc.drive, m.k_e, sc.sim.start)
+            if a == 0 and abs(omega0 - start) <= START_MATCH * max(abs(start), 1e-9):
+                omega0 = start  # the log starts where the scenario does: take its exact speed
+            obs = StreamingObserver(sc, math.radians(offset_deg), omega0, float(th[0]), log.h)
         sensed = {name: x[seg] for name, x in log.sensed.items()}
         cols, ev, n = obs.run(log.t[seg], log.i_a[seg], log.i_b[seg], th, log.i_c[seg], **sensed)
         parts.append(cols)

@@ -27,6 +27,7 @@ from .logformat import hall_code, hall_table
 from .motor import electrical_torque, emf_shapes
 from .observers import dispatch, estimates
 from .observers.registry import pack as pack_observer
+from .observers.shift import angle_shift
 from .observers.stability import check_resolved, check_stable
 from .scenario import Scenario
 
@@ -133,6 +134,7 @@ class StreamingObserver:
         self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), float(theta0))
         self._hall = {"count": None, "edges": []}  # the hall tracker: sector count, edge times
         self._ev = np.zeros((1, 3))  # the one event a sample can give, as the kernel writes it
+        self._shift: np.ndarray | None = None  # the state's change a radian makes (bridge)
 
     def _hall_angle(self, t: float, hall: tuple) -> float:
         """The rotor angle from one sample of hall states, causally (see update)."""
@@ -197,6 +199,22 @@ class StreamingObserver:
                                   t, i_a, i_b, i_c, theta_m, *sensed, self._ev)  # fmt: skip
         event = detection.events_from_array(self._ev)[0] if code else None
         return t_hat, b_hat, event
+
+    def bridge(self, theta_m: float) -> None:
+        """Carry the observer over a gap in its samples to ``theta_m``, the angle of the first
+        sample after it: its state is shifted by the angle the rotor turned beyond what its
+        speed foretold (the observers do not change under a common shift of the angle:
+        :func:`.observers.shift.angle_shift`), so its estimate and its speed go on where they
+        were, as if the gap had not been, and the detector keeps its layer (the depth gauge's
+        window starts again: :func:`.detection.after_gap`)."""
+        if not math.isfinite(theta_m):
+            raise SampleError(f"bridge: theta_m = {theta_m!r}; expected a finite number")
+        if self._shift is None:
+            self._shift = angle_shift(self._op, self.h)
+        os = self._os
+        foretold = os[estimates.S_THETA_PREV] + os[estimates.S_OMEGA_F] * self.h
+        os += ((theta_m - self._motor[3]) - foretold) * self._shift
+        detection.after_gap(self._ds)
 
     def _given(self, caller: str, **readings) -> dict:
         """The sensors' readings (``thrust``, ``depth``, in that order) the detector reads, the
