@@ -165,6 +165,25 @@ def _bad_logs(run_dir, tmp_path):
     (tmp_path / "twice.csv").write_text("t,t\n0,0\n")
     yield "a name twice", tmp_path / "twice.csv", "twice"
     yield "ms read as s", csv("ms.csv", dict(short, t=short["t"] * 1e3)), "time_scale"
+    lines = text.splitlines()
+    j = lines[0].split(",").index("i_b")
+    rows = [r.split(",") for r in lines[1:]]
+    rows[41][j] = "err"  # a logger's error code in a column that is read
+    body = "\n".join(",".join(r) for r in rows)
+    (tmp_path / "text.csv").write_text(lines[0] + "\n" + body + "\n")
+    yield "text", tmp_path / "text.csv", "column 'i_b' (log.i_b) holds text, 'err' at data row 42"
+
+
+def test_a_column_nobody_reads_may_hold_text_or_blanks(run_dir, tmp_path):
+    cols = {k: v[:4000] for k, v in log_columns(run_dir).items()}
+    text = write_log(cols, tmp_path / "a.csv", "csv").read_text().splitlines()
+    notes = ["note"] + ["" if k % 3 else "ok" for k in range(4000)]
+    body = [f"{row},{note}" for row, note in zip(text, notes, strict=True)]
+    (tmp_path / "notes.csv").write_text("\n".join(body) + "\n")
+    sc = load_scenario(str(run_dir / "scenario.toml"), ["sim.t_end=0.2"])
+    plain = observe_log(tmp_path / "a.csv", sc)
+    noted = observe_log(tmp_path / "notes.csv", sc)
+    assert np.array_equal(plain.columns["T_hat"], noted.columns["T_hat"])
 
 
 def test_every_bad_log_gets_one_line(run_dir, tmp_path):

@@ -5,6 +5,7 @@ read as the kernel's detector read them."""
 from __future__ import annotations
 
 import ctypes
+import json
 import math
 import subprocess
 
@@ -184,8 +185,8 @@ def test_a_blank_that_cannot_be_held_gets_one_line(force_run, tmp_path):
     first = dict(cols, thrust_sensor=np.where(np.arange(4000) < 30, np.nan, cols["thrust_sensor"]))
     nan = dict(cols, thrust_sensor=np.where(np.arange(4000) == 45, np.nan, cols["thrust_sensor"]))
     cases = [
-        (first, "thrust_sensor", "blank until row 31"),
-        (nan, None, "1 non-finite readings, the first at row 46"),
+        (first, "thrust_sensor", "is blank from data row 1 to 30: no reading to hold"),
+        (nan, None, "1 non-finite readings, the first at data row 46"),
         (cols, "i_a", "non-finite or blank samples"),
     ]
     for k, (c, blank_of, words) in enumerate(cases):
@@ -206,6 +207,31 @@ def test_a_blank_that_cannot_be_held_gets_one_line(force_run, tmp_path):
         assert r.returncode == 2 and len(lines) == 1, r.stderr
         assert words in lines[0], lines[0]
         assert not (tmp_path / "o").exists()
+
+
+def test_a_blank_after_a_gap_is_held_when_carried_and_refused_when_restarted(force_run, tmp_path):
+    """Carried over a gap, the drive still holds the reading from before it; restarted, the
+    stretch after it is a new drilling with nothing to hold yet: one line naming the gap."""
+    out, _ = force_run
+    cols = {k: v[:70000] for k, v in log_columns(out).items()}
+    # 0.5 ms of rows lost in the first cortex, within one of the sensor's 1 ms periods: the
+    # rows after the gap are blank until its next sample
+    keep = (cols["t"] < 3.0002) | (cols["t"] > 3.0007)
+    cols = {k: v[keep] for k, v in cols.items()}
+    path = tmp_path / "gap.parquet"
+    blank = _sparse(cols, "thrust_sensor", path)
+    first_after = int(np.argmax(cols["t"] > 3.0007))
+    assert blank[first_after]  # the stretch after the gap starts blank
+    sc = load_scenario(str(out / "scenario.toml"))
+    held = observe_log(path, sc).metrics["log"]["sensors"]["thrust"]["rows_held"]
+    assert held == int(blank.sum())
+    r = cli("observe", str(path), "--scenario", str(out / "scenario.toml"), "--set",
+            "log.after_gap=restart", "--out", str(tmp_path / "o"), "--no-figure")  # fmt: skip
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert f"blank from data row {first_after + 1} to" in lines[0], lines[0]
+    assert "the first rows after a gap" in lines[0], lines[0]
+    assert not (tmp_path / "o").exists()
 
 
 @pytest.mark.parametrize("mode", ["carry", "restart"])
@@ -361,6 +387,11 @@ def test_a_campaign_stores_the_gauges_readings_for_the_sweep(gauge_run):
     # must differ: without the gauge's readings the sweep cannot read this exit
     with pytest.raises(ValueError, match="depth gauge"):
         sweep([{**trace, "trace:gauge": None}], "lunge")
+    # a trace of the earlier layout (the gauge read off the tip's depth) is scored as then
+    detector = json.loads(trace["trace:detector"])
+    detector.update(gauge_step_m=1e-6, gauge_hz=1000.0)
+    old = {**trace, "trace:gauge": None, "trace:detector": json.dumps(detector)}
+    assert sweep([old], "lunge")["points"] == point
     noisy = simulate(load_scenario("femur-human-hand", [*GAUGE, "sensors.depth_noise_um=5",
                                                         "sim.t_end=2"]), metrics=False)  # fmt: skip
     g = np.frombuffer(trace_of(noisy)["trace:gauge"], np.float32).astype(float)

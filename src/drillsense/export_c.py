@@ -25,6 +25,8 @@ not compile.
 from __future__ import annotations
 
 import math
+import re
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -85,8 +87,13 @@ typedef struct {{
 void ds_init(ds_observer *o);
 /* one control sample; returns 0 or the event: 1 enter cortical, 2 enter cancellous,
  * 3 breakthrough; DS_BAD_SAMPLE where an input is not finite (the state is unchanged).
- * theta_m in rad (mechanical, wrapped to a turn or not: the step unwraps it and keeps its
- * own angles within a turn, so float32 keeps its resolution), currents in A, t in s.{reads_doc} */
+ * t: s from the drilling's start (no event before detector.arm_s = {arm:g} s; the holds
+ * count from one sample's t to another's).{t_doc}
+ * i_a, i_b, i_c: the phase currents, A (a drive that measures two: i_c = -(i_a + i_b)).
+ * theta_m: the rotor's mechanical angle, rad, wrapped to a turn or not (the step unwraps it
+ * and keeps its own angles within a turn, so float32 keeps its resolution).{reads_doc}
+ * Out: *t_hat, the load torque's estimate T_hat (N*m); *b_hat, the friction estimate
+ * B_hat = B_n + T_hat / omega (N*m*s/rad, held where the speed is below its floor). */
 int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
             ds_real theta_m{step_params}, ds_real *t_hat, ds_real *b_hat);
 /* n samples at once (arrays), T_hat into t_hat_out; returns the number of events, or
@@ -382,10 +389,26 @@ static int lunge_step(const ds_real *dp, ds_real *ds, ds_real t, ds_real depth) 
 
 # what each sensor's reading is, for the header
 READS = {
-    "thrust": 'the axial force sensor\'s last reading, N (detector.signal = "thrust")',
-    "depth": "the depth gauge's last reading, m, growing into the bone (its zero anywhere): "
-    "it reads the last cortex's exit",
+    "thrust": "the axial force sensor's last reading (held between its samples), N, a push "
+    "into the bone positive (a load cell that reads it negative: negate it; in mN: scale it), "
+    "as detector.floor and the scenario's thrust are; the detector watches it "
+    '(detector.signal = "thrust")',
+    "depth": "the depth gauge's last reading (held between its samples), m, growing into the "
+    "bone (its zero anywhere; a gauge in mm or counting down: scale it): it reads the last "
+    "cortex's exit",
 }
+
+
+# a C literal with a point or an exponent (an integer such as an index is left alone)
+_LITERAL = re.compile(r"(?<![\w.])(\d+\.\d*(?:[eE][+-]?\d+)?|\d+[eE][+-]?\d+)(?![\w.])")
+_MATH = re.compile(r"\b(fabs|fmax|fmin|floor|sqrt)\(")
+
+
+def single(source: str) -> str:
+    """The source in single precision throughout: every literal a float (``1.0f``) and every
+    math.h call its float twin (``fabsf``), so that a single-precision FPU (a Cortex-M4F)
+    never falls back to software double (checked by the test with -Wdouble-promotion)."""
+    return _MATH.sub(r"\1f(", _LITERAL.sub(r"\1f", source))
 
 
 def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
@@ -408,7 +431,12 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
         version=version("drillsense"), name=sc.name, real=real, rate=1.0 / h, h=h, op=len(op),
         os=len(os_), dp=len(dp), ds=detection.S_SIZE,
         real_doc="float32 (ds_real = float)." if float32 else "float64 (ds_real = double).",
-        reads_doc="".join(f"\n * {name}: {READS[name]}." for name in reads),
+        reads_doc="".join("\n" + textwrap.fill(f"{name}: {READS[name]}.", 92,
+                                                initial_indent=" * ", subsequent_indent=" * ")
+                          for name in reads),
+        arm=sc.detector.arm_s,
+        t_doc=f"\n * In float32, t resolves a tenth of a sample up to {0.1 * h * 2**23:.0f} s: "
+        "start it at 0 for each hole." if float32 else "",
         step_params="".join(f", ds_real {name}" for name in reads),
         run_params="".join(f", const ds_real *{name}" for name in reads),
     )  # fmt: skip
@@ -428,6 +456,8 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
         run_params="".join(f", const ds_real *{name}" for name in reads),
         run_args="".join(f", {name}[k]" for name in reads),
     )  # fmt: skip
+    if float32:
+        source = single(source)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "drillsense_observer.h", out / "drillsense_observer.c"]

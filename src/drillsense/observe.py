@@ -30,6 +30,7 @@ from .streaming import StreamingObserver
 OFFSET_GRID_DEG = 1.0  # the zero's estimate is searched on this grid (electrical degrees)
 RATE_SPAN = 100.0  # a log sampled 100 times faster or slower than the drive: a unit slip
 START_MATCH = 0.01  # a log's first speed within this of the scenario's start is that start
+LOG_KEYS = {"thrust": "thrust", "depth": "gauge"}  # each sensor by its log.KEY, for metrics
 
 
 @dataclass
@@ -104,7 +105,8 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     metrics: dict[str, Any] = {
         "log": {"samples": len(log.t), "rate_hz": 1.0 / log.h, "offset_deg": offset_deg,
                 "offset_estimated": sc.log.estimate_offset, "gaps": log.gaps,
-                "sensors": {name: {"rows_held": log.held.get(name, 0)} for name in log.sensed}},
+                "sensors": {LOG_KEYS[name]: {"rows_held": log.held.get(name, 0)}
+                            for name in log.sensed}},
         "events": len(events),
         "events_not_kept": max(0, n_events - len(events)),
     }  # fmt: skip

@@ -78,15 +78,29 @@ def detector_of(trace: dict) -> DetectorParams:
     absent) had the canal's band at the drift: it is re-scored with that rule, as its own
     detector ran, not with the newer default."""
     d = json.loads(trace["trace:detector"])
+    d.pop("gauge_step_m", None)  # a trace of layout 2 (gauge_of)
+    d.pop("gauge_hz", None)
     if "canal_drift" not in d:
         d["canal_drift"] = min(d.get("drift", DetectorParams.drift), 0.99)
     return DetectorParams(**d)
 
 
-def gauge_of(trace: dict) -> np.ndarray | None:
-    """The depth gauge's readings a run stored, where the gauge read its exit (else None)."""
+def gauge_of(trace: dict, depth: np.ndarray) -> np.ndarray | None:
+    """The depth gauge's readings of a run whose gauge read its exit (else None), as stored
+    with its trace. A trace stored before them (a campaign folder of layout 2) is read as it
+    was scored then: off the stored tip's depth ``depth``, in the gauge's steps, held between
+    its samples, noise-free."""
     gauge = trace.get("trace:gauge")
-    return None if gauge is None else np.frombuffer(gauge, np.float32).astype(float)
+    if gauge is not None:
+        return np.frombuffer(gauge, np.float32).astype(float)
+    d = json.loads(trace["trace:detector"])
+    step = d.get("gauge_step_m")
+    if step is None:
+        return None
+    hz = d.get("gauge_hz")
+    every = max(1, round(1.0 / (hz * trace["trace:dt"]))) if hz else 1
+    held = np.repeat(depth[::every], every)[: len(depth)]
+    return np.floor(held / step) * step if step > 0 else held
 
 
 def _score(trace: dict, params: DetectorParams) -> Score:
@@ -95,7 +109,7 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     depth = np.frombuffer(trace["trace:depth"], np.float32).astype(float)
     t = trace["trace:dt"] * np.arange(len(x))
     truth = [tuple(z) for z in json.loads(trace["trace:truth"])]
-    events = detect_offline(t, x, params, bool(trace["trace:hand"]), gauge_of(trace))
+    events = detect_offline(t, x, params, bool(trace["trace:hand"]), gauge_of(trace, depth))
     stop_t = trace["trace:stop_t"]
     if stop_t is not None:  # after the recorded stop the drill was braking: not scorable
         events = [ev for ev in events if ev["t"] <= stop_t + LATE_S]

@@ -4,8 +4,9 @@ A log is refused with one line when it would give a silently wrong estimate: a m
 column, time that does not increase, NaN or Inf samples, an empty or truncated file, a sample
 rate that wanders by more than 1 %, values that look like the wrong unit (currents above what
 any drill carries, an angle that turns faster than the drive could). A gap in time longer
-than ``log.max_gap_s`` is not an error: the observer restarts after it, and the gap is listed
-in ``metrics.json``.
+than ``log.max_gap_s`` is not an error: the observer carries on over it or restarts after it
+(``log.after_gap``), and the gap is listed in ``metrics.json``. A sensor beside the motor may
+be written only on its own rows: a blank cell holds the reading above.
 """
 
 from __future__ import annotations
@@ -50,12 +51,16 @@ class RecordedLog:
 
 
 class Table(dict):
-    """A log's columns as float arrays (a blank cell as NaN), and where each was blank."""
+    """A log's columns as float arrays (a blank cell as NaN), where each was blank, and which
+    held text."""
 
-    def __init__(self, columns: dict[str, np.ndarray], blank: dict[str, np.ndarray]) -> None:
+    def __init__(self, columns: dict[str, np.ndarray], blank: dict[str, np.ndarray],
+                 text: dict[str, tuple[int, str]] | None = None) -> None:  # fmt: skip
         super().__init__(columns)
         self.blank = blank
         """Per column, the rows whose cell was empty (CSV) or null (Parquet), where any was."""
+        self.text = text or {}
+        """Per CSV column that is not numbers, its first such cell: (data row from 0, text)."""
 
 
 def read_table(path: Path) -> Table:
@@ -81,7 +86,7 @@ def read_table(path: Path) -> Table:
         }
         blank = {name: np.asarray(table.column(name).is_null(), bool)
                  for name in table.column_names if table.column(name).null_count}  # fmt: skip
-        return Table(columns, blank)
+        return Table(columns, blank)  # a Parquet column of text: refused as not numeric
     try:
         with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
             header = [h.strip() for h in fh.readline().strip().split(",")]
@@ -100,16 +105,30 @@ def read_table(path: Path) -> Table:
     for k, f in enumerate(fields):
         if len(f) != len(header):
             raise LogError(
-                f"log: '{path}': row {k + 2} has {len(f)} values under a header of "
+                f"log: '{path}': data row {k + 1} has {len(f)} values under a header of "
                 f"{len(header)} columns (a truncated file?)"
             )
+    columns, blank, text = {}, {}, {}
+    for j, name in enumerate(header):
+        cells = [f[j].strip() for f in fields]
+        empty = np.array([not c for c in cells])
+        try:
+            columns[name] = np.array([float(c) if c else math.nan for c in cells])
+        except ValueError:
+            # a column of text (a note, a label): refused only where it is read
+            k = next(k for k, c in enumerate(cells) if c and not _is_number(c))
+            columns[name], text[name] = np.full(len(cells), math.nan), (k, cells[k])
+        if empty.any():
+            blank[name] = empty
+    return Table(columns, blank, text)
+
+
+def _is_number(cell: str) -> bool:
     try:
-        data = np.array([[float(x) if x.strip() else math.nan for x in f] for f in fields])
-    except ValueError as exc:
-        raise LogError(f"log: '{path}': a value is not a number ({exc})") from None
-    empty = np.array([[not x.strip() for x in f] for f in fields])
-    blank = {name: empty[:, j] for j, name in enumerate(header) if empty[:, j].any()}
-    return Table({name: data[:, j] for j, name in enumerate(header)}, blank)
+        float(cell)
+    except ValueError:
+        return False
+    return True
 
 
 def _floats(a, name: str, path: Path) -> np.ndarray:
@@ -125,39 +144,58 @@ def _column(cols: dict, key: str, name: str) -> np.ndarray:
             f"log: no column '{name}' (log.{key}); the log has: {', '.join(cols)}; set "
             f"log.{key} to the column that holds it"
         )
+    _numeric(cols, key, name)
     x = cols[name]
     bad = ~np.isfinite(x)
     if bad.any():
         k = int(np.argmax(bad))
         raise LogError(
             f"log: column '{name}' (log.{key}) has {int(bad.sum())} non-finite or blank "
-            f"samples, the first at row {k + 1}; allowed: finite numbers"
+            f"samples, the first at data row {k + 1}; allowed: finite numbers"
         )
     return x
 
 
-def _held(cols: Table, key: str, name: str) -> tuple[np.ndarray, int]:
+def _numeric(cols: dict, key: str, name: str) -> None:
+    text = getattr(cols, "text", {}).get(name)
+    if text is not None:
+        raise LogError(
+            f"log: column '{name}' (log.{key}) holds text, '{text[1]}' at data row "
+            f"{text[0] + 1}; allowed: numbers"
+        )
+
+
+def _held(cols: Table, key: str, name: str, starts: list[int]) -> tuple[np.ndarray, int]:
     """A sensor's column, a blank cell holding the reading above it (a sensor slower than the
     log writes a row only at its own samples, as a drive holds its last reading); returns the
-    readings and the rows held. A blank first row (nothing to hold yet) and a NaN or Inf
-    reading (a fault, not a missing sample) are refused."""
+    readings and the rows held. Refused: a blank first row, or first row after a gap in
+    ``starts`` (the rows a new drilling starts at, ``log.after_gap = "restart"``): nothing to
+    hold there; a NaN or Inf reading (a fault, not a missing sample)."""
     if name not in cols:
         return _column(cols, key, name), 0
+    _numeric(cols, key, name)
     x = cols[name]
     blank = getattr(cols, "blank", {}).get(name, np.zeros(len(x), bool))
-    if blank[0]:
-        k = int(np.argmax(~blank))
-        raise LogError(
-            f"log: column '{name}' (log.{key}) is blank until row {k + 1}: no reading to hold "
-            "before it; allowed: a reading in the first row (trim the log to start there)"
-        )
+    for start in (0, *starts):
+        if blank[start]:
+            k = start + int(np.argmax(~blank[start:]))
+            if start == 0:
+                where, fix = "", "a reading in the first row (trim the log to start there)"
+            else:
+                where = ", the first rows after a gap"
+                fix = ('a reading in the first row after a gap, or log.after_gap = "carry" '
+                       "(the reading before it held)")  # fmt: skip
+            raise LogError(
+                f"log: column '{name}' (log.{key}) is blank from data row {start + 1} to "
+                f"{k}{where}: no reading to hold; allowed: {fix}"
+            )
     bad = ~np.isfinite(x) & ~blank
     if bad.any():
         k = int(np.argmax(bad))
         raise LogError(
             f"log: column '{name}' (log.{key}) has {int(bad.sum())} non-finite readings, the "
-            f"first at row {k + 1} ({x[k]:g}); allowed: finite numbers, or a blank cell where "
-            "the sensor took no sample"
+            f"first at data row {k + 1} ({x[k]:g}); allowed: finite numbers, or a blank cell "
+            "(CSV) or null (Parquet) where the sensor took no sample"
         )
     last = np.maximum.accumulate(np.where(blank, 0, np.arange(len(x))))
     return x[last], int(blank.sum())
@@ -179,7 +217,7 @@ def hall_angle(
     if (sector < 0).any():
         k = int(np.argmax(sector < 0))
         raise LogError(
-            f"log: hall states {a[k]:g}, {b[k]:g}, {c[k]:g} at row {k + 1} are no "
+            f"log: hall states {a[k]:g}, {b[k]:g}, {c[k]:g} at data row {k + 1} are no "
             "sector (000 and 111 never occur); allowed: 0 or 1 in a valid code"
         )
     moves = ((np.diff(sector) + 3) % 6) - 3
@@ -220,7 +258,7 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     if (dt <= 0).any():
         k = int(np.argmax(dt <= 0))
         raise LogError(
-            f"log: time does not increase at row {k + 2} ({t[k]:g} then {t[k + 1]:g} "
+            f"log: time does not increase at data row {k + 2} ({t[k]:g} then {t[k + 1]:g} "
             "s); allowed: strictly increasing time (a repeated or reordered row?)"
         )
     h = float(np.median(dt))
@@ -235,7 +273,7 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     if np.max(np.abs(steady - h)) > RATE_TOLERANCE * h:
         k = int(np.argmax(np.abs(dt - h) * (dt <= gap_limit)))
         raise LogError(
-            f"log: the sample period wanders: {dt[k]:g} s at row {k + 2} against a "
+            f"log: the sample period wanders: {dt[k]:g} s at data row {k + 2} against a "
             f"median of {h:g} s; allowed: within {RATE_TOLERANCE:.0%} (resample the "
             "log, or raise log.max_gap_s to treat it as a gap)"
         )
@@ -264,21 +302,23 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
             k = int(np.argmax(~np.isfinite(x)))
             raise LogError(
                 f"log: column '{name}' (the truth the events are scored against) has "
-                f"{int((~np.isfinite(x)).sum())} non-finite or blank samples, the first at row "
-                f"{k + 1}; allowed: finite numbers, or no such column"
+                f"{int((~np.isfinite(x)).sum())} non-finite or blank samples, the first at data "
+                f"row {k + 1}; allowed: finite numbers, or no such column"
             )
     held: dict[str, int] = {}
-    sensed = _sensed(cols, log, needs, held)
+    # a restart after a gap is a new drilling: a reading from before it is not held into it
+    starts = [k + 1 for k in np.nonzero(dt > gap_limit)[0]] if log.after_gap == "restart" else []
+    sensed = _sensed(cols, log, needs, held, starts)
     return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, sensed, held)
 
 
-def _sensed(cols: Table, log: LogParams, needs: tuple, held: dict[str, int]
-            ) -> dict[str, np.ndarray]:  # fmt: skip
+def _sensed(cols: Table, log: LogParams, needs: tuple, held: dict[str, int],
+            starts: list[int]) -> dict[str, np.ndarray]:  # fmt: skip
     """The sensors' readings the detector reads, in N and m, checked for their unit, each
     blank cell holding the reading above it (the rows held counted into ``held``)."""
     out = {}
     if "thrust" in needs:
-        x, held["thrust"] = _held(cols, "thrust", log.thrust)
+        x, held["thrust"] = _held(cols, "thrust", log.thrust, starts)
         x = x * log.thrust_scale
         if np.max(np.abs(x)) > MAX_THRUST_N:
             raise LogError(
@@ -294,7 +334,7 @@ def _sensed(cols: Table, log: LogParams, needs: tuple, held: dict[str, int]
             )
         out["thrust"] = x
     if "depth" in needs:
-        x, held["depth"] = _held(cols, "gauge", log.gauge)
+        x, held["depth"] = _held(cols, "gauge", log.gauge, starts)
         x = x * log.gauge_scale
         span = float(np.max(x) - np.min(x))
         if span > MAX_SPAN_M:
