@@ -333,6 +333,16 @@ def test_the_c_export_reads_the_sensors_as_the_kernel(which, request, tmp_path):
     assert got[-1][0] == 3
     c_ds = np.frombuffer(state, np.float64, detection.S_SIZE, 8 * dispatch.S_SIZE)
     assert np.allclose(c_ds, obs._ds, rtol=1e-9, atol=1e-12)
+    # the whole log as one block: ds_run_events says which sample gave which event
+    arrays = [np.ascontiguousarray(x, float) for x in (*signals, *readings)]
+    n = len(arrays[0])
+    codes, out = np.zeros(n, np.intc), np.zeros(n)
+    block = ctypes.create_string_buffer(8 * 64)
+    lib.ds_init(block)
+    lib.ds_run_events.restype = ctypes.c_int
+    ptr = [x.ctypes.data_as(ctypes.c_void_p) for x in (*arrays, out, codes)]
+    assert lib.ds_run_events(block, ctypes.c_int(n), *ptr) == len(got)
+    assert [(int(codes[k]), round(signals[0][k], 9)) for k in np.nonzero(codes)[0]] == got
     # must differ: late by a sample (the thrust) or by a gauge window (5 ms)
     lag = 1 if which == "force_run" else 100
     late = [np.concatenate([np.repeat(x[:1], lag), x[:-lag]]) for x in readings]

@@ -100,6 +100,11 @@ int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
  * -1 - k where sample k was not finite (the samples before it taken, it and the rest not) */
 int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds_real *i_b,
            const ds_real *i_c, const ds_real *theta_m{run_params}, ds_real *t_hat_out);
+/* as ds_run, and each sample's return code into event_out[k] (0, 1, 2 or 3), so that a
+ * block of samples (a DMA buffer) says which sample gave which event */
+int ds_run_events(ds_observer *o, int n, const ds_real *t, const ds_real *i_a,
+                  const ds_real *i_b, const ds_real *i_c, const ds_real *theta_m{run_params},
+                  ds_real *t_hat_out, int *event_out);
 #endif
 """
 
@@ -320,17 +325,24 @@ int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
     return code;
 }}
 
-int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds_real *i_b,
-           const ds_real *i_c, const ds_real *theta_m{run_params}, ds_real *t_hat_out) {{
+int ds_run_events(ds_observer *o, int n, const ds_real *t, const ds_real *i_a,
+                  const ds_real *i_b, const ds_real *i_c, const ds_real *theta_m{run_params},
+                  ds_real *t_hat_out, int *event_out) {{
     int k, code, events = 0;
     ds_real b;
     for (k = 0; k < n; k++) {{
         code = ds_step(o, t[k], i_a[k], i_b[k], i_c[k], theta_m[k]{run_args}, &t_hat_out[k],
                        &b);
         if (code == DS_BAD_SAMPLE) return -1 - k;
+        if (event_out) event_out[k] = code;
         events += code != 0;
     }}
     return events;
+}}
+
+int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds_real *i_b,
+           const ds_real *i_c, const ds_real *theta_m{run_params}, ds_real *t_hat_out) {{
+    return ds_run_events(o, n, t, i_a, i_b, i_c, theta_m{run_names}, t_hat_out, 0);
 }}
 """
 
@@ -455,6 +467,7 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
         step_checks="".join(f" && isfinite({name})" for name in reads),
         run_params="".join(f", const ds_real *{name}" for name in reads),
         run_args="".join(f", {name}[k]" for name in reads),
+        run_names="".join(f", {name}" for name in reads),
     )  # fmt: skip
     if float32:
         source = single(source)
