@@ -122,6 +122,69 @@ def test_over_a_gap_the_observer_goes_on_where_it_was_or_starts_again(run_dir, t
         assert ("enter_cortical", pytest.approx(1.58, abs=0.02)) in kinds[0]
 
 
+@pytest.fixture(scope="module")
+def robot_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("robot")
+    res = simulate(load_scenario("femur-human-robot"))  # its 1 ms log
+    write_run(out, res, figure=False)
+    return out, res
+
+
+def _kinds(obs, digits=3):
+    return [(e["kind"], round(e["t"], digits)) for e in obs.events]
+
+
+def _cut(cols, a, b):
+    keep = (cols["t"] < a) | (cols["t"] > b)
+    return {k: v[keep] for k, v in cols.items()}
+
+
+def test_a_gap_carries_the_detectors_clock_and_restarts_where_carrying_cannot_hold(
+    robot_run, tmp_path
+):
+    """Found by a review: a gap that began while the detector held after the far cortex's
+    entry ran its hold out (the breakthrough 215 ms late); a stop in a gap was carried at the
+    old speed; a second hole after a gap was lost. Now the detector's clock stands still over
+    a gap, and the observer starts again after a breakthrough or a change of speed, saying
+    why in metrics.json."""
+    out, res = robot_run
+    sc = load_scenario(str(out / "scenario.toml"))
+    cols = log_columns(out)
+    full = observe_log(write_log(cols, tmp_path / "full.parquet", "parquet"), sc)
+    entry, exit_t = res.events[2]["t"], res.events[3]["t"]
+
+    def observed(c, name, sets=()):
+        path = write_log(c, tmp_path / f"{name}.parquet", "parquet")
+        return observe_log(path, load_scenario(str(out / "scenario.toml"), list(sets)))
+
+    held = observed(_cut(cols, entry + 0.15, entry + 1.15), "held")
+    assert held.metrics["log"]["gaps"][0]["after"] == "carried"
+    assert _kinds(held)[:3] == _kinds(full)[:3]
+    assert held.events[3]["t"] == pytest.approx(full.events[3]["t"], abs=0.003)
+    stop = observed(_cut(cols, exit_t - 0.8, exit_t + 0.1), "stop")
+    assert "the rotor turns at" in stop.metrics["log"]["gaps"][0]["why"]
+    # the same hole again 5 s later, its time and angle going on
+    on = {"t": cols["t"][-1] + 5.0, "theta_m": cols["theta_m"][-1]}
+    two = {k: np.concatenate([v, v + on.get(k, 0.0)]) for k, v in cols.items()}
+    twice = observed(two, "two")
+    assert "breakthrough was read" in twice.metrics["log"]["gaps"][0]["why"]
+    assert [e["kind"] for e in twice.events] == 2 * [e["kind"] for e in full.events]
+
+
+def test_short_gaps_and_long_gaps_of_a_counter_are_gaps(robot_run, tmp_path):
+    """Two rows lost (three sample periods) are a gap, no longer a wandering rate; five
+    seconds lost from an encoder counter's log are not read as counts in radians."""
+    out, _ = robot_run
+    sc = load_scenario(str(out / "scenario.toml"), ["log.position=counts",
+                                                     "log.counts_per_rev=4096"])  # fmt: skip
+    cols = log_columns(out, counts=4096)
+    full = observe_log(write_log(cols, tmp_path / "full.parquet", "parquet"), sc)
+    for name, (a, b) in {"two rows": (5.0, 5.002), "five seconds": (12.0, 17.0)}.items():
+        obs = observe_log(write_log(_cut(cols, a, b), tmp_path / "c.parquet", "parquet"), sc)
+        assert len(obs.metrics["log"]["gaps"]) == 1, name
+        assert [e["kind"] for e in obs.events] == [e["kind"] for e in full.events], name
+
+
 def test_a_gap_is_listed(run_dir, tmp_path):
     cols = log_columns(run_dir)
     keep = (cols["t"] < 0.5) | (cols["t"] > 0.6)

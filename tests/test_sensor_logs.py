@@ -131,11 +131,13 @@ def test_a_foreign_gauge_in_mm_is_read_with_its_scale(gauge_run, tmp_path, scale
     assert _kinds_and_times(events) == _kinds_and_times(res.events)
 
 
-def _sparse(cols, name, path):
-    """The log with ``name`` blank except on the rows where a new reading arrives, as a DAQ
-    writes a slow sensor (CSV: an empty cell; Parquet: a null); returns the rows left blank."""
+def _sparse(cols, name, path, blank=None):
+    """The log with ``name`` blank except on the rows where a new reading arrives (or where
+    ``blank`` is not), as a DAQ writes a slow sensor (CSV: an empty cell; Parquet: a null);
+    returns the rows left blank."""
     x = cols[name]
-    blank = np.concatenate([[False], x[1:] == x[:-1]])
+    if blank is None:
+        blank = np.concatenate([[False], x[1:] == x[:-1]])
     if path.suffix == ".parquet":
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -209,29 +211,29 @@ def test_a_blank_that_cannot_be_held_gets_one_line(force_run, tmp_path):
         assert not (tmp_path / "o").exists()
 
 
-def test_a_blank_after_a_gap_is_held_when_carried_and_refused_when_restarted(force_run, tmp_path):
-    """Carried over a gap, the drive still holds the reading from before it; restarted, the
-    stretch after it is a new drilling with nothing to hold yet: one line naming the gap."""
-    out, _ = force_run
-    cols = {k: v[:70000] for k, v in log_columns(out).items()}
-    # 0.5 ms of rows lost in the first cortex, within one of the sensor's 1 ms periods: the
-    # rows after the gap are blank until its next sample
-    keep = (cols["t"] < 3.0002) | (cols["t"] > 3.0007)
-    cols = {k: v[keep] for k, v in cols.items()}
-    path = tmp_path / "gap.parquet"
-    blank = _sparse(cols, "thrust_sensor", path)
-    first_after = int(np.argmax(cols["t"] > 3.0007))
-    assert blank[first_after]  # the stretch after the gap starts blank
+def test_after_a_gap_the_rows_wait_for_the_sensors_next_reading(gauge_run, tmp_path):
+    """The gauge written on its own rows only, 0.5 s lost in the far cortex, the gap ending
+    between two of its readings: the rows up to its next reading join the gap (a reading from
+    before it would read the hand's travel in the gap as a lunge: a false exit 10 ms after
+    the gap, found by a review), and the exit is the gapless log's."""
+    out, res = gauge_run
+    cols = log_columns(out)
     sc = load_scenario(str(out / "scenario.toml"))
-    held = observe_log(path, sc).metrics["log"]["sensors"]["thrust"]["rows_held"]
-    assert held == int(blank.sum())
-    r = cli("observe", str(path), "--scenario", str(out / "scenario.toml"), "--set",
-            "log.after_gap=restart", "--out", str(tmp_path / "o"), "--no-figure")  # fmt: skip
-    lines = r.stderr.strip().splitlines()
-    assert r.returncode == 2 and len(lines) == 1, r.stderr
-    assert f"blank from data row {first_after + 1} to" in lines[0], lines[0]
-    assert "the first rows after a gap" in lines[0], lines[0]
-    assert not (tmp_path / "o").exists()
+    full = observe_log(write_log(cols, tmp_path / "full.parquet", "parquet"), sc)
+    far, exit_t = res.events[2]["t"], res.events[3]["t"]
+    a = round(far + 0.5 * (exit_t - far), 3) + 0.0002  # between two of the gauge's readings
+    keep = (cols["t"] < a) | (cols["t"] > a + 0.5)
+    x = cols["depth_gauge"]
+    own = np.concatenate([[False], x[1:] == x[:-1]])[keep]  # blank off the gauge's samples
+    cols = {k: v[keep] for k, v in cols.items()}
+    blank = _sparse(cols, "depth_gauge", tmp_path / "gap.parquet", own)
+    assert blank[int(np.argmax(cols["t"] > a + 0.5))]  # the stretch after it starts blank
+    obs = observe_log(tmp_path / "gap.parquet", sc)
+    (gap,) = obs.metrics["log"]["gaps"]
+    assert gap["after"] == "carried" and 1 <= gap["rows_without_a_reading"] < 20
+    assert [e["kind"] for e in obs.events] == [e["kind"] for e in full.events]
+    assert obs.events[-1]["t"] == pytest.approx(full.events[-1]["t"], abs=0.005)
+    assert len(obs.t) == int(keep.sum()) - gap["rows_without_a_reading"]
 
 
 @pytest.mark.parametrize("mode", ["carry", "restart"])

@@ -233,10 +233,15 @@ def init_state(block) -> None:
     block[:] = 0.0
 
 
-def after_gap(block) -> None:
-    """A gap in a log's samples, bridged: the depth gauge's window and its last window's mean
-    start again (a rate taken across the gap would read the hand's travel during it as a
-    lunge); the layer, the baseline and the rest carry on."""
+def after_gap(block, gap_s: float) -> None:
+    """A gap of ``gap_s`` seconds in a log's samples, bridged: the detector's clock stands
+    still over it (its holds, the spread's window and the last cortex's entry move on by the
+    gap, so a hold running when the gap began still runs after it), and the depth gauge's
+    window and its last window's mean start again (a rate taken across the gap would read the
+    hand's travel during it as a lunge); the layer, the baseline and the rest carry on."""
+    for slot in (S_HOLD_UNTIL, S_WINDOW, S_G_IN):
+        if block[slot] != 0.0:  # 0: not set yet
+            block[slot] += gap_s
     block[S_G_SUM] = block[S_G_N] = block[S_G_HAVE] = 0.0
 
 

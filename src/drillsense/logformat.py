@@ -64,12 +64,13 @@ class LogParams:
         "most torque)", lambda v: None if isinstance(v, bool) else "true or false",
     )  # fmt: skip
     max_gap_s: float = param(
-        0.0, "s", "a gap in time longer than this is a gap (log.after_gap; 0: 5 sample "
+        0.0, "s", "a gap in time longer than this is a gap (log.after_gap; 0: 1.5 sample "
         "periods)", nonnegative,
     )  # fmt: skip
     after_gap: str = param(
         "carry", "-", "after a gap: carry (the observer and the detector go on where they were, "
-        "the detector in its layer) or restart (both start again, as for a new drilling)",
+        "the detector in its layer, unless the breakthrough was read or the speed changed) or "
+        "restart (both start again, as for a new drilling)",
         one_of("carry", "restart"),
     )  # fmt: skip
     thrust: str = param(

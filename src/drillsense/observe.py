@@ -4,9 +4,10 @@ The log is read and checked (:mod:`.io.recorded`), the electrical angle's offset
 ``log.offset_deg`` or estimated, and the observer run at the log's own sample rate, with
 the readings of the sensors beside the motor that its detector reads (``log.thrust``,
 ``log.gauge``); over a gap it carries on where it was, its detector in its layer
-(``log.after_gap = "carry"``), or starts again (``"restart"``). When the log carries truth
-(``depth`` and the scenario's layers, or the scenario's ``tissue.t``), the events are scored
-as a simulation's are.
+(``log.after_gap = "carry"``), unless its drilling was through or the rotor's speed changed
+in the gap, or starts again (``"restart"``); each gap in ``metrics.json`` says which and why.
+When the log carries truth (``depth`` and the scenario's layers, or the scenario's
+``tissue.t``), the events are scored as a simulation's are.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from .streaming import StreamingObserver
 OFFSET_GRID_DEG = 1.0  # the zero's estimate is searched on this grid (electrical degrees)
 RATE_SPAN = 100.0  # a log sampled 100 times faster or slower than the drive: a unit slip
 START_MATCH = 0.01  # a log's first speed within this of the scenario's start is that start
+SPEED_CHANGE = 0.25  # a speed after a gap this far from the carried one: the observer restarts
 LOG_KEYS = {"thrust": "thrust", "depth": "gauge"}  # each sensor by its log.KEY, for metrics
 
 
@@ -84,14 +86,20 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     starts = [0] + [int(np.searchsorted(log.t, g["t"])) + 1 for g in log.gaps] + [len(log.t)]
     parts, events, n_events = [], [], 0
     obs = None
-    for a, b in zip(starts[:-1], starts[1:], strict=True):
+    for n_gap, (a, b) in enumerate(zip(starts[:-1], starts[1:], strict=True)):
         seg = slice(a, b)
         th = log.theta_m[seg]
-        if obs is not None and sc.log.after_gap == "carry":
-            obs.bridge(float(th[0]))  # on where it was, its layer kept
-        else:
-            lag = min(SPEED_LAG, b - a - 1)  # a quantised (hall) angle needs many samples
-            omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else 0.0
+        lag = min(SPEED_LAG, b - a - 1)  # a quantised (hall) angle needs many samples
+        omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else 0.0
+        if obs is not None:
+            gap = log.gaps[n_gap - 1]
+            why = _restart_why(sc, obs, omega0)
+            gap["after"] = "restarted" if why else "carried"
+            if why:
+                gap["why"] = why
+            else:  # on where it was, its layer kept
+                obs.bridge(gap["length_s"] - log.h, float(th[0]))
+        if obs is None or why:
             start = drive.initial_speed(sc.drive, m.k_e, sc.sim.start)
             if a == 0 and abs(omega0 - start) <= START_MATCH * max(abs(start), 1e-9):
                 omega0 = start  # the log starts where the scenario does: take its exact speed
@@ -112,6 +120,20 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     }  # fmt: skip
     metrics["detection"] = _scored(sc, log, events)
     return Observed(log.t, columns, events, metrics)
+
+
+def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float) -> str | None:
+    """Why the observer starts again after a gap rather than carrying on (None: it carries
+    on): asked to, or what it carried no longer holds: its drilling is through (another hole
+    may follow) or the rotor turns at another speed (the drill stopped or was set anew)."""
+    if sc.log.after_gap == "restart":
+        return 'log.after_gap = "restart"'
+    if obs.done:
+        return "the breakthrough was read before the gap (another hole may follow)"
+    if abs(omega - obs.omega) > SPEED_CHANGE * abs(obs.omega):
+        return (f"the rotor turns at {omega:.4g} rad/s after the gap against {obs.omega:.4g} "
+                f"before it (more than {SPEED_CHANGE:.0%} apart)")  # fmt: skip
+    return None
 
 
 def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> dict | None:

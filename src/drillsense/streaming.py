@@ -200,21 +200,45 @@ class StreamingObserver:
         event = detection.events_from_array(self._ev)[0] if code else None
         return t_hat, b_hat, event
 
-    def bridge(self, theta_m: float) -> None:
-        """Carry the observer over a gap in its samples to ``theta_m``, the angle of the first
-        sample after it: its state is shifted by the angle the rotor turned beyond what its
-        speed foretold (the observers do not change under a common shift of the angle:
-        :func:`.observers.shift.angle_shift`), so its estimate and its speed go on where they
-        were, as if the gap had not been, and the detector keeps its layer (the depth gauge's
-        window starts again: :func:`.detection.after_gap`)."""
-        if not math.isfinite(theta_m):
-            raise SampleError(f"bridge: theta_m = {theta_m!r}; expected a finite number")
+    def bridge(self, gap_s: float, theta_m: float | None = None, *,
+               counts: float | None = None, hall: tuple | None = None) -> None:  # fmt: skip
+        """Carry the observer over ``gap_s`` seconds without samples (the time missing: the
+        step across the gap less one sample period) to the position of the first sample after
+        it (``theta_m``, ``counts`` or ``hall``, as :meth:`update` takes it). Its state is
+        shifted by the angle the rotor turned beyond what its speed foretold (the observers do
+        not change under a common shift of the angle: :func:`.observers.shift.angle_shift`),
+        so its estimate and its speed go on where they were, as if the gap had not been; the
+        detector keeps its layer, its clock standing still over the gap, and the depth gauge's
+        window starts again (:func:`.detection.after_gap`). A hall tracker starts its edges
+        again. Right where the drilling itself went on in the gap at about the same speed;
+        after a stop or another hole, start a new observer instead."""
+        if counts is not None:
+            if self.scenario.log.counts_per_rev <= 0:
+                raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
+            theta_m = counts * 2.0 * math.pi / self.scenario.log.counts_per_rev
+        elif hall is not None:
+            theta_m = self._hall_angle(math.nan, hall)
+            self._hall["edges"] = []  # the speed between edges across the gap is no speed
+        if theta_m is None or not math.isfinite(theta_m) or not math.isfinite(gap_s):
+            raise SampleError(
+                f"bridge: gap_s = {gap_s!r}, theta_m = {theta_m!r}; expected finite numbers"
+            )
         if self._shift is None:
             self._shift = angle_shift(self._op, self.h)
         os = self._os
         foretold = os[estimates.S_THETA_PREV] + os[estimates.S_OMEGA_F] * self.h
         os += ((theta_m - self._motor[3]) - foretold) * self._shift
-        detection.after_gap(self._ds)
+        detection.after_gap(self._ds, max(0.0, gap_s))
+
+    @property
+    def omega(self) -> float:
+        """The speed (rad/s) the observer's friction estimate last filtered."""
+        return float(self._os[estimates.S_OMEGA_F])
+
+    @property
+    def done(self) -> bool:
+        """Whether the detector has read its breakthrough (it watches for nothing more)."""
+        return bool(self._ds[detection.S_DONE])
 
     def _given(self, caller: str, **readings) -> dict:
         """The sensors' readings (``thrust``, ``depth``, in that order) the detector reads, the

@@ -165,30 +165,22 @@ def _numeric(cols: dict, key: str, name: str) -> None:
         )
 
 
-def _held(cols: Table, key: str, name: str, starts: list[int]) -> tuple[np.ndarray, int]:
+def _held(cols: Table, key: str, name: str) -> tuple[np.ndarray, np.ndarray]:
     """A sensor's column, a blank cell holding the reading above it (a sensor slower than the
     log writes a row only at its own samples, as a drive holds its last reading); returns the
-    readings and the rows held. Refused: a blank first row, or first row after a gap in
-    ``starts`` (the rows a new drilling starts at, ``log.after_gap = "restart"``): nothing to
-    hold there; a NaN or Inf reading (a fault, not a missing sample)."""
+    readings and where they were blank. Refused: a blank first row (nothing to hold yet), a NaN
+    or Inf reading (a fault, not a missing sample)."""
     if name not in cols:
-        return _column(cols, key, name), 0
+        return _column(cols, key, name), np.zeros(0, bool)
     _numeric(cols, key, name)
     x = cols[name]
     blank = getattr(cols, "blank", {}).get(name, np.zeros(len(x), bool))
-    for start in (0, *starts):
-        if blank[start]:
-            k = start + int(np.argmax(~blank[start:]))
-            if start == 0:
-                where, fix = "", "a reading in the first row (trim the log to start there)"
-            else:
-                where = ", the first rows after a gap"
-                fix = ('a reading in the first row after a gap, or log.after_gap = "carry" '
-                       "(the reading before it held)")  # fmt: skip
-            raise LogError(
-                f"log: column '{name}' (log.{key}) is blank from data row {start + 1} to "
-                f"{k}{where}: no reading to hold; allowed: {fix}"
-            )
+    if blank[0]:
+        k = int(np.argmax(~blank)) if (~blank).any() else len(x)
+        raise LogError(
+            f"log: column '{name}' (log.{key}) is blank from data row 1 to {k}: no reading to "
+            "hold; allowed: a reading in the first row (trim the log to start there)"
+        )
     bad = ~np.isfinite(x) & ~blank
     if bad.any():
         k = int(np.argmax(bad))
@@ -198,7 +190,7 @@ def _held(cols: Table, key: str, name: str, starts: list[int]) -> tuple[np.ndarr
             "(CSV) or null (Parquet) where the sensor took no sample"
         )
     last = np.maximum.accumulate(np.where(blank, 0, np.arange(len(x))))
-    return x[last], int(blank.sum())
+    return x[last], blank
 
 
 def hall_angle(
@@ -245,6 +237,9 @@ def hall_angle(
     return theta
 
 
+GAP_PERIODS = 1.5  # a step longer than this many sample periods is a gap (log.max_gap_s = 0)
+
+
 def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
              needs: tuple = ()) -> RecordedLog:  # fmt: skip
     """Read and check a log (see the module's docstring); ``top_speed`` (rad/s) is the fastest
@@ -265,17 +260,16 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     if log.max_gap_s and log.max_gap_s < h:
         raise LogError(
             f"log: log.max_gap_s = {log.max_gap_s:g} s is below the sample period "
-            f"{h:g} s (every step a gap); allowed: 0 (5 periods) or >= {h:g}"
+            f"{h:g} s (every step a gap); allowed: 0 ({GAP_PERIODS:g} periods) or >= {h:g}"
         )
-    gap_limit = log.max_gap_s or 5.0 * h
-    gaps = [{"t": float(t[k]), "length_s": float(dt[k])} for k in np.nonzero(dt > gap_limit)[0]]
+    gap_limit = log.max_gap_s or GAP_PERIODS * h
     steady = dt[dt <= gap_limit]
     if np.max(np.abs(steady - h)) > RATE_TOLERANCE * h:
         k = int(np.argmax(np.abs(dt - h) * (dt <= gap_limit)))
         raise LogError(
             f"log: the sample period wanders: {dt[k]:g} s at data row {k + 2} against a "
             f"median of {h:g} s; allowed: within {RATE_TOLERANCE:.0%} (resample the "
-            "log, or raise log.max_gap_s to treat it as a gap)"
+            f"log, or set log.max_gap_s below {dt[k]:g} s to treat it as a gap)"
         )
     cur = [_column(cols, k, getattr(log, k)) * log.current_scale for k in ("i_a", "i_b")]
     # no i_c column under the default name: the star sum, as for log.i_c = ""
@@ -287,15 +281,6 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
             f"log: phase currents up to {peak:g} A, more than any drill carries: "
             "in mA? allowed: set log.current_scale = 0.001"
         )
-    theta = _position(cols, log, pole_pairs)
-    lag = min(SPEED_LAG, len(theta) - 1)  # over many samples: a quantised angle steps
-    speed = float(np.max(np.abs(theta[lag:] - theta[:-lag]))) / (lag * h)
-    if speed > 10.0 * top_speed:
-        raise LogError(
-            f"log: the angle turns at up to {speed:.4g} rad/s, ten times faster than this "
-            f"drive can ({top_speed:.4g} rad/s): degrees or counts read as radians? set "
-            'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
-        )
     truth = {k: cols[k] for k in ("T_L", "depth", "T_hat") if k in cols}
     for name, x in truth.items():
         if not np.isfinite(x).all():
@@ -305,20 +290,49 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
                 f"{int((~np.isfinite(x)).sum())} non-finite or blank samples, the first at data "
                 f"row {k + 1}; allowed: finite numbers, or no such column"
             )
-    held: dict[str, int] = {}
-    # a restart after a gap is a new drilling: a reading from before it is not held into it
-    starts = [k + 1 for k in np.nonzero(dt > gap_limit)[0]] if log.after_gap == "restart" else []
-    sensed = _sensed(cols, log, needs, held, starts)
+    blank: dict[str, np.ndarray] = {}
+    sensed = _sensed(cols, log, needs, blank)
+    # after a gap a sensor's reading is not known again until its next sample: the rows
+    # before it join the gap (a reading from before would read the travel in the gap)
+    keep, waited = np.ones(len(t), bool), {}
+    fresh = ~np.logical_or.reduce(list(blank.values())) if blank else keep
+    for k in np.nonzero(dt > gap_limit)[0] + 1:
+        f = k + int(np.argmax(fresh[k:])) if fresh[k:].any() else len(t)
+        keep[k:f], waited[int(k)] = False, int(f - k)
+    t, cur, i_c = t[keep], [x[keep] for x in cur], i_c[keep]
+    truth = {k: x[keep] for k, x in truth.items()}
+    sensed = {k: x[keep] for k, x in sensed.items()}
+    held = {k: int((b & keep).sum()) for k, b in blank.items()}
+    rows = np.nonzero(keep)[0]
+    dt = np.diff(t)
+    gaps = []
+    for k in np.nonzero(dt > gap_limit)[0]:
+        gap = {"t": float(t[k]), "length_s": float(dt[k]), "resumes_t": float(t[k + 1])}
+        lost = sum(n for r, n in waited.items() if rows[k] < r <= rows[k + 1])
+        if lost:
+            gap["rows_without_a_reading"] = lost
+        gaps.append(gap)
+    segments = np.concatenate([[0], np.nonzero(dt > gap_limit)[0] + 1, [len(t)]])
+    theta = _position(cols, log, pole_pairs, keep, t, segments)
+    # over many samples (a quantised angle steps), each over its own time (across a gap too)
+    lag = min(SPEED_LAG, len(theta) - 1)
+    speed = float(np.max(np.abs(theta[lag:] - theta[:-lag]) / (t[lag:] - t[:-lag])))
+    if speed > 10.0 * top_speed:
+        raise LogError(
+            f"log: the angle turns at up to {speed:.4g} rad/s, ten times faster than this "
+            f"drive can ({top_speed:.4g} rad/s): degrees or counts read as radians? set "
+            'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
+        )
     return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, sensed, held)
 
 
-def _sensed(cols: Table, log: LogParams, needs: tuple, held: dict[str, int],
-            starts: list[int]) -> dict[str, np.ndarray]:  # fmt: skip
+def _sensed(cols: Table, log: LogParams, needs: tuple, blank: dict[str, np.ndarray]
+            ) -> dict[str, np.ndarray]:  # fmt: skip
     """The sensors' readings the detector reads, in N and m, checked for their unit, each
-    blank cell holding the reading above it (the rows held counted into ``held``)."""
+    blank cell holding the reading above it (the blank rows of each into ``blank``)."""
     out = {}
     if "thrust" in needs:
-        x, held["thrust"] = _held(cols, "thrust", log.thrust, starts)
+        x, blank["thrust"] = _held(cols, "thrust", log.thrust)
         x = x * log.thrust_scale
         if np.max(np.abs(x)) > MAX_THRUST_N:
             raise LogError(
@@ -334,7 +348,7 @@ def _sensed(cols: Table, log: LogParams, needs: tuple, held: dict[str, int],
             )
         out["thrust"] = x
     if "depth" in needs:
-        x, held["depth"] = _held(cols, "gauge", log.gauge, starts)
+        x, blank["depth"] = _held(cols, "gauge", log.gauge)
         x = x * log.gauge_scale
         span = float(np.max(x) - np.min(x))
         if span > MAX_SPAN_M:
@@ -358,13 +372,20 @@ def _key(log: LogParams, key: str) -> str:
     return f"{key} = '{getattr(log, key)}'"
 
 
-def _position(cols: dict, log: LogParams, pole_pairs: int) -> np.ndarray:
+def _position(cols: dict, log: LogParams, pole_pairs: int, keep: np.ndarray, t: np.ndarray,
+              segments: np.ndarray) -> np.ndarray:  # fmt: skip
+    """The rotor angle at the kept rows (time ``t``); hall states are read over each stretch
+    between gaps (``segments``: their first rows, and the end) from its own edges."""
     if log.position == "hall":
-        a, b, c = (_column(cols, k, getattr(log, k)) for k in ("hall_a", "hall_b", "hall_c"))
-        return hall_angle(_column(cols, "t", log.t) * log.time_scale, a, b, c, pole_pairs)
+        a, b, c = (_column(cols, k, getattr(log, k))[keep] for k in ("hall_a", "hall_b",
+                                                                     "hall_c"))  # fmt: skip
+        parts = [hall_angle(t[i:j], a[i:j], b[i:j], c[i:j], pole_pairs)
+                 for i, j in zip(segments[:-1], segments[1:], strict=True)]  # fmt: skip
+        return np.concatenate(parts)
     if log.position == "counts":
         if log.counts_per_rev <= 0:
             raise LogError('log: position = "counts" needs log.counts_per_rev > 0')
-        return _column(cols, "counts", log.counts) * (2.0 * math.pi / log.counts_per_rev)
-    theta = _column(cols, "theta_m", log.theta_m) * log.angle_scale
+        counts = _column(cols, "counts", log.counts)[keep]
+        return counts * (2.0 * math.pi / log.counts_per_rev)
+    theta = _column(cols, "theta_m", log.theta_m)[keep] * log.angle_scale
     return np.unwrap(theta)  # an angle that wraps at 2 pi is one that turns on
