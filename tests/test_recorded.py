@@ -185,6 +185,34 @@ def test_short_gaps_and_long_gaps_of_a_counter_are_gaps(robot_run, tmp_path):
         assert [e["kind"] for e in obs.events] == [e["kind"] for e in full.events], name
 
 
+def test_a_log_that_starts_in_a_spin_up_arms_the_detector_once_at_speed(
+    robot_run, tmp_path, monkeypatch
+):
+    """A bench log started before the drill: the rotor from rest. At the log's 1 ms the
+    observer cannot follow the 30 ms spin-up, and its estimate's transient read as a cortex
+    (found by a review: a false entry at 19 ms, then no event). The detector now starts
+    hold_s after the rotor reaches 90 % of the drive's speed: the kernel's four events."""
+    from drillsense import observe as observe_module
+
+    res = simulate(load_scenario("femur-human-robot", ["sim.start=rest"]))
+    write_run(tmp_path / "r", res, figure=False)
+    path = write_log(log_columns(tmp_path / "r"), tmp_path / "rest.parquet", "parquet")
+    sc = load_scenario(str(tmp_path / "r" / "scenario.toml"))
+    obs = observe_log(path, sc)
+    (spin,) = obs.metrics["log"]["spin_ups"]
+    assert 0.01 < spin["at_speed_t"] < 0.1
+    assert spin["detector_from_t"] == pytest.approx(spin["at_speed_t"] + sc.detector.hold_s)
+    assert [e["kind"] for e in obs.events] == [e["kind"] for e in res.events]
+    for got, want in zip(obs.events, res.events, strict=True):
+        assert got["t"] == pytest.approx(want["t"], abs=0.1)  # the 1 ms observer's lag
+    # a log that starts at speed has no spin-up (the robot's, from its steady start)
+    out, _ = robot_run
+    at_speed = write_log(log_columns(out), tmp_path / "s.parquet", "parquet")
+    assert observe_log(at_speed, sc).metrics["log"]["spin_ups"] == []
+    monkeypatch.setattr(observe_module, "SPIN_UP", 0.0)  # must differ: armed at once
+    assert [e["kind"] for e in observe_log(path, sc).events] == ["enter_cortical"]
+
+
 def test_a_gap_is_listed(run_dir, tmp_path):
     cols = log_columns(run_dir)
     keep = (cols["t"] < 0.5) | (cols["t"] > 0.6)

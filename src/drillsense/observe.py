@@ -6,6 +6,8 @@ the readings of the sensors beside the motor that its detector reads (``log.thru
 ``log.gauge``); over a gap it carries on where it was, its detector in its layer
 (``log.after_gap = "carry"``), unless its drilling was through or the rotor's speed changed
 in the gap, or starts again (``"restart"``); each gap in ``metrics.json`` says which and why.
+A stretch that starts in a spin-up (the drill started within the log) arms its detector once
+the rotor is at speed.
 When the log carries truth (``depth`` and the scenario's layers, or the scenario's
 ``tissue.t``), the events are scored as a simulation's are.
 """
@@ -13,7 +15,7 @@ When the log carries truth (``depth`` and the scenario's layers, or the scenario
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,8 @@ from .streaming import StreamingObserver
 OFFSET_GRID_DEG = 1.0  # the zero's estimate is searched on this grid (electrical degrees)
 RATE_SPAN = 100.0  # a log sampled 100 times faster or slower than the drive: a unit slip
 START_MATCH = 0.01  # a log's first speed within this of the scenario's start is that start
+SPIN_UP = 0.9  # a stretch that starts below this share of the drive's speed spins up
+SPIN_LAG = 10  # samples over which a spin-up's speed is read
 SPEED_CHANGE = 0.25  # a speed after a gap this far from the carried one: the observer restarts
 LOG_KEYS = {"thrust": "thrust", "depth": "gauge"}  # each sensor by its log.KEY, for metrics
 
@@ -84,7 +88,7 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     offset_deg = estimate_offset(log, m.k_e, m.pole_pairs) if sc.log.estimate_offset \
         else sc.log.offset_deg  # fmt: skip
     starts = [0] + [int(np.searchsorted(log.t, g["t"])) + 1 for g in log.gaps] + [len(log.t)]
-    parts, events, n_events = [], [], 0
+    parts, events, n_events, spin_ups = [], [], 0, []
     obs = None
     for n_gap, (a, b) in enumerate(zip(starts[:-1], starts[1:], strict=True)):
         seg = slice(a, b)
@@ -103,7 +107,12 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
             start = drive.initial_speed(sc.drive, m.k_e, sc.sim.start)
             if a == 0 and abs(omega0 - start) <= START_MATCH * max(abs(start), 1e-9):
                 omega0 = start  # the log starts where the scenario does: take its exact speed
-            obs = StreamingObserver(sc, math.radians(offset_deg), omega0, float(th[0]), log.h)
+            armed = _armed_after_spin_up(sc, log.t[seg], th)
+            if armed is not None:
+                spin_ups.append(armed)
+            at = sc if armed is None else replace(
+                sc, detector=replace(sc.detector, arm_s=armed["detector_from_t"]))  # fmt: skip
+            obs = StreamingObserver(at, math.radians(offset_deg), omega0, float(th[0]), log.h)
         sensed = {name: x[seg] for name, x in log.sensed.items()}
         cols, ev, n = obs.run(log.t[seg], log.i_a[seg], log.i_b[seg], th, log.i_c[seg], **sensed)
         parts.append(cols)
@@ -114,12 +123,32 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         "log": {"samples": len(log.t), "rate_hz": 1.0 / log.h, "offset_deg": offset_deg,
                 "offset_estimated": sc.log.estimate_offset, "gaps": log.gaps,
                 "sensors": {LOG_KEYS[name]: {"rows_held": log.held.get(name, 0)}
-                            for name in log.sensed}},
+                            for name in log.sensed}, "spin_ups": spin_ups},
         "events": len(events),
         "events_not_kept": max(0, n_events - len(events)),
     }  # fmt: skip
     metrics["detection"] = _scored(sc, log, events)
     return Observed(log.t, columns, events, metrics)
+
+
+def _armed_after_spin_up(sc: Scenario, t: np.ndarray, theta: np.ndarray) -> dict | None:
+    """Where a stretch starts in a spin-up (the rotor below SPIN_UP of the drive's speed: a
+    drill started within the log), when its detector may start: ``detector.hold_s`` after
+    the rotor first turns at SPIN_UP of that speed, or at ``detector.arm_s`` if later. Sampled
+    at a log's rate the observer cannot follow a spin-up of some 50 ms, and its estimate's
+    transient read as a cortex (a 1 ms log of femur-human-robot from rest: a false entry at
+    19 ms, and no event after it). None where the stretch starts at speed."""
+    target = abs(drive.initial_speed(sc.drive, sc.motor.k_e, "steady"))
+    lag = min(SPIN_LAG, len(t) - 1)
+    if target == 0.0 or lag < 1:
+        return None
+    speed = np.abs(theta[lag:] - theta[:-lag]) / (t[lag:] - t[:-lag])
+    if speed[0] >= SPIN_UP * target:
+        return None
+    up = np.nonzero(speed >= SPIN_UP * target)[0]
+    t_up = float(t[up[0] + lag]) if len(up) else float(t[-1])
+    return {"t": float(t[0]), "at_speed_t": t_up,
+            "detector_from_t": max(sc.detector.arm_s, t_up + sc.detector.hold_s)}  # fmt: skip
 
 
 def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float) -> str | None:
