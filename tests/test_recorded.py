@@ -12,6 +12,7 @@ import pytest
 from drillsense import load_scenario, simulate
 from drillsense.io.export import log_columns, write_log
 from drillsense.io.output import write_run
+from drillsense.io.recorded import LogError
 from drillsense.observe import observe_log
 from drillsense.streaming import SampleError, StreamingObserver
 
@@ -275,6 +276,17 @@ def test_a_column_nobody_reads_may_hold_text_or_blanks(run_dir, tmp_path):
     plain = observe_log(tmp_path / "a.csv", sc)
     noted = observe_log(tmp_path / "notes.csv", sc)
     assert np.array_equal(plain.columns["T_hat"], noted.columns["T_hat"])
+    # the same in Parquet: a column of strings beside the numbers; read, it is refused
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({**cols, "note": notes[1:]}), tmp_path / "notes.parquet")
+    in_parquet = observe_log(tmp_path / "notes.parquet", sc)
+    assert np.array_equal(plain.columns["T_hat"], in_parquet.columns["T_hat"])
+    words = "column 'note' \\(log.i_b\\) holds text, 'ok' at data row 1"
+    with pytest.raises(LogError, match=words):
+        observe_log(tmp_path / "notes.parquet", load_scenario(str(run_dir / "scenario.toml"),
+                                                              ["log.i_b=note"]))  # fmt: skip
 
 
 def test_every_bad_log_gets_one_line(run_dir, tmp_path):

@@ -60,7 +60,7 @@ class Table(dict):
         self.blank = blank
         """Per column, the rows whose cell was empty (CSV) or null (Parquet), where any was."""
         self.text = text or {}
-        """Per CSV column that is not numbers, its first such cell: (data row from 0, text)."""
+        """Per column that is not numbers, its first such cell: (data row from 0, text)."""
 
 
 def read_table(path: Path) -> Table:
@@ -80,13 +80,17 @@ def read_table(path: Path) -> Table:
             table = pq.read_table(path)
         except Exception as exc:  # pyarrow raises its own kinds for a damaged file
             raise LogError(f"log: '{path}' is not a readable Parquet file ({exc})") from None
-        columns = {
-            name: _floats(table.column(name).to_numpy(zero_copy_only=False), name, path)
-            for name in table.column_names
-        }
+        columns, text = {}, {}
+        for name in table.column_names:
+            values = table.column(name).to_numpy(zero_copy_only=False)
+            try:
+                columns[name] = np.asarray(values, float)
+            except (TypeError, ValueError):  # text (a note, a label): refused where it is read
+                k = next(k for k, v in enumerate(values) if v is not None and not _is_number(v))
+                columns[name], text[name] = np.full(len(values), math.nan), (k, str(values[k]))
         blank = {name: np.asarray(table.column(name).is_null(), bool)
                  for name in table.column_names if table.column(name).null_count}  # fmt: skip
-        return Table(columns, blank)  # a Parquet column of text: refused as not numeric
+        return Table(columns, blank, text)
     try:
         with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
             header = [h.strip() for h in fh.readline().strip().split(",")]
@@ -123,19 +127,12 @@ def read_table(path: Path) -> Table:
     return Table(columns, blank, text)
 
 
-def _is_number(cell: str) -> bool:
+def _is_number(cell) -> bool:
     try:
         float(cell)
-    except ValueError:
+    except (TypeError, ValueError):
         return False
     return True
-
-
-def _floats(a, name: str, path: Path) -> np.ndarray:
-    try:
-        return np.asarray(a, float)
-    except (TypeError, ValueError):
-        raise LogError(f"log: '{path}': column '{name}' is not numeric") from None
 
 
 def _column(cols: dict, key: str, name: str) -> np.ndarray:
