@@ -211,6 +211,36 @@ def test_a_blank_that_cannot_be_held_gets_one_line(force_run, tmp_path):
         assert not (tmp_path / "o").exists()
 
 
+def test_the_c_bridges_a_gap_as_observe_carries_it(gauge_run, tmp_path):
+    """50 ms lost at 80 % of the hand's far cortex: the C, bridged over the gap with
+    ds_bridge, gives observe's events to the sample (the C foretells the next angle where the
+    streaming observer shifts its state: the same by the shift's invariance); stepped straight
+    across the gap (must differ), it does not."""
+    out, res = gauge_run
+    cols = log_columns(out)
+    far, exit_t = res.events[2]["t"], res.events[3]["t"]
+    a = far + 0.8 * (exit_t - far)
+    keep = (cols["t"] < a) | (cols["t"] > a + 0.05)
+    cut = {k: v[keep] for k, v in cols.items()}
+    sc = load_scenario(str(out / "scenario.toml"))
+    obs = observe_log(write_log(cut, tmp_path / "gap.parquet", "parquet"), sc)
+    kinds = {"enter_cortical": 1, "enter_cancellous": 2, "breakthrough": 3}
+    want = [(kinds[e["kind"]], round(e["t"], 9)) for e in obs.events]
+    assert want[-1][0] == 3
+    lib = build_c(sc, tmp_path)
+    signals = [cut[name] for name in ("t", "i_a", "i_b", "i_c", "theta_m")]
+    depth = cut["depth_gauge"]
+    k = int(np.argmax(np.diff(cut["t"]) > 1e-3)) + 1  # the first row after the gap
+    gap_s = cut["t"][k] - cut["t"][k - 1] - sc.control_dt
+    state = ctypes.create_string_buffer(8 * 64)
+    lib.ds_init(state)
+    got = c_events(lib, [x[:k] for x in signals], [depth[:k]], state)
+    lib.ds_bridge(state, ctypes.c_double(gap_s), ctypes.c_double(signals[4][k]))
+    got += c_events(lib, [x[k:] for x in signals], [depth[k:]], state)
+    assert got == want
+    assert c_events(lib, signals, [depth]) != want
+
+
 def test_after_a_gap_the_rows_wait_for_the_sensors_next_reading(gauge_run, tmp_path):
     """The gauge written on its own rows only, 0.5 s lost in the far cortex, the gap ending
     between two of its readings: the rows up to its next reading join the gap (a reading from

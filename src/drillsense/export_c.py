@@ -96,6 +96,14 @@ void ds_init(ds_observer *o);
  * B_hat = B_n + T_hat / omega (N*m*s/rad, held where the speed is below its floor). */
 int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
             ds_real theta_m{step_params}, ds_real *t_hat, ds_real *b_hat);
+/* gap_s seconds of samples lost (the time missing: the step across the gap less one
+ * period), theta_m the angle of the first sample after it, to be passed to ds_step next:
+ * the observer goes on where it was, as if the rotor had turned as its speed foretold (the
+ * observers do not change under a common shift of the angle), and the detector keeps its
+ * layer, its clock standing still over the gap; the depth gauge's window starts again.
+ * Right where the drilling went on at about the same speed; after a stop or a breakthrough,
+ * call ds_init instead (drillsense observe's rule: README, "Gaps"). */
+void ds_bridge(ds_observer *o, ds_real gap_s, ds_real theta_m);
 /* n samples at once (arrays), T_hat into t_hat_out; returns the number of events, or
  * -1 - k where sample k was not finite (the samples before it taken, it and the rest not) */
 int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds_real *i_b,
@@ -300,6 +308,18 @@ static ds_real unwrap(ds_observer *o, ds_real theta_in) {{
         for (k = 0; k < DS_OBS_S; k++) o->os[k] -= turn * SHIFT[k];
     }}
     return o->rel;
+}}
+
+void ds_bridge(ds_observer *o, ds_real gap_s, ds_real theta_m) {{
+    /* the next sample's angle is the one foretold (streaming.StreamingObserver.bridge
+     * shifts the state instead: the same by the shift's invariance) */
+    o->rel = o->os[E_S_THETA_PREV] + o->os[E_S_OMEGA_F] * H;
+    o->prev_in = theta_m;
+    o->started = 1;
+    if (o->ds[D_S_HOLD_UNTIL] != 0.0) o->ds[D_S_HOLD_UNTIL] += gap_s;
+    if (o->ds[D_S_WINDOW] != 0.0) o->ds[D_S_WINDOW] += gap_s;
+    if (o->ds[D_S_G_IN] != 0.0) o->ds[D_S_G_IN] += gap_s;
+    o->ds[D_S_G_SUM] = o->ds[D_S_G_N] = o->ds[D_S_G_HAVE] = 0.0;
 }}
 
 int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
