@@ -203,6 +203,14 @@ def gauged(sc) -> bool:
     return sc.detector.feed_exit(sc.feed.mode == "hand", sc.sensors.depth_hz > 0)
 
 
+def sensors_read(sc) -> tuple[str, ...]:
+    """The sensors beside the motor scenario ``sc``'s detector reads, in the order the
+    streaming observer and the C step take them: ``"thrust"`` (the force sensor, for
+    ``signal = "thrust"``), ``"depth"`` (the depth gauge, where it reads the exit)."""
+    read = {"thrust": sc.detector.signal == "thrust", "depth": gauged(sc)}
+    return tuple(name for name, yes in read.items() if yes)
+
+
 def pack(dp, d: DetectorParams, h: float, hand: bool = False, gauge: bool = False) -> None:
     """Write the detector's parameters into the kernel's block ``dp`` for sample period h
     (``hand``: the feed is a hand's, for ``rise = "auto"``; ``gauge``: a depth gauge is

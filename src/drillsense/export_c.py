@@ -454,9 +454,10 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
     dp = np.zeros(detection.P_SIZE)
     gauged = detection.gauged(sc)
     detection.pack(dp, sc.detector, h, sc.feed.mode == "hand", gauged)
-    # the sensors beside the motor the detector reads, in the streaming observer's order
-    reads = [name for name, read in (("thrust", sc.detector.signal == "thrust"),
-                                     ("depth", gauged)) if read]  # fmt: skip
+    reads = detection.sensors_read(sc)
+    # the readings in the step's and the run's signatures, the same in the .h and the .c
+    signature = {"step_params": "".join(f", ds_real {name}" for name in reads),
+                 "run_params": "".join(f", const ds_real *{name}" for name in reads)}  # fmt: skip
     real = "float" if float32 else "double"
     signal = {"torque": "y", "friction": "b", "thrust": "thrust"}[sc.detector.signal]
     header = HEADER.format(
@@ -468,9 +469,7 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
                           for name in reads),
         arm=sc.detector.arm_s,
         t_doc=f"\n * In float32, t resolves a tenth of a sample up to {0.1 * h * 2**23:.0f} s: "
-        "start it at 0 for each hole." if float32 else "",
-        step_params="".join(f", ds_real {name}" for name in reads),
-        run_params="".join(f", const ds_real *{name}" for name in reads),
+        "start it at 0 for each hole." if float32 else "", **signature,
     )  # fmt: skip
     lunge_fn = LUNGE.format(tiny="1e-30" if float32 else "1e-300") if gauged else ""
     lunge_call = (
@@ -482,10 +481,8 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
         offset=math.radians(sc.log.offset_deg), h=h, op_table=_table("OBS_P", op),
         shift_table=_table("SHIFT", angle_shift(op, h)),
         os_table=_table("OBS_S0", os_), dp_table=_table("DET_P", dp), signal=signal,
-        lunge_fn=lunge_fn, lunge_call=lunge_call,
-        step_params="".join(f", ds_real {name}" for name in reads),
+        lunge_fn=lunge_fn, lunge_call=lunge_call, **signature,
         step_checks="".join(f" && isfinite({name})" for name in reads),
-        run_params="".join(f", const ds_real *{name}" for name in reads),
         run_args="".join(f", {name}[k]" for name in reads),
         run_names="".join(f", {name}" for name in reads),
     )  # fmt: skip

@@ -127,14 +127,24 @@ class StreamingObserver:
                 f"{sc.name}: detector.lunge_window_s = {sc.detector.lunge_window_s:g} s is "
                 f"shorter than two samples at {1 / self.h:g} Hz; allowed: >= {2 * self.h:g} s"
             )
-        # the sensors beside the motor the detector reads: the force sensor, the depth gauge
-        needs = {"thrust": sc.detector.signal == "thrust", "depth": detection.gauged(sc)}
-        self.needs = tuple(name for name, needed in needs.items() if needed)
+        self.needs = detection.sensors_read(sc)
         detection.init_state(self._ds)
         self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), float(theta0))
         self._hall = {"count": None, "edges": []}  # the hall tracker: sector count, edge times
         self._ev = np.zeros((1, 3))  # the one event a sample can give, as the kernel writes it
         self._shift: np.ndarray | None = None  # the state's change a radian makes (bridge)
+
+    def _angle(self, t: float, theta_m: float | None, counts: float | None,
+               hall: tuple | None) -> float | None:  # fmt: skip
+        """The rotor angle of a sample given as ``theta_m``, an encoder's ``counts`` or the
+        ``hall`` states (None where none is given)."""
+        if counts is not None:
+            if self.scenario.log.counts_per_rev <= 0:
+                raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
+            return counts * 2.0 * math.pi / self.scenario.log.counts_per_rev
+        if hall is not None:
+            return self._hall_angle(t, hall)
+        return theta_m
 
     def _hall_angle(self, t: float, hall: tuple) -> float:
         """The rotor angle from one sample of hall states, causally (see update)."""
@@ -182,12 +192,7 @@ class StreamingObserver:
                 f"sample at t = {t!r}: i_a = {i_a!r}, i_b = {i_b!r}, i_c = {i_c!r}{extra}; "
                 "expected finite numbers (the state is unchanged)"
             )
-        if counts is not None:
-            if self.scenario.log.counts_per_rev <= 0:
-                raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
-            theta_m = counts * 2.0 * math.pi / self.scenario.log.counts_per_rev
-        elif hall is not None:
-            theta_m = self._hall_angle(t, hall)
+        theta_m = self._angle(t, theta_m, counts, hall)
         if theta_m is None:
             raise SampleError("update needs theta_m, counts or hall")
         if not math.isfinite(theta_m):
@@ -212,12 +217,8 @@ class StreamingObserver:
         window starts again (:func:`.detection.after_gap`). A hall tracker starts its edges
         again. Right where the drilling itself went on in the gap at about the same speed;
         after a stop or another hole, start a new observer instead."""
-        if counts is not None:
-            if self.scenario.log.counts_per_rev <= 0:
-                raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
-            theta_m = counts * 2.0 * math.pi / self.scenario.log.counts_per_rev
-        elif hall is not None:
-            theta_m = self._hall_angle(math.nan, hall)
+        theta_m = self._angle(math.nan, theta_m, counts, hall)
+        if hall is not None:
             self._hall["edges"] = []  # the speed between edges across the gap is no speed
         if theta_m is None or not math.isfinite(theta_m) or not math.isfinite(gap_s):
             raise SampleError(

@@ -86,8 +86,7 @@ def read_table(path: Path) -> Table:
             try:
                 columns[name] = np.asarray(values, float)
             except (TypeError, ValueError):  # text (a note, a label): refused where it is read
-                k = next(k for k, v in enumerate(values) if v is not None and not _is_number(v))
-                columns[name], text[name] = np.full(len(values), math.nan), (k, str(values[k]))
+                columns[name], text[name] = np.full(len(values), math.nan), _first_text(values)
         blank = {name: np.asarray(table.column(name).is_null(), bool)
                  for name in table.column_names if table.column(name).null_count}  # fmt: skip
         return Table(columns, blank, text)
@@ -118,21 +117,23 @@ def read_table(path: Path) -> Table:
         empty = np.array([not c for c in cells])
         try:
             columns[name] = np.array([float(c) if c else math.nan for c in cells])
-        except ValueError:
-            # a column of text (a note, a label): refused only where it is read
-            k = next(k for k, c in enumerate(cells) if c and not _is_number(c))
-            columns[name], text[name] = np.full(len(cells), math.nan), (k, cells[k])
+        except ValueError:  # text (a note, a label): refused only where it is read
+            columns[name], text[name] = np.full(len(cells), math.nan), _first_text(cells)
         if empty.any():
             blank[name] = empty
     return Table(columns, blank, text)
 
 
-def _is_number(cell) -> bool:
-    try:
-        float(cell)
-    except (TypeError, ValueError):
-        return False
-    return True
+def _first_text(cells) -> tuple[int, str]:
+    """The first cell that is neither blank (empty, null) nor a number: (its row from 0, it)."""
+    for k, cell in enumerate(cells):
+        if cell is None or cell == "":
+            continue
+        try:
+            float(cell)
+        except (TypeError, ValueError):
+            return k, str(cell)
+    raise AssertionError("a column that failed as numbers holds text")
 
 
 def _column(cols: dict, key: str, name: str) -> np.ndarray:
@@ -291,25 +292,23 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     sensed = _sensed(cols, log, needs, blank)
     # after a gap a sensor's reading is not known again until its next sample: the rows
     # before it join the gap (a reading from before would read the travel in the gap)
-    keep, waited = np.ones(len(t), bool), {}
+    keep = np.ones(len(t), bool)
     fresh = ~np.logical_or.reduce(list(blank.values())) if blank else keep
     for k in np.nonzero(dt > gap_limit)[0] + 1:
-        f = k + int(np.argmax(fresh[k:])) if fresh[k:].any() else len(t)
-        keep[k:f], waited[int(k)] = False, int(f - k)
+        keep[k : k + int(np.argmax(fresh[k:])) if fresh[k:].any() else len(t)] = False
     t, cur, i_c = t[keep], [x[keep] for x in cur], i_c[keep]
     truth = {k: x[keep] for k, x in truth.items()}
     sensed = {k: x[keep] for k, x in sensed.items()}
     held = {k: int((b & keep).sum()) for k, b in blank.items()}
-    rows = np.nonzero(keep)[0]
-    dt = np.diff(t)
+    rows = np.nonzero(keep)[0]  # the kept rows' places in the log: a row dropped between
+    after = np.nonzero(np.diff(t) > gap_limit)[0]  # two kept across a gap waited
     gaps = []
-    for k in np.nonzero(dt > gap_limit)[0]:
-        gap = {"t": float(t[k]), "length_s": float(dt[k]), "resumes_t": float(t[k + 1])}
-        lost = sum(n for r, n in waited.items() if rows[k] < r <= rows[k + 1])
-        if lost:
-            gap["rows_without_a_reading"] = lost
+    for k in after:
+        gap = {"t": float(t[k]), "length_s": float(t[k + 1] - t[k]), "resumes_t": float(t[k + 1])}
+        if rows[k + 1] - rows[k] > 1:
+            gap["rows_without_a_reading"] = int(rows[k + 1] - rows[k] - 1)
         gaps.append(gap)
-    segments = np.concatenate([[0], np.nonzero(dt > gap_limit)[0] + 1, [len(t)]])
+    segments = np.concatenate([[0], after + 1, [len(t)]])
     theta = _position(cols, log, pole_pairs, keep, t, segments)
     # over many samples (a quantised angle steps), each over its own time (across a gap too)
     lag = min(SPEED_LAG, len(theta) - 1)
