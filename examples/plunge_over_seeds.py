@@ -44,7 +44,7 @@ def summary(name: str, sets: list[str], seeds: int) -> dict:
         "case": name + (" " + " ".join(f"--set {s}" for s in sets) if sets else ""),
         "seeds": seeds,
         "in_time": len(in_time),
-        "false_stops": sum(d["false_events"] > 0 for d in drills),
+        "runs_with_false_events": sum(d["false_events"] > 0 for d in drills),
         "complete": sum(bool(d["breakthrough_complete"]) for d in drills),
         "events": sum(len(r.events) for r in runs),
         "seed0": drills[0]["plunge_mm"],
@@ -61,11 +61,11 @@ def _f(x, fmt=".2f") -> str:
 
 def main(seeds: int = 30) -> list[dict]:
     rows = [summary(name, sets, seeds) for name, sets in CASES]
-    print("| case | in time | false stop | through | plunge seed 0 (mm) | p50 | p95 | max |"
+    print("| case | in time | with a false event | through | plunge seed 0 (mm) | p50 | p95 | max |"
           " breakthrough seen at (mm past the exit, p50) |")  # fmt: skip
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| `{r['case']}` | {r['in_time']}/{r['seeds']} | {r['false_stops']} | "
+        print(f"| `{r['case']}` | {r['in_time']}/{r['seeds']} | {r['runs_with_false_events']} | "
               f"{r['complete']} | {_f(r['seed0'])} | {_f(r['p50'])} | {_f(r['p95'])} | "
               f"{_f(r['max'])} | {_f(r['lat_p50'])} |")  # fmt: skip
     return rows

@@ -105,6 +105,8 @@ def test_resume_after_a_lost_batch_equals_an_uninterrupted_campaign(spec, tmp_pa
         (SPEC + '"motor.R" = { dist = "uniform", low = 3, high = 2 }\n', "low"),
         (SPEC.replace("runs = 4", "runs = 0"), "runs"),
         ("runs = 3\n", "base"),
+        (SPEC + '"motor.Rx" = { dist = "fixed", value = 1.0 }\n', "[draw] motor.Rx: unknown key"),
+        ("[motor]\nR = 1.0\n", "has a scenario's [motor], not a spec's keys"),
         (SPEC + '[sweep]\nparameter = "canal_drift"\nvalues = [0.3, 1.5]\n', "canal_drift"),
     ],
 )
@@ -125,6 +127,14 @@ def test_campaign_from_the_command_line(tmp_path):
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "o" / "campaign.json").exists() and "detected breakthrough" in r.stdout
     assert not math.isnan(summary(read_rows(tmp_path / "o"))["false_events_per_run"])
+    # the same command again: the stored runs are not discarded unasked (found by a review)
+    before = sorted(p.stat().st_mtime_ns for p in (tmp_path / "o").glob("part-*"))
+    r = cli("campaign", str(path), "--out", str(tmp_path / "o"), "--runs", "1")
+    assert r.returncode == 2 and "holds 2 stored runs" in r.stderr and "--fresh" in r.stderr
+    assert sorted(p.stat().st_mtime_ns for p in (tmp_path / "o").glob("part-*")) == before
+    r = cli("campaign", str(path), "--out", str(tmp_path / "o"), "--runs", "1", "--fresh")
+    assert r.returncode == 0, r.stderr
+    assert [x["run"] for x in read_rows(tmp_path / "o")] == [0]
 
 
 # --- issue 12, second part: variants, the sweep, executors, kill and resume ---------------
@@ -282,6 +292,21 @@ def test_the_sweep_at_the_nominal_value_agrees_with_the_runs_own_detector(varian
     assert "detection rate, every transition" in names and "false stops" in " ".join(names)
 
 
+def test_a_resume_with_fewer_runs_than_stored_summarises_those_runs(variants_campaign, tmp_path):
+    """Found by a review: the sweep's check met the stored runs beyond --runs (KeyError)."""
+    import shutil
+
+    from drillsense.campaign import write_outputs
+
+    spec, folder, rows, _, _ = variants_campaign
+    fewer = tmp_path / "fewer"
+    shutil.copytree(folder / "local", fewer)
+    got = run_campaign(spec, fewer, 2, resume=True)
+    assert got == rows[:2]
+    result = write_outputs(spec, fewer, got)
+    assert result["runs"] == 2 and result["threshold_sweep"]["check"]["runs"] == 2
+
+
 def test_a_dask_local_cluster_gives_the_identical_table(variants_campaign):
     spec, folder, rows, _, _ = variants_campaign
     assert run_campaign(spec, folder / "dask", workers=2) == rows
@@ -297,6 +322,10 @@ def test_a_failed_run_is_a_row_with_its_error_and_the_campaign_goes_on(tmp_path)
     failed = [r for r in rows if r["error"]]
     assert len(rows) == 4 and failed and all("step" in r["error"] for r in failed)
     assert summary(rows)["errors"] == len(failed)
+    # the acceptance says so, not "met" over the runs that ran (found by a review)
+    first, *others = summary(rows)["acceptance"]
+    assert first["name"] == "runs that failed" and first["met"] is False
+    assert all(f"the {len(failed)} failed runs left out" in a["value"] for a in others)
     # a part of one failed run has no metric and no trace, yet every part has the same
     # columns of the same types: a Parquet reader opens the folder as one table
     import pyarrow.dataset as ds
@@ -431,6 +460,10 @@ def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(sp
     identity.write_text(json.dumps({k: v for k, v in stored.items() if k != "layout"}))
     with pytest.raises(SpecError, match="layout of its stored parts"):
         run_campaign(spec, out, 4, resume=True)
+    # other code (an edit, or a default a base leaves to the code): not resumed into
+    identity.write_text(json.dumps(dict(stored, code="0" * 16)))
+    with pytest.raises(SpecError, match="drillsense's code"):
+        run_campaign(spec, out, 4, resume=True)
     identity.write_text(json.dumps(stored))
     with pytest.raises(ClusterError, match="cannot start or reach"):
         run_campaign(spec, out, 4, scheduler="tcp://127.0.0.1:9")  # nothing listens there
@@ -558,3 +591,23 @@ def test_the_sensors_campaign_draws_femur_variabilitys_runs_with_the_sensors_add
         assert b == {**a, **added[a["feed.mode"]]}
     sc = scenario_of(gauged, draw_values(gauged, 0))
     assert sc.feed.mode == "hand" and sc.detector.feed_exit(True, sc.sensors.depth_hz > 0)
+
+
+def test_the_code_hash_follows_the_sources_contents_not_their_times(tmp_path):
+    """A fresh clone (other times) resumes; an edit of a default does not."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    import drillsense
+    from drillsense.campaign.storage import code_digest
+
+    src = Path(drillsense.__file__).parent
+    copy = tmp_path / "drillsense"
+    shutil.copytree(src, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert code_digest(copy) == code_digest(src)
+    detection = copy / "detection.py"
+    os.utime(detection, (1.0, 1.0))
+    assert code_digest(copy) == code_digest(src)
+    detection.write_text(detection.read_text() + "\n# a default changed\n")
+    assert code_digest(copy) != code_digest(src)

@@ -7,7 +7,7 @@ import tomllib
 
 import pytest
 
-from drillsense import load_scenario
+from drillsense import load_scenario, simulate
 from drillsense.io.toml_text import builtin_names, builtin_text
 from drillsense.scenario import SECTIONS
 
@@ -104,11 +104,14 @@ def test_bad_files(tmp_path):
     unknown.write_text("[motor]\nRR = 1.0\n")
     wrongtype = tmp_path / "wrongtype.toml"
     wrongtype.write_text('[sim]\nt_end = "long"\n')
+    empty = tmp_path / "empty.toml"  # `drillsense show papr-torque > empty.toml`
+    empty.write_text("# only a comment\n")
     for path, needle in (
         (bad, "malformed TOML"),
+        (empty, "no key in it"),
         (unknown, "unknown key 'RR'"),
         (tmp_path / "missing.toml", "neither a file nor a built-in"),
-        (wrongtype, "sim.t_end = 'long'"),
+        (wrongtype, 'sim.t_end = "long"'),
     ):
         r = cli("run", str(path), "--out", str(tmp_path / "o"))
         assert r.returncode == 2, path
@@ -116,6 +119,15 @@ def test_bad_files(tmp_path):
         assert "Traceback" not in r.stderr
     r = cli("show", "nope")
     assert r.returncode == 2 and "unknown built-in" in r.stderr
+
+
+def test_a_run_without_a_figure_leaves_no_earlier_runs_figure(tmp_path):
+    """Found by a review: paper-torque's run.png stayed beside paper-friction's data."""
+    out = tmp_path / "keep"
+    r = cli("run", "paper-torque", "--set", "sim.t_end=0.5", "--out", str(out))
+    assert r.returncode == 0 and (out / "run.png").exists(), r.stderr
+    r = cli("run", "paper-friction", "--set", "sim.t_end=0.5", "--no-figure", "--out", str(out))
+    assert r.returncode == 0 and not (out / "run.png").exists(), r.stderr
 
 
 def test_bad_input_overwrites_nothing(tmp_path):
@@ -165,6 +177,30 @@ def test_compare_and_tune(tmp_path):
     assert sc.observer.kind == "eso" and sc.observer.bandwidth_hz == pytest.approx(19.65, rel=0.01)
 
 
+def test_compare_on_a_drilling_gives_each_observers_latency_in_mm_and_its_plunge(tmp_path):
+    """Found by a review: every drilling scenario raised a KeyError (the paper's step
+    figures). Each observer stops the drill on its own detection, so each has its plunge."""
+    out = tmp_path / "drill"
+    r = cli("compare", "femur-sheep-robot", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "plunge (mm)" in r.stdout
+    rows = json.loads((out / "compare.json").read_text())["rows"]
+    assert [x["observer"] for x in rows] == ["pid", "dob", "eso", "kalman"]
+    sim = simulate(load_scenario("femur-sheep-robot"))  # its own observer, run alone
+    (own,) = [x for x in rows if x["observer"] == sim.scenario.observer.kind]
+    assert own["plunge_mm"] == pytest.approx(sim.metrics["summary"]["plunge_mm"])
+    assert own["missed"] == 0 and len(own["latency_mm"]) == 4
+    assert own["noise_std"] > 0  # the scenario's current noise, against ideal sensors
+    head = (out / "compare.csv").read_text().splitlines()[0].split(",")
+    assert head[:2] == ["observer", "max_latency_mm"] and "latency_4_mm" in head
+    assert (out / "compare.png").stat().st_size > 0
+    r = cli("compare", "femur-sheep-robot", "--seeds", "0-1", "--no-figure", "--out",
+            str(tmp_path / "s"))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    swept = json.loads((tmp_path / "s" / "compare.json").read_text())["sweep"]
+    assert all(x["plunge_mm"]["n"] == 2 for x in swept)
+
+
 def test_compare_sweep_reports_spreads(tmp_path):
     out = tmp_path / "sweep"
     r = cli("compare", "paper-torque", "--noise", "0.02,0.1", "--seeds", "0-1", "--set",
@@ -181,7 +217,7 @@ def test_compare_sweep_reports_spreads(tmp_path):
     by = {(x["observer"], x["current_noise_std"]): x["noise_std"]["mean"] for x in rows}
     assert all(by[(k, 0.1)] > by[(k, 0.02)] for k in ("pid", "dob", "eso", "kalman"))
     assert (out / "compare.png").stat().st_size > 0
-    for bad in (["--seeds", "a-b"], ["--noise", "x"], ["--noise", "-1"]):
+    for bad in (["--seeds", "a-b"], ["--seeds", "9-0"], ["--noise", "x"], ["--noise", "-1"]):
         r = cli("compare", "paper-torque", *bad, "--out", str(tmp_path / "no"))
         assert r.returncode == 2 and "Traceback" not in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1

@@ -107,3 +107,58 @@ def test_a_sample_that_is_not_finite_is_refused_and_changes_nothing(tmp_path):
     assert lib.ds_run(state, ctypes.c_int(100), *ptr, out.ctypes.data_as(ctypes.c_void_p)) == -38
     # must differ: the 37 samples before it were taken
     assert state.raw != before and np.all(out[:37] != 0.0) and np.all(out[37:] == 0.0)
+
+
+def test_the_c_reads_hall_states_as_the_streaming_observer(tmp_path):
+    """Found by a review: a drive with hall sensors only had no angle to give ds_step. The
+    C's hall tracker (ds_hall_angle) gives the streaming observer's estimate and events from
+    the hall states, and a state that is no sector is refused, the state unchanged."""
+    from drillsense.io.export import log_columns
+    from drillsense.io.output import write_run
+
+    sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", "sensors.position=hall"])
+    write_run(tmp_path / "r", simulate(sc), figure=False)
+    cols = log_columns(tmp_path / "r", hall=True)
+    n = len(cols["t"])
+    halls = list(zip(*(cols[k].astype(int).tolist() for k in ("hall_a", "hall_b", "hall_c")),
+                     strict=True))  # fmt: skip
+    obs, ref, events = StreamingObserver(sc), np.zeros(n), []
+    for k in range(n):
+        ref[k], _, e = obs.update(cols["t"][k], cols["i_a"][k], cols["i_b"][k], hall=halls[k])
+        if e:
+            events.append((e["kind"], round(e["t"], 9)))
+    lib = build_c(sc, tmp_path / "c")
+    d = ctypes.c_double
+    lib.ds_hall_angle.restype, lib.ds_step.restype = d, ctypes.c_int
+    state, hall = ctypes.create_string_buffer(8 * 64), ctypes.create_string_buffer(64)
+    lib.ds_init(state)
+    lib.ds_hall_init(hall)
+    t_hat, b_hat = d(), d()
+    got, codes = np.zeros(n), []
+    names = {1: "enter_cortical", 2: "enter_cancellous", 3: "breakthrough"}
+    for k in range(n):
+        t, i_a, i_b = cols["t"][k], cols["i_a"][k], cols["i_b"][k]
+        if k == n // 2:  # a sensor fault: no sector, refused, nothing changed
+            bad = lib.ds_hall_angle(hall, d(t), 0, 0, 0)
+            assert np.isnan(bad)
+            assert lib.ds_step(state, d(t), d(i_a), d(i_b), d(-(i_a + i_b)), d(bad),
+                               ctypes.byref(t_hat), ctypes.byref(b_hat)) == -1  # fmt: skip
+        theta = lib.ds_hall_angle(hall, d(t), *halls[k])
+        code = lib.ds_step(state, d(t), d(i_a), d(i_b), d(-(i_a + i_b)), d(theta),
+                           ctypes.byref(t_hat), ctypes.byref(b_hat))  # fmt: skip
+        got[k] = t_hat.value
+        if code:
+            codes.append((names[code], round(t, 9)))
+    assert np.max(np.abs(got - ref)) <= 1e-9 * np.max(np.abs(ref))
+    assert codes == events and len(events) == 4
+
+
+def test_continuous_control_is_refused_in_one_line_naming_the_key(tmp_path):
+    """Found by a review: the line named no key (an observer 'changes under a shift')."""
+    from .conftest import cli
+
+    r = cli("export-c", "paper-torque", "--set", "drive.control=continuous", "--out",
+            str(tmp_path / "c"))  # fmt: skip
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and 'drive.control = "continuous"' in lines[0]
+    assert 'allowed: drive.control = "discrete"' in lines[0] and not (tmp_path / "c").exists()

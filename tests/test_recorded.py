@@ -58,6 +58,33 @@ def test_update_equals_run_sample_for_sample_and_rejects_a_nan():
     assert np.array_equal(np.array(one), batch["T_hat"])
 
 
+def test_update_refuses_what_observe_refuses_of_a_whole_log():
+    """Found by a review: a time going back, a position source switched mid-stream, a reading
+    the detector does not read; each refused with the state unchanged."""
+    sc = load_scenario("paper-torque", IDEAL)
+    res = simulate(sc, metrics=False)
+    n = 400
+    batch, _, _ = StreamingObserver(sc).run(res.t[:n], res["i_a"][:n], res["i_b"][:n],
+                                            res["theta_m"][:n])  # fmt: skip
+    obs, one = StreamingObserver(sc), []
+    for k in range(n):
+        if k == 200:
+            bad = [((res.t[k - 5], res["i_a"][k], res["i_b"][k], res["theta_m"][k]), {},
+                    "time going forward"),
+                   ((res.t[k], res["i_a"][k], res["i_b"][k]), {"hall": (1, 0, 1)},
+                    "one source a stream"),
+                   ((res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k]),
+                    {"thrust": 30.0}, "does not read")]  # fmt: skip
+            for args, kw, words in bad:
+                with pytest.raises(SampleError, match=words) as err:
+                    obs.update(*args, **kw)
+                assert "np.float64" not in str(err.value)
+        one.append(obs.update(res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k])[0])
+    assert np.array_equal(np.array(one), batch["T_hat"])
+    with pytest.raises(SampleError, match="going forward"):
+        obs.run(res.t[:10], res["i_a"][:10], res["i_b"][:10], res["theta_m"][:10])
+
+
 def _events_within(metrics: dict, limit_ms: float = 200.0) -> bool:
     d = metrics["detection"]
     return d["missed"] == 0 and d["false_events"] == 0 and d["max_latency_ms"] <= limit_ms
@@ -264,6 +291,10 @@ def _bad_logs(run_dir, tmp_path):
     body = "\n".join(",".join(r) for r in rows)
     (tmp_path / "text.csv").write_text(lines[0] + "\n" + body + "\n")
     yield "text", tmp_path / "text.csv", "column 'i_b' (log.i_b) holds text, 'err' at data row 42"
+    hall = {k: v[:4000] for k, v in log_columns(run_dir, hall=True).items()}
+    yield "hall read as an angle", csv("hall.csv", hall), 'set log.position = "hall"'
+    (tmp_path / "semi.csv").write_text(text.replace(",", ";"))
+    yield "semicolons", tmp_path / "semi.csv", "not separated by commas"
 
 
 def test_a_column_nobody_reads_may_hold_text_or_blanks(run_dir, tmp_path):
@@ -287,6 +318,12 @@ def test_a_column_nobody_reads_may_hold_text_or_blanks(run_dir, tmp_path):
     with pytest.raises(LogError, match=words):
         observe_log(tmp_path / "notes.parquet", load_scenario(str(run_dir / "scenario.toml"),
                                                               ["log.i_b=note"]))  # fmt: skip
+    # a column of booleans is no current in 0/1 A (found by a review: it was read so)
+    flags = np.arange(len(cols["t"])) % 2 == 0
+    pq.write_table(pa.table({**cols, "flag": flags}), tmp_path / "flags.parquet")
+    with pytest.raises(LogError, match="column 'flag' \\(log.i_b\\) holds text, 'True'"):
+        observe_log(tmp_path / "flags.parquet", load_scenario(str(run_dir / "scenario.toml"),
+                                                              ["log.i_b=flag"]))  # fmt: skip
 
 
 def test_every_bad_log_gets_one_line(run_dir, tmp_path):

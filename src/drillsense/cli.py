@@ -108,6 +108,9 @@ def _locked(out_dir: Path, job: Callable[[], Any]) -> Any:
         raise
 
 
+COMPILE_NOTICE_S = 5.0  # no progress after this long: the kernel is being compiled
+
+
 def _progress():
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -124,14 +127,27 @@ def _progress():
 
 
 def _run_with_progress(sc, bar):
+    import threading
+
     from .simulation import simulate
 
     task = bar.add_task(escape(sc.name), total=sc.sim.t_end, sim=0.0)
+    # a configuration first met (switching PWM, continuous control) compiles its kernel
+    # before the first step, for up to a minute: said, so that nobody takes it for a hang
+    notice = threading.Timer(COMPILE_NOTICE_S, lambda: err_console.print(
+        "compiling the simulation kernel for this configuration (its first use here: up to a "
+        "minute, then cached)", highlight=False, soft_wrap=True))  # fmt: skip
+    notice.daemon = True
+    notice.start()
 
     def tick(t: float, t_end: float) -> None:
+        notice.cancel()
         bar.update(task, completed=t, sim=t)
 
-    return simulate(sc, progress=tick)
+    try:
+        return simulate(sc, progress=tick)
+    finally:
+        notice.cancel()
 
 
 def _table(title: str, columns: tuple[str, ...], right: tuple[str, ...] = ()):
@@ -202,7 +218,7 @@ def reproduce(
         t.add_row(
             r["figure"],
             r["quantity"],
-            _fmt(r["paper"]),
+            r.get("paper_text") or _fmt(r["paper"]),
             _fmt(r["drillsense"]),
             _fmt(r["linear_loop"]),
             r["reading"],
@@ -214,7 +230,9 @@ def reproduce(
 
 @app.command()
 def run(
-    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a TOML file.")],
+    scenario: Annotated[
+        str, typer.Argument(metavar="SCENARIO", help="A built-in scenario name or a TOML file.")
+    ],
     out: Annotated[str, typer.Option(help="Output folder.")] = "results/run",
     set_: SetOpt = None,
     no_figure: NoFigureOpt = False,
@@ -257,7 +275,9 @@ def run(
 
 @app.command()
 def observe(
-    log: Annotated[str, typer.Argument(help="A recorded log: CSV (header row) or Parquet.")],
+    log: Annotated[
+        str, typer.Argument(metavar="LOG", help="A recorded log: CSV (header row) or Parquet.")
+    ],
     scenario: Annotated[
         str, typer.Option(help="Scenario with the motor, observer, detector and [log] map.")
     ] = "paper-torque",
@@ -283,7 +303,8 @@ def observe(
     m = obs.metrics["log"]
     out_console.print(
         escape(f"{m['samples']} samples at {m['rate_hz']:g} Hz, angle offset "
-               f"{m['offset_deg']:g} deg, {len(m['gaps'])} gaps; {len(obs.events)} events"),
+               f"{m['offset_deg']:g} deg, {_n(len(m['gaps']), 'gap')}; "
+               f"{_n(len(obs.events), 'event')}"),
         highlight=False,
     )  # fmt: skip
     for e in obs.events:
@@ -293,7 +314,9 @@ def observe(
 
 @app.command()
 def export(
-    run_dir: Annotated[str, typer.Argument(help="A folder written by drillsense run.")],
+    run_dir: Annotated[
+        str, typer.Argument(metavar="RUN_DIR", help="A folder written by drillsense run.")
+    ],
     format: Annotated[str, typer.Option(help="csv or parquet.")] = "csv",
     out: Annotated[
         str | None, typer.Option(help="The log file (default: RUN_DIR/log.csv or .parquet).")
@@ -330,7 +353,9 @@ def export(
 
 @app.command("export-c")
 def export_c_command(
-    scenario: Annotated[str, typer.Argument(help="A built-in scenario name or a TOML file.")],
+    scenario: Annotated[
+        str, typer.Argument(metavar="SCENARIO", help="A built-in scenario name or a TOML file.")
+    ],
     out: Annotated[str, typer.Option(help="Output folder.")] = "results/c",
     set_: SetOpt = None,
     float32: Annotated[bool, typer.Option(help="float32 arithmetic (default float64).")] = False,
@@ -350,7 +375,8 @@ def export_c_command(
 
 @app.command()
 def campaign(
-    spec: Annotated[str, typer.Argument(help="A campaign spec (TOML): base, runs, seed, [draw].")],
+    spec: Annotated[str, typer.Argument(
+        metavar="SPEC", help="A campaign spec (TOML): base, runs, seed, [draw].")],
     runs: Annotated[int | None, typer.Option(help="Runs (default: the spec's).")] = None,
     out: Annotated[str, typer.Option(help="Output folder.")] = "results/campaign",
     workers: Annotated[int | None, typer.Option(
@@ -359,6 +385,9 @@ def campaign(
     scheduler: Annotated[str | None, typer.Option(
         help="Run on an existing Dask cluster, tcp://HOST:PORT.")] = None,
     resume: Annotated[bool, typer.Option(help="Skip the runs already stored in --out.")] = False,
+    fresh: Annotated[bool, typer.Option(
+        help="Discard the runs stored in --out and start again (without it, or --resume, a "
+             "folder holding runs is refused).")] = False,
     dry_run: Annotated[bool, typer.Option(help="Print the first drawn scenarios only.")] = False,
     set_: SetOpt = None,
 ) -> None:  # fmt: skip
@@ -368,7 +397,7 @@ def campaign(
     out_dir = _out_dir(out)
 
     def job():
-        from .campaign import draw_values, load_spec, run_campaign, write_outputs
+        from .campaign import draw_values, load_spec, run_campaign, stored_runs, write_outputs
 
         sp = load_spec(spec, set_)
         for name, v in (("--runs", runs), ("--workers", workers)):
@@ -380,8 +409,17 @@ def campaign(
         if scheduler is not None and workers is not None:
             raise DrillsenseError("campaign: --workers and --scheduler together; allowed: one "
                                   "(--workers starts a cluster, --scheduler uses one)")  # fmt: skip
+        if resume and fresh:
+            raise DrillsenseError("campaign: --resume and --fresh together; allowed: one "
+                                  "(--resume goes on, --fresh starts again)")  # fmt: skip
         if dry_run:
             return sp, [draw_values(sp, k) for k in range(min(5, runs or sp["runs"]))], None
+        parts = not (resume or fresh) and any(out_dir.glob("part-*.parquet"))
+        stored = stored_runs(out_dir) if parts else set()
+        if stored:  # minutes of runs lost to a command repeated without --resume
+            raise DrillsenseError(f"campaign: {out_dir} holds {len(stored)} stored runs; "
+                                  "allowed: --resume to go on, --fresh to discard them and "
+                                  "start again, or another --out")  # fmt: skip
         with _campaign_bar(sp["name"], runs or sp["runs"]) as tick:
             rows = run_campaign(sp, out_dir, runs, resume, workers=workers, scheduler=scheduler,
                                 done=tick)  # fmt: skip
@@ -547,7 +585,9 @@ def bench(
 
 @app.command()
 def tune(
-    kind: Annotated[str, typer.Argument(help="Observer kind: pid, dob, eso or kalman.")],
+    kind: Annotated[
+        str, typer.Argument(metavar="KIND", help="Observer kind: pid, dob, eso or kalman.")
+    ],
     bandwidth: Annotated[
         float | None, typer.Option(help="Target -3 dB bandwidth of the loop (Hz).")
     ] = None,
@@ -557,7 +597,12 @@ def tune(
     ] = None,
     set_: SetOpt = None,
     write: Annotated[
-        str | None, typer.Option(help="Write the scenario with the tuned observer here.")
+        str | None,
+        typer.Option(
+            help="Write the scenario with the tuned observer here (a "
+            "scenario file already there is the base when no "
+            "--scenario is given: it is retuned in place)."
+        ),
     ] = None,
 ) -> None:
     """Derive observer settings for a target bandwidth or rise time; print gains, poles, figures."""
@@ -596,7 +641,7 @@ def tune(
 @app.command()
 def compare(
     scenario: Annotated[
-        str, typer.Argument(help="A built-in scenario name or a TOML file.")
+        str, typer.Argument(metavar="SCENARIO", help="A built-in scenario name or a TOML file.")
     ] = "paper-torque",
     set_: SetOpt = None,
     out: Annotated[str, typer.Option(help="Output folder.")] = "results/compare",
@@ -635,6 +680,8 @@ def compare(
     s = sc.sensors
     if "seeds" in rows[0]:
         _print_sweep(sc, rows)
+    elif sc.drilling:
+        _print_drilling(sc, rows)
     else:
         heads = ("observer", "rise (ms)", "delay (ms)", "first 98 % (ms)", "friction lag (ms)",
                  "RMS error (N*m)", "noise std (N*m)", "latency each (ms)", "false")  # fmt: skip
@@ -660,10 +707,36 @@ def _spread(x: dict, fmt: str = ".1f") -> str:
     return f"{x['mean']:{fmt}} ± {x['std']:{fmt}}"
 
 
+def _sensing(sc) -> str:
+    s = sc.sensors
+    return (f"current noise {s.current_noise_std:g} A, position {s.position} "
+            f"{s.counts(sc.motor.pole_pairs) or 'ideal'}, seed {sc.sim.seed}")  # fmt: skip
+
+
+def _print_drilling(sc, rows: list[dict]) -> None:
+    """Each observer on the same drilling, stopping the drill on its own detection."""
+    heads = ("observer", "latency each (mm)", "missed", "false", "plunge (mm)",
+             "complete breakthrough", "RMS error (N*m)", "noise std (N*m)")  # fmt: skip
+    t = _table(f"{sc.name}: observers compared ({_sensing(sc)})", heads, right=heads[1:])
+    for r in rows:
+        lat = " ".join("-" if x is None else f"{x:.2f}" for x in r["latency_mm"])
+        plunge = "-" if r["plunge_mm"] is None else f"{r['plunge_mm']:.2f}"
+        t.add_row(r["observer"], lat, str(r["missed"]), str(r["false_events"]), plunge,
+                  "yes" if r["breakthrough_complete"] else "no", f"{r['rms_error']:.3g}",
+                  "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}")  # fmt: skip
+    out_console.print(t)
+
+
 def _print_sweep(sc, rows: list[dict]) -> None:
     s = sc.sensors
-    heads = ("observer", "current noise (A)", "delay (ms)", "noise std (N*m)",
-             "worst latency (ms)", "missed", "false")  # fmt: skip
+    if sc.drilling:
+        heads = ("observer", "current noise (A)", "worst latency (mm)", "plunge (mm)",
+                 "noise std (N*m)", "missed", "false")  # fmt: skip
+        keys = ("max_latency_mm", "plunge_mm", "noise_std")
+    else:
+        heads = ("observer", "current noise (A)", "delay (ms)", "noise std (N*m)",
+                 "worst latency (ms)", "missed", "false")  # fmt: skip
+        keys = ("delay_ms", "noise_std", "max_latency_ms")
     t = _table(
         f"{sc.name}: observers over {len(rows[0]['seeds'])} seeds (mean ± std; position "
         f"{s.position} {s.counts(sc.motor.pole_pairs) or 'ideal'})",
@@ -671,10 +744,15 @@ def _print_sweep(sc, rows: list[dict]) -> None:
         right=heads[1:],
     )
     for r in rows:
-        t.add_row(r["observer"], f"{r['current_noise_std']:g}", _spread(r["delay_ms"]),
-                  _spread(r["noise_std"], ".2g"), _spread(r["max_latency_ms"]),
-                  f"{r['missed']['max']:g}", f"{r['false_events']['max']:g}")  # fmt: skip
+        figures = [_spread(r[k], ".2g" if k == "noise_std" else ".2f" if "mm" in k else ".1f")
+                   for k in keys]  # fmt: skip
+        t.add_row(r["observer"], f"{r['current_noise_std']:g}", *figures,
+                  _max(r["missed"]), _max(r["false_events"]))  # fmt: skip
     out_console.print(t)
+
+
+def _max(x: dict) -> str:
+    return "-" if x["max"] is None else f"{x['max']:g}"
 
 
 @app.command()
@@ -689,7 +767,9 @@ def scenarios() -> None:
 
 
 @app.command()
-def show(name: Annotated[str, typer.Argument(help="A built-in scenario name.")]) -> None:
+def show(
+    name: Annotated[str, typer.Argument(metavar="NAME", help="A built-in scenario name.")],
+) -> None:
     """Print a built-in scenario as TOML, to copy and edit."""
     from .io.toml_text import builtin_text
 
@@ -732,11 +812,19 @@ def _root(
     """Sensorless tissue sensing for orthopedic drills: simulate, observe, detect."""
 
 
+def _n(k: int, word: str) -> str:
+    """A count and its noun: 1 gap, 2 gaps."""
+    return f"{k} {word}" if k == 1 else f"{k} {word}s"
+
+
 def _usage_error(exc: Exception) -> int:
     """A usage error (missing argument, unknown option or command) in two plain lines."""
     ctx = getattr(exc, "ctx", None)
     command = ctx.command_path if ctx is not None else "drillsense"
     message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+    if type(exc).__name__ == "NoArgsIsHelpError":  # plain `drillsense`: its help, no error
+        print(message, file=sys.stderr)
+        return 2
     print(f"error: {message}", file=sys.stderr)
     print(f"usage: {command} --help", file=sys.stderr)
     return getattr(exc, "exit_code", 2)

@@ -16,7 +16,7 @@ import numpy as np
 
 from .errors import ScenarioError
 from .io.atomic import atomic
-from .io.output import prepare_out_dir, write_json
+from .io.output import drop_stale, prepare_out_dir, write_json
 from .metrics import true_disturbance
 from .observers import measurement_noise
 from .observers.config import KINDS
@@ -52,6 +52,12 @@ def estimate_noise(res: SimulationResult, ideal: SimulationResult) -> float | No
     the steady windows of the estimate with the scenario's sensors minus the estimate of the
     same run with ideal sensors, so the observer's own settling is not counted as noise."""
     t = res["t"]
+    if res.scenario.drilling:
+        # no steady stretch in a bone, but the truth cancels in the difference: its spread
+        # from the detector's arming to the first of the two stops (each at its detection)
+        n = min(len(t), len(ideal["t"]))
+        diff = (res["T_hat"][:n] - ideal["T_hat"][:n])[t[:n] >= res.scenario.detector.arm_s]
+        return float(np.std(diff)) if len(diff) > 1 else None
     diff = res["T_hat"] - ideal["T_hat"]
     parts = [
         np.mean((diff[(t >= a) & (t < b)] - np.mean(diff[(t >= a) & (t < b)])) ** 2)
@@ -61,9 +67,26 @@ def estimate_noise(res: SimulationResult, ideal: SimulationResult) -> float | No
 
 
 def row_of(kind: str, res: SimulationResult, ideal: SimulationResult) -> dict:
+    """One observer's figures: the step responses' on a scenario of steps in time (the
+    paper's), the drilling's where it drills (each observer stops the drill on its own
+    detection, so each has its own plunge)."""
     m = res.metrics
     s = m["summary"]
     det = m["detection"]
+    if res.scenario.drilling:
+        return {
+            "observer": kind,
+            "max_latency_mm": s["max_latency_mm"],
+            "missed": det["missed"],
+            "false_events": det["false_events"],
+            "plunge_mm": s["plunge_mm"],
+            "breakthrough_complete": s["breakthrough_complete"],
+            "stop_depth_mm": s["stop_depth_mm"],
+            "rms_error": m["rms_torque_error"],
+            "noise_std": estimate_noise(res, ideal),
+            "latency_mm": [r["latency_mm"] for r in det["transitions"]],
+            "latency_ms": [r["latency_ms"] for r in det["transitions"]],
+        }
     return {
         "observer": kind,
         "rise_ms": s["rise_ms"],
@@ -126,19 +149,24 @@ def write_compare(
     write_json(files[0], {"settings": settings, "rows": rows})
     with atomic(files[1]) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
+        head = [k for k, v in rows[0].items() if not isinstance(v, list)]
+        lists = [k for k, v in rows[0].items() if isinstance(v, list)]  # latency_ms, _mm
         n = max(len(r["latency_ms"]) for r in rows)
-        head = ["observer", "rise_ms", "delay_ms", "first_98_ms", "friction_lag_ms", "rms_error",
-                "noise_std", "max_latency_ms", "missed", "false_events"]  # fmt: skip
-        w.writerow(head + [f"latency_{k + 1}_ms" for k in range(n)])
+        unit = {k: k.rsplit("_", 1)[1] for k in lists}
+        w.writerow(head + [f"latency_{j + 1}_{unit[k]}" for k in lists for j in range(n)])
         for r in rows:
-            w.writerow(
-                [r[h] for h in head] + list(r["latency_ms"]) + [""] * (n - len(r["latency_ms"]))
-            )
+            padded = [x for k in lists for x in list(r[k]) + [""] * (n - len(r[k]))]
+            w.writerow([r[h] for h in head] + padded)
     if figure:
         from .io.figures import Plot, compare_figure  # matplotlib only to draw
 
         plots = [Plot.of(r, T_d=true_disturbance(r)) for r in runs]
+        for plot, r in zip(plots, runs, strict=True):
+            if not plot.transitions:  # a drilling's are in depth: when the tip met each
+                plot.transitions = [x["t_true"] for x in r.metrics["detection"]["transitions"]]
         files.append(compare_figure(plots, [r["observer"] for r in rows], out / "compare.png"))
+    else:
+        drop_stale(out / "compare.png")
     return files
 
 
@@ -147,8 +175,9 @@ def parse_seeds(text: str) -> list[int]:
     out: list[int] = []
     for part in text.split(","):
         a, dash, b = part.strip().partition("-")
-        if not a.isdigit() or (dash and not b.isdigit()):
-            raise ScenarioError(f"--seeds '{text}': expected seeds like 0-9 or 0,3,7")
+        if not a.isdigit() or (dash and not b.isdigit()) or (dash and int(b) < int(a)):
+            raise ScenarioError(f"--seeds '{text}': expected seeds like 0-9 or 0,3,7 "
+                                "(a range from the smaller seed up)")  # fmt: skip
         out += list(range(int(a), int(b) + 1)) if dash else [int(a)]
     return out
 
@@ -165,6 +194,12 @@ def parse_noises(text: str) -> list[float]:
 
 
 SWEPT = ("delay_ms", "noise_std", "max_latency_ms", "missed", "false_events")
+SWEPT_DRILLING = ("max_latency_mm", "plunge_mm", "noise_std", "missed", "false_events")
+
+
+def swept(sc: Scenario) -> tuple[str, ...]:
+    """The figures a sweep gives: the drilling's where the scenario drills."""
+    return SWEPT_DRILLING if sc.drilling else SWEPT
 
 
 def sweep(
@@ -192,7 +227,7 @@ def sweep(
                 row_of(kind, r, ref) for r in results[j * len(seeds) : (j + 1) * len(seeds)]
             ]
             rows.append({"observer": kind, "current_noise_std": noise, "seeds": seeds,
-                         **{k: _spread([r[k] for r in per_seed]) for k in SWEPT}})  # fmt: skip
+                         **{k: _spread([r[k] for r in per_seed]) for k in swept(sc)}})  # fmt: skip
     return rows
 
 
@@ -213,13 +248,17 @@ def write_sweep(out: Path, sc: Scenario, rows: list[dict], figure: bool = True) 
     with atomic(files[1]) as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         stats = ("mean", "std", "min", "max")
+        keys = swept(sc)
         w.writerow(["observer", "current_noise_std", "seeds"]
-                   + [f"{k}_{s}" for k in SWEPT for s in stats])  # fmt: skip
+                   + [f"{k}_{s}" for k in keys for s in stats])  # fmt: skip
         for r in rows:
             w.writerow([r["observer"], r["current_noise_std"], len(r["seeds"])]
-                       + [r[k][s] for k in SWEPT for s in stats])  # fmt: skip
+                       + [r[k][s] for k in keys for s in stats])  # fmt: skip
     if figure:
         from .io.figures import sweep_figure  # matplotlib only to draw
 
-        files.append(sweep_figure(rows, out / "compare.png"))
+        latency = "max_latency_mm" if sc.drilling else "max_latency_ms"
+        files.append(sweep_figure(rows, out / "compare.png", latency))
+    else:
+        drop_stale(out / "compare.png")
     return files

@@ -19,7 +19,8 @@ step takes its reading after ``theta_m``, as :class:`.streaming.StreamingObserve
 axial force sensor's ``thrust`` (N) for ``detector.signal = "thrust"``, the depth gauge's
 ``depth`` (m) where it reads a hand's exit (:func:`.detection.gauged`), in that order. The
 signature then differs, so a caller that does not pass a reading the detector needs does
-not compile.
+not compile. A drive with hall sensors only gets its ``theta_m`` from ``ds_hall_angle``, the
+streaming observer's hall tracker in C.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import numpy as np
 
 from . import detection, drive
 from .io.atomic import write_text
+from .logformat import hall_table
 from .observers import dispatch, estimates, pid, statespace
 from .observers.kind import ENGINE_PID
 from .observers.registry import pack as pack_observer
@@ -113,6 +115,18 @@ int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds
 int ds_run_events(ds_observer *o, int n, const ds_real *t, const ds_real *i_a,
                   const ds_real *i_b, const ds_real *i_c, const ds_real *theta_m{run_params},
                   ds_real *t_hat_out, int *event_out);
+/* A drive with hall sensors and no encoder: the rotor's angle from the three hall states,
+ * as drillsense's StreamingObserver reads them (update(hall=...)): a sector's count times
+ * its width, interpolated from the last two edges' speed, within a turn. Pass it to ds_step
+ * as theta_m. */
+typedef struct {{ int count, sector, started, n_edges, move; ds_real t0, t1; }} ds_hall;
+void ds_hall_init(ds_hall *h);
+/* hall states a, b, c (0 or 1, sensor a on phase a) at the sample's t: the angle, rad; NAN
+ * for states that are no sector (0 0 0 or 1 1 1: a sensor fault), the tracker unchanged,
+ * which ds_step then refuses as DS_BAD_SAMPLE */
+ds_real ds_hall_angle(ds_hall *h, ds_real t, int a, int b, int c);
+/* after a gap, before ds_bridge: the time between the edges across it gives no speed */
+void ds_hall_gap(ds_hall *h);
 #endif
 """
 
@@ -322,6 +336,40 @@ void ds_bridge(ds_observer *o, ds_real gap_s, ds_real theta_m) {{
     o->ds[D_S_G_SUM] = o->ds[D_S_G_N] = o->ds[D_S_G_HAVE] = 0.0;
 }}
 
+static const int HALL_SECTOR[8] = {{{hall_sectors}}}; /* by code a b c as bits; -1: none */
+#define HALL_WIDTH (PI / 3.0 / POLE_PAIRS) /* a sector, mechanical rad */
+#define HALL_TURN {hall_turn} /* sectors a mechanical turn */
+
+void ds_hall_init(ds_hall *h) {{
+    h->count = h->sector = h->started = h->n_edges = h->move = 0;
+    h->t0 = h->t1 = 0.0;
+}}
+
+void ds_hall_gap(ds_hall *h) {{ h->n_edges = 0; }}
+
+ds_real ds_hall_angle(ds_hall *h, ds_real t, int a, int b, int c) {{
+    int sector = HALL_SECTOR[((a != 0) << 2) | ((b != 0) << 1) | (c != 0)], move;
+    ds_real base, rate, x;
+    if (sector < 0) return (ds_real)NAN;
+    if (!h->started) {{ h->count = h->sector = sector; h->started = 1; }}
+    move = (sector - h->sector + 9) % 6 - 3; /* the nearer way round, -3..2 */
+    if (move != 0) {{
+        h->count = (h->count + move + HALL_TURN) % HALL_TURN; /* within a turn: float32 */
+        h->sector = sector;
+        h->t0 = h->t1;
+        h->t1 = t;
+        h->move = move;
+        if (h->n_edges < 2) h->n_edges++;
+    }}
+    base = h->count * HALL_WIDTH;
+    if (h->n_edges < 2) return base;
+    rate = (h->move > 0 ? HALL_WIDTH : -HALL_WIDTH) / (h->t1 - h->t0);
+    x = rate * (t - h->t1);
+    if (x > HALL_WIDTH) x = HALL_WIDTH;
+    if (x < -HALL_WIDTH) x = -HALL_WIDTH;
+    return base + (rate < 0.0 ? HALL_WIDTH : 0.0) + x;
+}}
+
 int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
             ds_real theta_m{step_params}, ds_real *t_hat, ds_real *b_hat) {{
     ds_real th_e, T_e, y, b;
@@ -447,6 +495,14 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
     """Write drillsense_observer.h and .c for the scenario into folder ``out``."""
     from importlib.metadata import version
 
+    from .errors import ScenarioError
+
+    if sc.drive.control == "continuous":
+        raise ScenarioError(
+            f'{sc.name}: drive.control = "continuous" (the observer in continuous time, '
+            "integrated with the plant, as the paper's Simulink) has no C at a sample rate; "
+            'allowed: drive.control = "discrete", at drive.control_hz'
+        )
     h = sc.control_dt
     omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
     op, os_ = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
@@ -485,6 +541,8 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
         step_checks="".join(f" && isfinite({name})" for name in reads),
         run_args="".join(f", {name}[k]" for name in reads),
         run_names="".join(f", {name}" for name in reads),
+        hall_sectors=", ".join(str(hall_table().get(code, -1)) for code in range(8)),
+        hall_turn=6 * sc.motor.pole_pairs,
     )  # fmt: skip
     if float32:
         source = single(source)

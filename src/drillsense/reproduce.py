@@ -102,6 +102,7 @@ def build_table(runs: dict[str, SimulationResult], linear: dict[str, Any]) -> li
                 "figure": fig,
                 "quantity": "detection latency, worst (ms)",
                 "paper": PAPER["latency_ms"],
+                "paper_text": f"< {PAPER['latency_ms']:g}",  # the paper gives a bound
                 "drillsense": det["max_latency_ms"],
                 "linear_loop": None,
                 "reading": f"{4 - det['missed']}/4 detected, {det['false_events']} false",

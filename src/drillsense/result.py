@@ -31,6 +31,13 @@ class SimulationResult:
     def __getitem__(self, name: str) -> np.ndarray:
         return self.data[name]
 
+    def __repr__(self) -> str:  # not every array, as the dataclass's would print
+        t = self.data.get("t")
+        span = f", {len(t)} samples to t = {t[-1]:.4g} s" if t is not None and len(t) else ""
+        kinds = ", ".join(e["kind"] for e in self.events) or "none"
+        return (f"SimulationResult({self.scenario.name!r}{span}, columns {self.columns}, "
+                f"events: {kinds})")  # fmt: skip
+
     def __getattr__(self, name: str) -> np.ndarray:
         data = self.__dict__.get("data")
         if data is not None and name in data:

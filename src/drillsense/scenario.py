@@ -164,7 +164,7 @@ def _build_section(sec: str, cls: type, data: Any, origin: str) -> Any:
         name = data.get("preset", fields["preset"].default)
         if not isinstance(name, str) or name not in presets:
             raise ScenarioError(
-                f"{origin}: {sec}.preset = {name!r} is not allowed; expected one of "
+                f"{origin}: {sec}.preset = {toml_value(name)} is not allowed; expected one of "
                 + ", ".join(f'"{p}"' for p in presets)
             )
         data = {**presets[name], **data}
@@ -192,7 +192,7 @@ def _build_section(sec: str, cls: type, data: Any, origin: str) -> Any:
             problem = "a finite number"
         if problem:
             raise ScenarioError(
-                f"{origin}: {sec}.{key} = {value!r} is not allowed; expected {problem}"
+                f"{origin}: {sec}.{key} = {toml_value(value)} is not allowed; expected {problem}"
             )
         kwargs[key] = value
     return cls(**kwargs)
@@ -220,7 +220,7 @@ def from_dict(raw: dict, source: str = "scenario") -> Scenario:
         if key in TOP_KEYS:
             if not isinstance(value, str):
                 raise ScenarioError(
-                    f"{source}: {key} = {value!r} is not allowed; expected a string"
+                    f"{source}: {key} = {toml_value(value)} is not allowed; expected a string"
                 )
             kwargs[key] = value
         elif key in SECTIONS:
@@ -324,14 +324,29 @@ def _continuous_allowed(sc: Scenario, origin: str) -> None:
         )
 
 
+def toml_value(v: Any) -> str:
+    """A value as TOML writes it (a scenario file, a --set, a campaign's drawn value)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
 def _multiple(origin: str, name: str, period: float, dt: float, shown: float | None = None) -> None:
     ratio = period / dt
     if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
         value = shown if shown is not None else period
-        raise ScenarioError(
-            f"{origin}: {name} = {value:g} is not allowed; expected a period that is a whole "
-            f"multiple of sim.dt = {dt:g} s"
-        )
+        what = (f"a rate whose period 1/{name.split('.')[-1]} is a whole multiple of sim.dt = "
+                f"{dt:g} s (at most {1 / dt:g} Hz)" if shown is not None else
+                f"a whole multiple of sim.dt = {dt:g} s")  # fmt: skip
+        raise ScenarioError(f"{origin}: {name} = {value:g} is not allowed; expected {what}")
 
 
 def to_dict(sc: Scenario) -> dict:

@@ -72,6 +72,14 @@ def _run(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_
     return n_ev
 
 
+def _num(x) -> str:
+    """A number as a person writes it (numpy's scalars print as np.float64(...))."""
+    try:
+        return repr(float(x))
+    except (TypeError, ValueError):
+        return repr(x)
+
+
 _NEEDED = {
     "thrust": 'N, the force sensor\'s reading: detector.signal = "thrust"',
     "depth": "m, the depth gauge's reading: the gauge reads the last cortex's exit",
@@ -133,11 +141,19 @@ class StreamingObserver:
         self._hall = {"count": None, "edges": []}  # the hall tracker: sector count, edge times
         self._ev = np.zeros((1, 3))  # the one event a sample can give, as the kernel writes it
         self._shift: np.ndarray | None = None  # the state's change a radian makes (bridge)
+        self._t_last = -math.inf  # the last sample's time: time must go forward
+        self._position: str | None = None  # theta_m, counts or hall: one source a stream
 
     def _angle(self, t: float, theta_m: float | None, counts: float | None,
                hall: tuple | None) -> float | None:  # fmt: skip
         """The rotor angle of a sample given as ``theta_m``, an encoder's ``counts`` or the
-        ``hall`` states (None where none is given)."""
+        ``hall`` states (None where none is given); one source for the whole stream."""
+        source = "counts" if counts is not None else "hall" if hall is not None else \
+            "theta_m" if theta_m is not None else None  # fmt: skip
+        if source is not None and self._position not in (None, source):
+            raise SampleError(f"sample at t = {_num(t)}: the position given as {source}, "
+                              f"earlier samples as {self._position}; allowed: one source a "
+                              "stream (a new StreamingObserver for another)")  # fmt: skip
         if counts is not None:
             if self.scenario.log.counts_per_rev <= 0:
                 raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
@@ -150,7 +166,7 @@ class StreamingObserver:
         """The rotor angle from one sample of hall states, causally (see update)."""
         sector = hall_table().get(int(hall_code(*hall)))
         if sector is None:
-            raise SampleError(f"hall states {hall} at t = {t!r} are no sector")
+            raise SampleError(f"hall states {hall} at t = {_num(t)} are no sector")
         st, pp = self._hall, self.scenario.motor.pole_pairs
         width = math.pi / 3.0 / pp
         if st["count"] is None:
@@ -177,8 +193,9 @@ class StreamingObserver:
         (``log.counts_per_rev`` per turn), or ``hall`` = (a, b, c), interpolated from the
         last two edges as :func:`.io.recorded.hall_angle` does. ``thrust`` (N, the force
         sensor's reading) and ``depth`` (m, the depth gauge's) are needed where the detector
-        reads them (``needs``) and ignored elsewhere. A non-finite sample raises
-        :class:`SampleError` and changes nothing."""
+        reads them (``needs``) and refused elsewhere. A non-finite sample, a time not after the
+        last sample's, or a position given another way than before (one source a stream)
+        raises :class:`SampleError` and changes nothing."""
         if i_c is None:
             i_c = -(i_a + i_b)
         # every reading checked before the hall tracker takes its edge: a refused sample
@@ -187,19 +204,27 @@ class StreamingObserver:
         sensed = [math.nan if x is None else float(x) for x in given.values()]
         read = [x for name, x in zip(given, sensed, strict=True) if name in self.needs]
         if not all(math.isfinite(v) for v in (t, i_a, i_b, i_c, *read, *(hall or ()))):
-            extra = "".join(f", {name} = {given[name]!r}" for name in self.needs)
+            extra = "".join(f", {name} = {_num(given[name])}" for name in self.needs)
             raise SampleError(
-                f"sample at t = {t!r}: i_a = {i_a!r}, i_b = {i_b!r}, i_c = {i_c!r}{extra}; "
-                "expected finite numbers (the state is unchanged)"
+                f"sample at t = {_num(t)}: i_a = {_num(i_a)}, i_b = {_num(i_b)}, i_c = "
+                f"{_num(i_c)}{extra}; expected finite numbers (the state is unchanged)"
             )
+        if not t > self._t_last:
+            raise SampleError(f"sample at t = {_num(t)} after one at t = {_num(self._t_last)}; "
+                              "expected time going forward (the state is unchanged)")  # fmt: skip
+        hall_before = dict(self._hall)
         theta_m = self._angle(t, theta_m, counts, hall)
         if theta_m is None:
             raise SampleError("update needs theta_m, counts or hall")
         if not math.isfinite(theta_m):
+            self._hall = hall_before
             raise SampleError(
-                f"sample at t = {t!r}: theta_m = {theta_m!r}; expected a finite number (the "
-                "state is unchanged)"
+                f"sample at t = {_num(t)}: theta_m = {_num(theta_m)}; expected a finite number "
+                "(the state is unchanged)"
             )
+        self._t_last = t
+        self._position = "counts" if counts is not None else "hall" if hall is not None \
+            else "theta_m"  # fmt: skip
         t_hat, b_hat, code = _one(self._op, self._os, self._dp, self._ds, *self._motor, self.h,
                                   t, i_a, i_b, i_c, theta_m, *sensed, self._ev)  # fmt: skip
         event = detection.events_from_array(self._ev)[0] if code else None
@@ -243,10 +268,19 @@ class StreamingObserver:
 
     def _given(self, caller: str, **readings) -> dict:
         """The sensors' readings (``thrust``, ``depth``, in that order) the detector reads, the
-        others None: one it reads and was not given is refused."""
+        others None: one it reads and was not given is refused, and so is one it does not
+        read (a caller who believes the detector reads it)."""
         for name in self.needs:
             if readings[name] is None:
                 raise SampleError(f"{self.scenario.name}: {caller} needs {name} ({_NEEDED[name]})")
+        for name, x in readings.items():
+            if x is not None and name not in self.needs:
+                reads = ", ".join(self.needs) or "none beside the motor"
+                raise SampleError(
+                    f"{self.scenario.name}: {caller} was given {name}, which its detector does "
+                    f"not read (it reads {reads}); allowed: leave it out, or a scenario that "
+                    f"reads it ({_NEEDED[name]})"
+                )
         return {name: x if name in self.needs else None for name, x in readings.items()}
 
     def run(self, t, i_a, i_b, theta_m, i_c=None, max_events: int = 256, *, thrust=None,
@@ -259,12 +293,21 @@ class StreamingObserver:
         t, i_a, i_b, theta_m = arrays
         i_c = -(i_a + i_b) if i_c is None else np.ascontiguousarray(i_c, float)
         given = self._given("run", thrust=thrust, depth=depth)
+        if self._position not in (None, "theta_m"):
+            raise SampleError(f"run: the position given as theta_m, earlier samples as "
+                              f"{self._position}; allowed: one source a stream")  # fmt: skip
         sensed = [np.full(len(t), math.nan) if x is None else np.ascontiguousarray(x, float)
                   for x in given.values()]  # fmt: skip
         for name, x in zip(("i_b", "theta_m", "i_c", "thrust", "depth"),
                            (i_b, theta_m, i_c, *sensed), strict=True):  # fmt: skip
             if len(x) != len(t):
                 raise SampleError(f"run: {name} has {len(x)} samples against {len(t)} of t")
+        forward = np.diff(t, prepend=self._t_last) > 0
+        if len(t) and not forward.all():
+            k = int(np.argmin(forward))
+            before = self._t_last if k == 0 else t[k - 1]
+            raise SampleError(f"run: t = {_num(t[k])} at sample {k} after t = {_num(before)}; "
+                              "expected time going forward")  # fmt: skip
         for name, x in zip(given, sensed, strict=True):
             bad = ~np.isfinite(x)
             if name in self.needs and bad.any():
@@ -277,5 +320,8 @@ class StreamingObserver:
         ev = np.zeros((max_events, 3))
         n = _run(self._op, self._os, self._dp, self._ds, *self._motor, self.h, t, i_a, i_b,
                  i_c, theta_m, *sensed, out, ev)  # fmt: skip
+        if len(t):
+            self._t_last = float(t[-1])
+            self._position = "theta_m"
         cols = {"T_e": out[:, 0], "T_hat": out[:, 1], "B_hat": out[:, 2], "omega": out[:, 3]}
         return cols, detection.events_from_array(ev[: min(n, max_events)]), n

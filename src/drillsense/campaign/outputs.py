@@ -17,7 +17,8 @@ def write_outputs(spec: dict, out: Path, rows: list[dict]) -> dict:
     returns the summary."""
     result = summary(rows, spec["name"])
     options = spec.get("sweep", {})
-    traces = read_traces(out)
+    ran = {r["run"] for r in rows}  # a resume with fewer --runs than stored: those runs only
+    traces = [tr for tr in read_traces(out) if tr["run"] in ran]
     result["threshold_sweep"] = sweep(traces, options.get("parameter", "drift"),
                                       options.get("values"))  # fmt: skip
     result["threshold_sweep"]["check"] = check(traces, rows)

@@ -43,7 +43,7 @@ from ..io.toml_text import (
     scenario_from_text,
     toml_value,
 )
-from ..scenario import Scenario
+from ..scenario import SECTIONS, Scenario
 
 DISTS = {
     "uniform": ("low", "high"),
@@ -76,6 +76,10 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"campaign: {path}: malformed TOML: {exc}") from None
     unknown = set(spec) - {"name", "base", "runs", "seed", "draw", "sweep"}
+    if unknown and unknown & set(SECTIONS):
+        raise SpecError(f"campaign: {path} has a scenario's [{sorted(unknown & set(SECTIONS))[0]}]"
+                        ", not a spec's keys; allowed: a spec (name, base, runs, seed, [draw], "
+                        "[sweep]), e.g. base = this scenario's file")  # fmt: skip
     if unknown:
         raise SpecError(f"campaign: unknown key {sorted(unknown)[0]!r}; allowed: name, base, "
                         "runs, seed, [draw], [sweep]")  # fmt: skip
@@ -269,4 +273,7 @@ def scenario_of(spec: dict, values: dict) -> Scenario:
     try:
         return scenario_from_text(spec["base_text"], str(spec["base"]), sets)
     except ScenarioError as exc:
-        raise SpecError(f"campaign: {exc}") from None
+        text = str(exc)
+        for key in values:  # a drawn key is the spec's [draw], not a --set the user gave
+            text = text.replace(f"--set {key}:", f"[draw] {key}:")
+        raise SpecError(f"campaign: {text}") from None

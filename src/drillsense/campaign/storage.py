@@ -21,6 +21,22 @@ the gauge's readings (2 read the gauge off the tip's depth, noise-free; 1 had ea
 own columns and types). A folder of another layout is not resumed into."""
 
 
+def code_digest(root: Path | None = None) -> str:
+    """A hash of the contents of drillsense's Python sources: the runs' code itself.
+
+    The version number alone misses an edit, and a scenario that leaves a key out takes the
+    code's default: with another default the resumed runs would be another campaign's.
+    """
+    import hashlib
+
+    root = root or Path(__file__).parent.parent
+    digest = hashlib.sha1()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(f"{path.relative_to(root).as_posix()}\0".encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def _identity(spec: dict) -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -29,19 +45,20 @@ def _identity(spec: dict) -> dict:
     except PackageNotFoundError:  # run from a source tree that was never installed
         ours = "unknown"
     return {"spec": spec.get("text", ""), "base": spec.get("base_text", ""),
-            "drillsense": ours, "layout": LAYOUT}  # fmt: skip
+            "drillsense": ours, "layout": LAYOUT, "code": code_digest()}  # fmt: skip
 
 
 def write_identity(out: Path, spec: dict) -> None:
-    """What the stored runs were drawn from: the spec's and the base's text, the version."""
+    """What the stored runs were drawn from: the spec's and the base's text, the version and
+    a hash of the code."""
     import json
 
     write_text(out / IDENTITY, json.dumps(_identity(spec), indent=1))
 
 
 def check_same_campaign(out: Path, spec: dict) -> None:
-    """Refuse to resume runs stored from another spec, base scenario, drillsense version or
-    layout of the parts."""
+    """Refuse to resume runs stored from another spec, base scenario, drillsense version,
+    layout of the parts or drillsense code (its sources' contents)."""
     import json
 
     path = out / IDENTITY
@@ -57,7 +74,8 @@ def check_same_campaign(out: Path, spec: dict) -> None:
     now = _identity(spec)
     for key, what in (("spec", "the spec or its --set"), ("base", "the base scenario"),
                       ("drillsense", "the drillsense version"),
-                      ("layout", "the layout of its stored parts")):  # fmt: skip
+                      ("layout", "the layout of its stored parts"),
+                      ("code", "drillsense's code")):  # fmt: skip
         if stored.get(key) != now[key]:
             raise SpecError(f"campaign: {out} holds runs of another campaign ({what} changed); "
                             "allowed: another --out, or no --resume to start afresh")  # fmt: skip

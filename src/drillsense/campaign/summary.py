@@ -165,6 +165,12 @@ def acceptance(s: dict) -> list[dict]:
             rows.append(_target(f"{mode} plunge p99, of the runs that reached the exit",
                                 f"<= {limit} mm", f"{p99:.2f} mm ({feed['plunge_runs']} runs)",
                                 p99 <= limit))  # fmt: skip
+    if s.get("errors"):
+        # a failed run drilled nothing: the figures above are of the others, and not the spec's
+        left_out = f" (the {s['errors']} failed runs left out)"
+        for row in rows:
+            row["value"] += left_out
+        rows.insert(0, _target("runs that failed", "0", f"{s['errors']} of {s['runs']}", False))
     return rows
 
 

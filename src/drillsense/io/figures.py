@@ -126,15 +126,14 @@ def run_figure(res: Any, path: Path) -> Path:
 def compare_figure(runs: list[Plot], names: list[str], path: Path) -> Path:
     """The estimates of every observer over the truth (each plot's "T_d"), with a zoom on the
     first transition."""
-    res0 = runs[0]
-    t = res0["t"]
-    truth = res0["T_d"]
+    res0 = max(runs, key=lambda r: len(r["t"]))  # a drilling stops at each one's detection
     fig = Figure(figsize=(9, 7))
     axes = fig.subplots(2, 1, height_ratios=[3, 2])
     for ax in axes:
-        ax.plot(t, truth, color="black", lw=2, label="true disturbance $T_d$")
         for name, res in zip(names, runs, strict=True):
-            ax.plot(t, res["T_hat"], lw=1.0, label=name)
+            ax.plot(res["t"], res["T_hat"], lw=1.0, label=name)
+        # drawn over the estimates, so a noisy one does not hide it
+        ax.plot(res0["t"], res0["T_d"], color="black", lw=1.5, label="true disturbance $T_d$")
         for tt in res0.transitions:
             ax.axvline(tt, color="0.75", lw=0.8, ls=":")
         ax.grid(alpha=0.3)
@@ -149,7 +148,7 @@ def compare_figure(runs: list[Plot], names: list[str], path: Path) -> Path:
     return path
 
 
-def sweep_figure(rows: list[dict], path: Path) -> Path:
+def sweep_figure(rows: list[dict], path: Path, latency: str = "max_latency_ms") -> Path:
     """Detection latency and estimate noise against the current noise, every observer, with
     their spread over the seeds (bars: one standard deviation; dots: least and largest)."""
     fig = Figure(figsize=(9, 6))
@@ -157,11 +156,11 @@ def sweep_figure(rows: list[dict], path: Path) -> Path:
     for kind in dict.fromkeys(r["observer"] for r in rows):
         mine = [r for r in rows if r["observer"] == kind]
         x = np.array([r["current_noise_std"] for r in mine])
-        for ax, key in zip(axes, ("max_latency_ms", "noise_std"), strict=True):
+        for ax, key in zip(axes, (latency, "noise_std"), strict=True):
             m = np.array([np.nan if r[key]["mean"] is None else r[key]["mean"] for r in mine])
             s = np.array([np.nan if r[key]["std"] is None else r[key]["std"] for r in mine])
             ax.errorbar(x, m, yerr=s, marker="o", capsize=3, label=kind)
-    axes[0].set_ylabel("worst detection latency (ms)")
+    axes[0].set_ylabel(f"worst detection latency ({latency.rsplit('_', 1)[1]})")
     axes[1].set_ylabel("estimate noise std (N·m)")
     for ax in axes:
         ax.set_xlabel("current-sensor noise std (A)")

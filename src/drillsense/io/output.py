@@ -82,7 +82,15 @@ def write_run(out: Path, res: SimulationResult, figure: bool = True) -> list[Pat
             from .figures import run_figure
 
             files.append(run_figure(res, out / "run.png"))
+        else:
+            drop_stale(out / "run.png")
     return files
+
+
+def drop_stale(figure: Path) -> None:
+    """Remove an earlier run's figure from a folder this run writes without one: beside
+    another run's data it would be read as this run's."""
+    figure.unlink(missing_ok=True)
 
 
 def write_estimates(out: Path, obs, sc, figure: bool = True) -> list[Path]:
@@ -104,4 +112,6 @@ def write_estimates(out: Path, obs, sc, figure: bool = True) -> list[Path]:
         from .figures import estimates_figure
 
         files.append(estimates_figure(obs.t, obs.columns, obs.events, out / "observe.png", sc.name))
+    else:
+        drop_stale(out / "observe.png")
     return files

@@ -71,6 +71,7 @@ def read_table(path: Path) -> Table:
         raise LogError(f"log: '{path}' is not a file")
     if path.suffix.lower() in (".parquet", ".pq"):
         try:
+            import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:
             raise LogError(
@@ -83,6 +84,11 @@ def read_table(path: Path) -> Table:
         columns, text = {}, {}
         for name in table.column_names:
             values = table.column(name).to_numpy(zero_copy_only=False)
+            if pa.types.is_boolean(table.column(name).type):  # no current nor angle in 0/1
+                first = next((k for k, v in enumerate(values) if v is not None), 0)
+                columns[name] = np.full(len(values), math.nan)
+                text[name] = (first, str(values[first]) if len(values) else "")
+                continue
             try:
                 columns[name] = np.asarray(values, float)
             except (TypeError, ValueError):  # text (a note, a label): refused where it is read
@@ -138,10 +144,15 @@ def _first_text(cells) -> tuple[int, str]:
 
 def _column(cols: dict, key: str, name: str) -> np.ndarray:
     if name not in cols:
-        raise LogError(
-            f"log: no column '{name}' (log.{key}); the log has: {', '.join(cols)}; set "
-            f"log.{key} to the column that holds it"
-        )
+        hint = f"set log.{key} to the column that holds it"
+        if key == "theta_m" and {"hall_a", "hall_b", "hall_c"} <= set(cols):
+            hint = 'the log has hall states: set log.position = "hall"'
+        elif key == "theta_m" and "counts" in cols:
+            hint = 'the log has encoder counts: set log.position = "counts"'
+        elif len(cols) == 1 and any(sep in next(iter(cols)) for sep in ";\t"):
+            hint = "its columns are not separated by commas: allowed: a comma-separated CSV"
+        raise LogError(f"log: no column '{name}' (log.{key}); the log has: {', '.join(cols)}; "
+                       f"{hint}")  # fmt: skip
     _numeric(cols, key, name)
     x = cols[name]
     bad = ~np.isfinite(x)

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ScenarioError
-from ..scenario import LISTS, SECTION_UNITS, SECTIONS, Scenario, from_dict
+from ..scenario import LISTS, SECTION_UNITS, SECTIONS, Scenario, from_dict, toml_value
 
 
 def builtin_names() -> list[str]:
@@ -65,6 +65,9 @@ def scenario_from_text(text: str, origin: str, overrides: list[str] | None = Non
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
+    if not raw:  # e.g. `drillsense show` mistyped into `> my.toml`: the shell made it empty
+        raise ScenarioError(f"{origin}: no key in it (an empty file?); allowed: a scenario's "
+                            "TOML, e.g. drillsense show paper-torque > my.toml")  # fmt: skip
     for item in overrides or []:
         apply_override(raw, item)
     return from_dict(raw, source=origin)
@@ -122,21 +125,6 @@ def _override_layer(raw: dict, key: str, sec: str, rest: str, value: str) -> Non
             f"--set {key}: unknown key '{name}' in [[{sec}]]; allowed: {', '.join(allowed)}"
         )
     items[int(index) - 1][name] = parse_value(value.strip())
-
-
-def toml_value(v: Any) -> str:
-    """A value as TOML writes it (a scenario file, a --set, a campaign's drawn value)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + "}"
-    if isinstance(v, float):
-        return repr(v)
-    return str(v)
 
 
 def to_toml(sc: Scenario) -> str:
