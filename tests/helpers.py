@@ -8,7 +8,16 @@ import subprocess
 import numpy as np
 
 CC = shutil.which("cc") or shutil.which("gcc") or shutil.which("clang")
-C_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+C_FLAGS = [
+    "-std=c99",
+    "-O2",
+    "-Wall",
+    "-Wextra",
+    "-Werror",
+    "-pedantic",
+    "-Wdouble-promotion",
+    "-Wconversion",
+]  # float32: never a silent double (a Cortex-M4F has none)
 
 # a 1.5 N*m load step at 0.2 s, no tissue events: the observer's step response
 STEP = ["sim.t_end=2.0", "load.t=[0.0, 0.2, 0.2]", "load.value=[0.0, 0.0, 1.5]", "tissue.t=[]",

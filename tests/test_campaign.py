@@ -325,7 +325,9 @@ def test_a_failed_run_is_a_row_with_its_error_and_the_campaign_goes_on(tmp_path)
     # the acceptance says so, not "met" over the runs that ran (found by a review)
     first, *others = summary(rows)["acceptance"]
     assert first["name"] == "runs that failed" and first["met"] is False
-    assert all(f"the {len(failed)} failed runs left out" in a["value"] for a in others)
+    n = len(failed)
+    want = "the failed run left out" if n == 1 else f"the {n} failed runs left out"
+    assert all(want in a["value"] for a in others)
     # a part of one failed run has no metric and no trace, yet every part has the same
     # columns of the same types: a Parquet reader opens the folder as one table
     import pyarrow.dataset as ds
@@ -423,6 +425,25 @@ def test_a_batch_lost_with_its_worker_is_run_again(variants_campaign):
                            done=kill_one)  # fmt: skip
     assert killed, "no worker was busy when the first batch came back"
     assert got == rows
+
+
+def test_an_existing_cluster_whose_workers_run_other_code_is_refused():
+    """Found by a review: the code hash was the client's only. A stand-in client, as a
+    scheduler's workers answer client.run."""
+    from drillsense.campaign import ClusterError
+    from drillsense.campaign.executors import _same_code
+    from drillsense.campaign.storage import code_digest
+
+    class Workers:
+        def __init__(self, digests):
+            self.digests = digests
+
+        def run(self, fn):
+            return self.digests
+
+    _same_code(Workers({"tcp://a:1": code_digest(), "tcp://b:1": code_digest()}), "here")
+    with pytest.raises(ClusterError, match="1 of 2 workers of here run other drillsense code"):
+        _same_code(Workers({"tcp://a:1": code_digest(), "tcp://b:1": "0" * 16}), "here")
 
 
 @pytest.mark.parametrize(

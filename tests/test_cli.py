@@ -199,6 +199,17 @@ def test_compare_on_a_drilling_gives_each_observers_latency_in_mm_and_its_plunge
     assert r.returncode == 0, r.stderr
     swept = json.loads((tmp_path / "s" / "compare.json").read_text())["sweep"]
     assert all(x["plunge_mm"]["n"] == 2 for x in swept)
+    # found by a second review: the noise counted the braking after the stop (30 times the
+    # sensors' own), and a sweep's seeds were held against the base seed's bone
+    from drillsense.compare import compare, sweep
+
+    at_1 = load_scenario("femur-sheep-robot", ["sim.seed=1"])
+    (one,), _ = compare(at_1, kinds=("dob",))
+    (row,) = sweep(load_scenario("femur-sheep-robot"), [at_1.sensors.current_noise_std], [1],
+                   kinds=("dob",))  # fmt: skip
+    assert row["noise_std"]["mean"] == pytest.approx(one["noise_std"], rel=1e-12)
+    (soft,), _ = compare(load_scenario("soft-only"), kinds=("dob",))  # same motor and sensors
+    assert one["noise_std"] == pytest.approx(soft["noise_std"], rel=0.2)
 
 
 def test_compare_sweep_reports_spreads(tmp_path):

@@ -153,6 +153,51 @@ def test_the_c_reads_hall_states_as_the_streaming_observer(tmp_path):
     assert codes == events and len(events) == 4
 
 
+def test_the_c_hall_tracker_over_a_gap_is_the_streaming_observers(tmp_path):
+    """Found by a review: across a gap that changed the sector, the streaming observer's
+    bridge read a full sector more than its next update, and the C's order was unsaid. Now
+    one order (ds_hall_gap, ds_hall_angle, ds_bridge, ds_step) gives the streaming observer's
+    bridge then update, to 1e-9, through 20 ms lost in the first cortex."""
+    from drillsense.io.export import log_columns
+    from drillsense.io.output import write_run
+
+    sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", "sensors.position=hall"])
+    write_run(tmp_path / "r", simulate(sc), figure=False)
+    cols = log_columns(tmp_path / "r", hall=True)
+    keep = (cols["t"] < 1.5) | (cols["t"] >= 1.52)
+    cols = {k: v[keep] for k, v in cols.items()}
+    after = int(np.argmin(keep[: len(keep)]))  # the first sample after the gap
+    gap_s = float(cols["t"][after] - cols["t"][after - 1]) - 5e-5
+    halls = list(zip(*(cols[k].astype(int).tolist() for k in ("hall_a", "hall_b", "hall_c")),
+                     strict=True))  # fmt: skip
+    assert halls[after] != halls[after - 1]  # the sector changed in the gap
+    n = len(cols["t"])
+    obs, ref = StreamingObserver(sc), np.zeros(n)
+    lib = build_c(sc, tmp_path / "c")
+    d = ctypes.c_double
+    lib.ds_hall_angle.restype, lib.ds_step.restype = d, ctypes.c_int
+    state, hall = ctypes.create_string_buffer(8 * 64), ctypes.create_string_buffer(64)
+    lib.ds_init(state)
+    lib.ds_hall_init(hall)
+    t_hat, b_hat = d(), d()
+    got = np.zeros(n)
+    for k in range(n):
+        t, i_a, i_b = cols["t"][k], cols["i_a"][k], cols["i_b"][k]
+        if k == after:
+            obs.bridge(gap_s, hall=halls[k])
+            lib.ds_hall_gap(hall)
+        ref[k], _, _ = obs.update(t, i_a, i_b, hall=halls[k])
+        theta = lib.ds_hall_angle(hall, d(t), *halls[k])
+        if k == after:
+            lib.ds_bridge(state, d(gap_s), d(theta))
+        lib.ds_step(state, d(t), d(i_a), d(i_b), d(-(i_a + i_b)), d(theta),
+                    ctypes.byref(t_hat), ctypes.byref(b_hat))  # fmt: skip
+        got[k] = t_hat.value
+    assert np.max(np.abs(got - ref)) <= 1e-9 * np.max(np.abs(ref))
+    # the bridged estimate goes on where it was (the 2 N*m cortex), not from a jump
+    assert abs(ref[after + 10] - ref[after - 1]) < 0.05 * np.max(np.abs(ref))
+
+
 def test_continuous_control_is_refused_in_one_line_naming_the_key(tmp_path):
     """Found by a review: the line named no key (an observer 'changes under a shift')."""
     from .conftest import cli

@@ -109,6 +109,7 @@ def _locked(out_dir: Path, job: Callable[[], Any]) -> Any:
 
 
 COMPILE_NOTICE_S = 5.0  # no progress after this long: the kernel is being compiled
+CAMPAIGN_NOTICE_S = 20.0  # no batch of runs back after this long (a batch takes 1-3 s)
 
 
 def _progress():
@@ -127,25 +128,34 @@ def _progress():
 
 
 def _run_with_progress(sc, bar):
-    import threading
-
     from .simulation import simulate
 
     task = bar.add_task(escape(sc.name), total=sc.sim.t_end, sim=0.0)
-    # a configuration first met (switching PWM, continuous control) compiles its kernel
-    # before the first step, for up to a minute: said, so that nobody takes it for a hang
-    notice = threading.Timer(COMPILE_NOTICE_S, lambda: err_console.print(
-        "compiling the simulation kernel for this configuration (its first use here: up to a "
-        "minute, then cached)", highlight=False, soft_wrap=True))  # fmt: skip
+    with _compile_notice(COMPILE_NOTICE_S) as progressed:
+
+        def tick(t: float, t_end: float) -> None:
+            progressed()
+            bar.update(task, completed=t, sim=t)
+
+        return simulate(sc, progress=tick)
+
+
+@contextlib.contextmanager
+def _compile_notice(after_s: float) -> Iterator[Callable[[], None]]:
+    """One line on stderr if nothing progressed for ``after_s``: a configuration first met
+    (switching PWM, continuous control, any after an upgrade) compiles its kernel before its
+    first step, for up to a minute, which would look like a hang. Yields what progress calls."""
+    import threading
+
+    text = (f"no progress in {after_s:g} s: a configuration's first use here compiles the "
+            "simulation kernel (up to a minute, then cached)")  # fmt: skip
+    notice = threading.Timer(
+        after_s, lambda: err_console.print(text, highlight=False, soft_wrap=True)
+    )
     notice.daemon = True
     notice.start()
-
-    def tick(t: float, t_end: float) -> None:
-        notice.cancel()
-        bar.update(task, completed=t, sim=t)
-
     try:
-        return simulate(sc, progress=tick)
+        yield notice.cancel
     finally:
         notice.cancel()
 
@@ -427,10 +437,13 @@ def campaign(
 
     sp, rows, result = _guard(lambda: _locked(out_dir, job) if not dry_run else job())
     if result is None:
+        from .scenario import toml_value
+
         if sp["sets"]:
             out_console.print(escape(f"every run: {', '.join(sp['sets'])}"), highlight=False)
         for k, values in enumerate(rows):
-            out_console.print(escape(f"run {k}: {values}"), highlight=False)
+            drawn = ", ".join(f"{key} = {toml_value(v)}" for key, v in values.items())
+            out_console.print(escape(f"run {k}: {drawn}"), highlight=False)
         return
     out_console.print(_campaign_table(sp, result))
     out_console.print(escape(f"wrote {out_dir}/part-*.parquet, {out_dir}/campaign.json, "
@@ -456,13 +469,17 @@ def _campaign_bar(name: str, total: int) -> Iterator[Callable[[int, int], None]]
         start = time.perf_counter()
         before: list[int] = []  # the runs stored before this process started (the first call)
 
-        def tick(k: int, n: int) -> None:
-            if not before:
-                before.append(k)
-            bar.update(task, completed=k,
-                       rate=(k - before[0]) / max(1e-9, time.perf_counter() - start))  # fmt: skip
+        with _compile_notice(CAMPAIGN_NOTICE_S) as progressed:
 
-        yield tick
+            def tick(k: int, n: int) -> None:
+                if not before:
+                    before.append(k)
+                elif k > before[0]:
+                    progressed()
+                rate = (k - before[0]) / max(1e-9, time.perf_counter() - start)
+                bar.update(task, completed=k, rate=rate)
+
+            yield tick
 
 
 def _campaign_table(sp: dict, result: dict):
@@ -504,7 +521,7 @@ def _campaign_table(sp: dict, result: dict):
         at_exit = _past_exit(p)
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
-                  f"({p['unscorable']} runs undecided){at_exit}")  # fmt: skip
+                  f"({_n(p['unscorable'], 'run')} undecided){at_exit}")  # fmt: skip
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
         over = f"{sw['runs']} of {result['runs']} runs"
         t.add_row("sweep over", f"{over} (the others stored no trace: {NO_TRACE})")
@@ -662,11 +679,12 @@ def compare(
     def job():
         sc = load_scenario(scenario, set_ or [])
         if noise is None and seeds is None:
-            with err_console.status("running every observer"):
+            with err_console.status("running every observer (a configuration first met "
+                                    "compiles first, up to a minute)"):  # fmt: skip
                 rows, runs = run_compare(sc)
             return sc, rows, write_compare(out_dir, sc, rows, runs, figure=not no_figure)
-        levels = parse_noises(noise) if noise else [sc.sensors.current_noise_std]
-        seed_list = parse_seeds(seeds) if seeds else [sc.sim.seed]
+        levels = parse_noises(noise) if noise is not None else [sc.sensors.current_noise_std]
+        seed_list = parse_seeds(seeds) if seeds is not None else [sc.sim.seed]
         with _progress() as bar:
             task = bar.add_task("sweep", total=1.0, sim=0.0)
 
@@ -722,7 +740,8 @@ def _print_drilling(sc, rows: list[dict]) -> None:
         lat = " ".join("-" if x is None else f"{x:.2f}" for x in r["latency_mm"])
         plunge = "-" if r["plunge_mm"] is None else f"{r['plunge_mm']:.2f}"
         t.add_row(r["observer"], lat, str(r["missed"]), str(r["false_events"]), plunge,
-                  "yes" if r["breakthrough_complete"] else "no", f"{r['rms_error']:.3g}",
+                  {True: "yes", False: "no"}.get(r["breakthrough_complete"], "-"),
+                  f"{r['rms_error']:.3g}",
                   "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}")  # fmt: skip
     out_console.print(t)
 
@@ -738,7 +757,7 @@ def _print_sweep(sc, rows: list[dict]) -> None:
                  "worst latency (ms)", "missed", "false")  # fmt: skip
         keys = ("delay_ms", "noise_std", "max_latency_ms")
     t = _table(
-        f"{sc.name}: observers over {len(rows[0]['seeds'])} seeds (mean ± std; position "
+        f"{sc.name}: observers over {_n(len(rows[0]['seeds']), 'seed')} (mean ± std; position "
         f"{s.position} {s.counts(sc.motor.pole_pairs) or 'ideal'})",
         heads,
         right=heads[1:],

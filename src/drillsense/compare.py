@@ -8,6 +8,7 @@ the noise draw is the same for all.
 from __future__ import annotations
 
 import csv
+import math
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -54,9 +55,13 @@ def estimate_noise(res: SimulationResult, ideal: SimulationResult) -> float | No
     t = res["t"]
     if res.scenario.drilling:
         # no steady stretch in a bone, but the truth cancels in the difference: its spread
-        # from the detector's arming to the first of the two stops (each at its detection)
+        # from the detector's arming to the first of the two stops (each at its detection;
+        # after it the drill brakes, which would be counted as noise)
+        stops = [r.final.get("stop_t") for r in (res, ideal)]
+        end = min([x for x in stops if x is not None], default=math.inf)
         n = min(len(t), len(ideal["t"]))
-        diff = (res["T_hat"][:n] - ideal["T_hat"][:n])[t[:n] >= res.scenario.detector.arm_s]
+        keep = (t[:n] >= res.scenario.detector.arm_s) & (t[:n] <= end)
+        diff = (res["T_hat"][:n] - ideal["T_hat"][:n])[keep]
         return float(np.std(diff)) if len(diff) > 1 else None
     diff = res["T_hat"] - ideal["T_hat"]
     parts = [
@@ -209,23 +214,26 @@ def sweep(
     """Every observer at each current-noise level over the seeds: each figure's mean, spread
     (standard deviation), least and largest, per observer and level."""
     rows = []
-    total = len(noises) * len(kinds) * (len(seeds) + 1)
+    per_level = len(kinds) * (2 * len(seeds) if sc.drilling else len(seeds) + 1)
+    total = len(noises) * per_level
     for n_done, noise in enumerate(noises):
         at = replace(sc, sensors=replace(sc.sensors, current_noise_std=noise))
         runs, refs = [], []
         for kind in kinds:
             base = replace(at, observer=replace(at.observer, kind=kind))
-            refs.append(ideal_sensors(base))
-            runs += [replace(base, sim=replace(base.sim, seed=s)) for s in seeds]
-        step = n_done * len(kinds) * (len(seeds) + 1)
+            seeded = [replace(base, sim=replace(base.sim, seed=s)) for s in seeds]
+            runs += seeded
+            # the seed draws a drilling's bone too: its ideal-sensor run drills the same bone
+            refs += [ideal_sensors(x) for x in seeded] if sc.drilling else [ideal_sensors(base)]
+        step = n_done * per_level
         results = simulate_many(
             runs + refs, done=None if done is None else (lambda k, _n, s=step: done(s + k, total))
         )
+        per_ref = len(seeds) if sc.drilling else 1
         for j, kind in enumerate(kinds):
-            ref = results[len(runs) + j]
-            per_seed = [
-                row_of(kind, r, ref) for r in results[j * len(seeds) : (j + 1) * len(seeds)]
-            ]
+            mine = results[j * len(seeds) : (j + 1) * len(seeds)]
+            own = results[len(runs) + j * per_ref : len(runs) + (j + 1) * per_ref]
+            per_seed = [row_of(kind, r, own[i if sc.drilling else 0]) for i, r in enumerate(mine)]
             rows.append({"observer": kind, "current_noise_std": noise, "seeds": seeds,
                          **{k: _spread([r[k] for r in per_seed]) for k in swept(sc)}})  # fmt: skip
     return rows

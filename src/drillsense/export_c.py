@@ -104,7 +104,8 @@ int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
  * observers do not change under a common shift of the angle), and the detector keeps its
  * layer, its clock standing still over the gap; the depth gauge's window starts again.
  * Right where the drilling went on at about the same speed; after a stop or a breakthrough,
- * call ds_init instead (drillsense observe's rule: README, "Gaps"). */
+ * call ds_init instead (and ds_hall_init for a hall tracker; drillsense observe's rule:
+ * README, "Gaps"). */
 void ds_bridge(ds_observer *o, ds_real gap_s, ds_real theta_m);
 /* n samples at once (arrays), T_hat into t_hat_out; returns the number of events, or
  * -1 - k where sample k was not finite (the samples before it taken, it and the rest not) */
@@ -119,13 +120,16 @@ int ds_run_events(ds_observer *o, int n, const ds_real *t, const ds_real *i_a,
  * as drillsense's StreamingObserver reads them (update(hall=...)): a sector's count times
  * its width, interpolated from the last two edges' speed, within a turn. Pass it to ds_step
  * as theta_m. */
-typedef struct {{ int count, sector, started, n_edges, move; ds_real t0, t1; }} ds_hall;
+typedef struct {{ int count, sector, started, n_edges, move, gap; ds_real t0, t1; }} ds_hall;
 void ds_hall_init(ds_hall *h);
 /* hall states a, b, c (0 or 1, sensor a on phase a) at the sample's t: the angle, rad; NAN
  * for states that are no sector (0 0 0 or 1 1 1: a sensor fault), the tracker unchanged,
  * which ds_step then refuses as DS_BAD_SAMPLE */
 ds_real ds_hall_angle(ds_hall *h, ds_real t, int a, int b, int c);
-/* after a gap, before ds_bridge: the time between the edges across it gives no speed */
+/* after a gap, before the first sample after it: the edges before the gap, and a sector
+ * changed in it, give no speed. For that sample: ds_hall_gap(&h); theta_m =
+ * ds_hall_angle(&h, t, a, b, c); ds_bridge(&obs, gap_s, theta_m); ds_step(&obs, t, ...,
+ * theta_m, ...); after a stop or another hole, ds_hall_init with ds_init instead. */
 void ds_hall_gap(ds_hall *h);
 #endif
 """
@@ -341,11 +345,14 @@ static const int HALL_SECTOR[8] = {{{hall_sectors}}}; /* by code a b c as bits; 
 #define HALL_TURN {hall_turn} /* sectors a mechanical turn */
 
 void ds_hall_init(ds_hall *h) {{
-    h->count = h->sector = h->started = h->n_edges = h->move = 0;
+    h->count = h->sector = h->started = h->n_edges = h->move = h->gap = 0;
     h->t0 = h->t1 = 0.0;
 }}
 
-void ds_hall_gap(ds_hall *h) {{ h->n_edges = 0; }}
+void ds_hall_gap(ds_hall *h) {{
+    h->n_edges = 0;
+    h->gap = 1;
+}}
 
 ds_real ds_hall_angle(ds_hall *h, ds_real t, int a, int b, int c) {{
     int sector = HALL_SECTOR[((a != 0) << 2) | ((b != 0) << 1) | (c != 0)], move;
@@ -356,12 +363,15 @@ ds_real ds_hall_angle(ds_hall *h, ds_real t, int a, int b, int c) {{
     if (move != 0) {{
         h->count = (h->count + move + HALL_TURN) % HALL_TURN; /* within a turn: float32 */
         h->sector = sector;
-        h->t0 = h->t1;
-        h->t1 = t;
-        h->move = move;
-        if (h->n_edges < 2) h->n_edges++;
+        if (!h->gap) {{ /* an edge crossed in a gap has no time */
+            h->t0 = h->t1;
+            h->t1 = t;
+            h->move = move;
+            if (h->n_edges < 2) h->n_edges++;
+        }}
     }}
-    base = h->count * HALL_WIDTH;
+    h->gap = 0;
+    base = (ds_real)h->count * HALL_WIDTH;
     if (h->n_edges < 2) return base;
     rate = (h->move > 0 ? HALL_WIDTH : -HALL_WIDTH) / (h->t1 - h->t0);
     x = rate * (t - h->t1);

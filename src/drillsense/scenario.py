@@ -326,6 +326,8 @@ def _continuous_allowed(sc: Scenario, origin: str) -> None:
 
 def toml_value(v: Any) -> str:
     """A value as TOML writes it (a scenario file, a --set, a campaign's drawn value)."""
+    if isinstance(v, np.generic):  # numpy's scalars print as np.float64(...)
+        v = v.item()
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):

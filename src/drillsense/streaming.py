@@ -242,9 +242,11 @@ class StreamingObserver:
         window starts again (:func:`.detection.after_gap`). A hall tracker starts its edges
         again. Right where the drilling itself went on in the gap at about the same speed;
         after a stop or another hole, start a new observer instead."""
+        if hall is not None:  # the speed between edges across the gap is no speed
+            self._hall["edges"] = []  # so the angle is the sector's own, as update gives it
         theta_m = self._angle(math.nan, theta_m, counts, hall)
         if hall is not None:
-            self._hall["edges"] = []  # the speed between edges across the gap is no speed
+            self._hall["edges"] = []  # a sector changed in the gap is no edge at a time
         if theta_m is None or not math.isfinite(theta_m) or not math.isfinite(gap_s):
             raise SampleError(
                 f"bridge: gap_s = {gap_s!r}, theta_m = {theta_m!r}; expected finite numbers"

@@ -117,7 +117,30 @@ def _executor(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, CommClosedError...
             raise ClusterError(f"campaign: cannot start or reach {where}: "
                                f"{type(exc).__name__}: {exc}") from None  # fmt: skip
+        if scheduler is not None:
+            _same_code(client, where)
         yield client
+
+
+def _same_code(client: Any, where: str) -> None:
+    """Refuse a cluster whose workers run other drillsense code than this client (the
+    campaign's identity, its code hash, is the client's): their rows would be another
+    campaign's. Workers that join later are not asked."""
+    from .storage import code_digest
+
+    ours = code_digest()
+    try:
+        theirs = client.run(code_digest)
+    except Exception as exc:  # noqa: BLE001 - a worker without drillsense, or gone
+        raise ClusterError(f"campaign: cannot ask the workers of {where} which drillsense they "
+                           f"run: {type(exc).__name__}: {exc}; allowed: drillsense installed on "
+                           "every worker") from None  # fmt: skip
+    other = sorted(w for w, digest in theirs.items() if digest != ours)
+    if other:
+        raise ClusterError(f"campaign: {len(other)} of {len(theirs)} workers of {where} run "
+                           f"other drillsense code than this client ({other[0]}: code "
+                           f"{theirs[other[0]]}, here {ours}); allowed: the same drillsense "
+                           "on every worker")  # fmt: skip
 
 
 def _local(spec: dict, batches: list[list[int]], workers: int) -> Iterator[tuple[list, list]]:

@@ -65,7 +65,7 @@ def check_same_campaign(out: Path, spec: dict) -> None:
     if not path.exists():
         if _parts(out):
             raise SpecError(f"campaign: {out} holds runs of unknown origin (no {IDENTITY}); "
-                            "allowed: another --out, or no --resume to start afresh")  # fmt: skip
+                            "allowed: another --out, or --fresh to discard them")  # fmt: skip
         return
     try:
         stored = json.loads(path.read_text())
@@ -78,7 +78,7 @@ def check_same_campaign(out: Path, spec: dict) -> None:
                       ("code", "drillsense's code")):  # fmt: skip
         if stored.get(key) != now[key]:
             raise SpecError(f"campaign: {out} holds runs of another campaign ({what} changed); "
-                            "allowed: another --out, or no --resume to start afresh")  # fmt: skip
+                            "allowed: another --out, or --fresh to discard them")  # fmt: skip
 
 
 def _arrow_type(name: str):

@@ -167,10 +167,11 @@ def acceptance(s: dict) -> list[dict]:
                                 p99 <= limit))  # fmt: skip
     if s.get("errors"):
         # a failed run drilled nothing: the figures above are of the others, and not the spec's
-        left_out = f" (the {s['errors']} failed runs left out)"
+        left_out = " (the failed run left out)" if s["errors"] == 1 else \
+            f" (the {s['errors']} failed runs left out)"  # fmt: skip
         for row in rows:
             row["value"] += left_out
-        rows.insert(0, _target("runs that failed", "0", f"{s['errors']} of {s['runs']}", False))
+        rows.insert(0, _target("runs that failed", "= 0", f"{s['errors']} of {s['runs']}", False))
     return rows
 
 

@@ -142,7 +142,8 @@ def compare_figure(runs: list[Plot], names: list[str], path: Path) -> Path:
     axes[0].set_title(f"{res0.name}: observers compared on the same drilling and noise")
     t0 = res0.transitions[0] if res0.transitions else 0.0
     axes[1].set_xlim(t0 - 0.05, t0 + 0.35)
-    axes[1].set_xlabel("time (s); lower panel: the first transition")
+    axes[1].set_xlabel("time (s); lower panel: the first transition" if res0.transitions
+                       else "time (s); lower panel: the first 0.35 s (no transition)")  # fmt: skip
     fig.subplots_adjust(left=0.09, right=0.98, top=0.95, bottom=0.08, hspace=0.2)
     save(fig, path)
     return path
