@@ -109,30 +109,46 @@ def test_a_sample_that_is_not_finite_is_refused_and_changes_nothing(tmp_path):
     assert state.raw != before and np.all(out[:37] != 0.0) and np.all(out[37:] == 0.0)
 
 
-def test_the_c_reads_hall_states_as_the_streaming_observer(tmp_path):
-    """Found by a review: a drive with hall sensors only had no angle to give ds_step. The
-    C's hall tracker (ds_hall_angle) gives the streaming observer's estimate and events from
-    the hall states, and a state that is no sector is refused, the state unchanged."""
+def _hall_log(tmp_path, lost: tuple[float, float] | None = None):
+    """paper-torque's run as a hall-only log at the control rate (``lost``: a stretch cut
+    out): the scenario, the log's columns, each sample's hall states."""
     from drillsense.io.export import log_columns
     from drillsense.io.output import write_run
 
     sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", "sensors.position=hall"])
     write_run(tmp_path / "r", simulate(sc), figure=False)
     cols = log_columns(tmp_path / "r", hall=True)
-    n = len(cols["t"])
+    if lost is not None:
+        keep = (cols["t"] < lost[0]) | (cols["t"] >= lost[1])
+        cols = {k: v[keep] for k, v in cols.items()}
     halls = list(zip(*(cols[k].astype(int).tolist() for k in ("hall_a", "hall_b", "hall_c")),
                      strict=True))  # fmt: skip
+    return sc, cols, halls
+
+
+def _hall_c(sc, folder):
+    """The scenario's C, built, with a ds_observer and a ds_hall initialised."""
+    lib = build_c(sc, folder)
+    lib.ds_hall_angle.restype, lib.ds_step.restype = ctypes.c_double, ctypes.c_int
+    state, hall = ctypes.create_string_buffer(8 * 64), ctypes.create_string_buffer(64)
+    lib.ds_init(state)
+    lib.ds_hall_init(hall)
+    return lib, state, hall
+
+
+def test_the_c_reads_hall_states_as_the_streaming_observer(tmp_path):
+    """Found by a review: a drive with hall sensors only had no angle to give ds_step. The
+    C's hall tracker (ds_hall_angle) gives the streaming observer's estimate and events from
+    the hall states, and a state that is no sector is refused, the state unchanged."""
+    sc, cols, halls = _hall_log(tmp_path)
+    n = len(cols["t"])
     obs, ref, events = StreamingObserver(sc), np.zeros(n), []
     for k in range(n):
         ref[k], _, e = obs.update(cols["t"][k], cols["i_a"][k], cols["i_b"][k], hall=halls[k])
         if e:
             events.append((e["kind"], round(e["t"], 9)))
-    lib = build_c(sc, tmp_path / "c")
+    lib, state, hall = _hall_c(sc, tmp_path / "c")
     d = ctypes.c_double
-    lib.ds_hall_angle.restype, lib.ds_step.restype = d, ctypes.c_int
-    state, hall = ctypes.create_string_buffer(8 * 64), ctypes.create_string_buffer(64)
-    lib.ds_init(state)
-    lib.ds_hall_init(hall)
     t_hat, b_hat = d(), d()
     got, codes = np.zeros(n), []
     names = {1: "enter_cortical", 2: "enter_cancellous", 3: "breakthrough"}
@@ -158,27 +174,14 @@ def test_the_c_hall_tracker_over_a_gap_is_the_streaming_observers(tmp_path):
     bridge read a full sector more than its next update, and the C's order was unsaid. Now
     one order (ds_hall_gap, ds_hall_angle, ds_bridge, ds_step) gives the streaming observer's
     bridge then update, to 1e-9, through 20 ms lost in the first cortex."""
-    from drillsense.io.export import log_columns
-    from drillsense.io.output import write_run
-
-    sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", "sensors.position=hall"])
-    write_run(tmp_path / "r", simulate(sc), figure=False)
-    cols = log_columns(tmp_path / "r", hall=True)
-    keep = (cols["t"] < 1.5) | (cols["t"] >= 1.52)
-    cols = {k: v[keep] for k, v in cols.items()}
-    after = int(np.argmin(keep[: len(keep)]))  # the first sample after the gap
+    sc, cols, halls = _hall_log(tmp_path, lost=(1.5, 1.52))
+    after = int(np.argmax(np.diff(cols["t"]))) + 1  # the first sample after the gap
     gap_s = float(cols["t"][after] - cols["t"][after - 1]) - 5e-5
-    halls = list(zip(*(cols[k].astype(int).tolist() for k in ("hall_a", "hall_b", "hall_c")),
-                     strict=True))  # fmt: skip
     assert halls[after] != halls[after - 1]  # the sector changed in the gap
     n = len(cols["t"])
     obs, ref = StreamingObserver(sc), np.zeros(n)
-    lib = build_c(sc, tmp_path / "c")
+    lib, state, hall = _hall_c(sc, tmp_path / "c")
     d = ctypes.c_double
-    lib.ds_hall_angle.restype, lib.ds_step.restype = d, ctypes.c_int
-    state, hall = ctypes.create_string_buffer(8 * 64), ctypes.create_string_buffer(64)
-    lib.ds_init(state)
-    lib.ds_hall_init(hall)
     t_hat, b_hat = d(), d()
     got = np.zeros(n)
     for k in range(n):
