@@ -144,10 +144,11 @@ class StreamingObserver:
         self._t_last = -math.inf  # the last sample's time: time must go forward
         self._position: str | None = None  # theta_m, counts or hall: one source a stream
 
-    def _angle(self, t: float, theta_m: float | None, counts: float | None,
-               hall: tuple | None) -> float | None:  # fmt: skip
+    def _angle(self, t: float | None, theta_m: float | None, counts: float | None,
+               hall: tuple | None) -> tuple[float | None, str | None]:  # fmt: skip
         """The rotor angle of a sample given as ``theta_m``, an encoder's ``counts`` or the
-        ``hall`` states (None where none is given); one source for the whole stream."""
+        ``hall`` states, and which of them (None, None where none is given); one source for
+        the whole stream. ``t`` None: the first sample after a gap (its hall edge untimed)."""
         source = "counts" if counts is not None else "hall" if hall is not None else \
             "theta_m" if theta_m is not None else None  # fmt: skip
         if source is not None and self._position not in (None, source):
@@ -157,13 +158,14 @@ class StreamingObserver:
         if counts is not None:
             if self.scenario.log.counts_per_rev <= 0:
                 raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
-            return counts * 2.0 * math.pi / self.scenario.log.counts_per_rev
+            return counts * 2.0 * math.pi / self.scenario.log.counts_per_rev, source
         if hall is not None:
-            return self._hall_angle(t, hall)
-        return theta_m
+            return self._hall_angle(t, hall), source
+        return theta_m, source
 
-    def _hall_angle(self, t: float, hall: tuple) -> float:
-        """The rotor angle from one sample of hall states, causally (see update)."""
+    def _hall_angle(self, t: float | None, hall: tuple) -> float:
+        """The rotor angle from one sample of hall states, causally (see update); ``t`` None
+        after a gap: the sector's own angle, an edge crossed in the gap giving no speed."""
         sector = hall_table().get(int(hall_code(*hall)))
         if sector is None:
             raise SampleError(f"hall states {hall} at t = {_num(t)} are no sector")
@@ -177,6 +179,8 @@ class StreamingObserver:
             st["sector"] = sector
             st["edges"] = (st["edges"] + [(t, move)])[-2:]
         base = st["count"] * width
+        if t is None:
+            st["edges"] = []
         if len(st["edges"]) < 2:
             return base
         (t0, _), (t1, m1) = st["edges"]
@@ -212,19 +216,15 @@ class StreamingObserver:
         if not t > self._t_last:
             raise SampleError(f"sample at t = {_num(t)} after one at t = {_num(self._t_last)}; "
                               "expected time going forward (the state is unchanged)")  # fmt: skip
-        hall_before = dict(self._hall)
-        theta_m = self._angle(t, theta_m, counts, hall)
+        theta_m, source = self._angle(t, theta_m, counts, hall)
         if theta_m is None:
             raise SampleError("update needs theta_m, counts or hall")
-        if not math.isfinite(theta_m):
-            self._hall = hall_before
+        if not math.isfinite(theta_m):  # theta_m or counts: the hall tracker is untouched
             raise SampleError(
                 f"sample at t = {_num(t)}: theta_m = {_num(theta_m)}; expected a finite number "
                 "(the state is unchanged)"
             )
-        self._t_last = t
-        self._position = "counts" if counts is not None else "hall" if hall is not None \
-            else "theta_m"  # fmt: skip
+        self._t_last, self._position = t, source
         t_hat, b_hat, code = _one(self._op, self._os, self._dp, self._ds, *self._motor, self.h,
                                   t, i_a, i_b, i_c, theta_m, *sensed, self._ev)  # fmt: skip
         event = detection.events_from_array(self._ev)[0] if code else None
@@ -242,11 +242,7 @@ class StreamingObserver:
         window starts again (:func:`.detection.after_gap`). A hall tracker starts its edges
         again. Right where the drilling itself went on in the gap at about the same speed;
         after a stop or another hole, start a new observer instead."""
-        if hall is not None:  # the speed between edges across the gap is no speed
-            self._hall["edges"] = []  # so the angle is the sector's own, as update gives it
-        theta_m = self._angle(math.nan, theta_m, counts, hall)
-        if hall is not None:
-            self._hall["edges"] = []  # a sector changed in the gap is no edge at a time
+        theta_m, _ = self._angle(None, theta_m, counts, hall)
         if theta_m is None or not math.isfinite(theta_m) or not math.isfinite(gap_s):
             raise SampleError(
                 f"bridge: gap_s = {gap_s!r}, theta_m = {theta_m!r}; expected finite numbers"
