@@ -372,6 +372,13 @@ def test_parts_of_uneven_runs_have_one_schema_and_keep_every_value(tmp_path):
         write_part(tmp_path, [3], [{"run": 3, "false_events": 2.5}], types)
 
 
+def _stored_parts(folder):
+    try:
+        return list(folder.glob("part-*.parquet"))
+    except FileNotFoundError:  # removed between glob's is_dir and its scandir
+        return []
+
+
 def test_killed_mid_way_then_resumed_equals_an_uninterrupted_campaign(tmp_path):
     """The command line killed (SIGKILL) as soon as its first batch is stored, then resumed."""
     import os
@@ -387,7 +394,9 @@ def test_killed_mid_way_then_resumed_equals_an_uninterrupted_campaign(tmp_path):
     proc = subprocess.Popen([str(exe), "campaign", str(path), "--out", str(tmp_path / "k")],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
     deadline = time.monotonic() + 300
-    while not list((tmp_path / "k").glob("part-*.parquet")) and time.monotonic() < deadline:
+    # The folder appears, vanishes (the command's write probe) and appears again: poll it so.
+    while not _stored_parts(tmp_path / "k") and time.monotonic() < deadline:
+        assert proc.poll() is None, "the campaign ended before its first batch was stored"
         time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
