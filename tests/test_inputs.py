@@ -255,7 +255,8 @@ def test_two_writers_into_one_folder_take_turns(tmp_path):
     other.start()
     held.wait()
     t0 = time.perf_counter()
-    write_run(tmp_path, res, figure=False)  # waits for the other writer's lock
+    files = write_run(tmp_path, res, figure=False)  # waits for the other writer's lock
     assert time.perf_counter() - t0 > 0.8
     other.join()
-    assert (tmp_path / "metrics.json").exists() and not list(tmp_path.glob(".*.tmp*"))
+    # the lock is the folder's own: only the run's files are left, no lock or temporary file
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f.name for f in files)

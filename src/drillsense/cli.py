@@ -93,7 +93,7 @@ def _warn_if_long(sc) -> None:
 def _locked(out_dir: Path, job: Callable[[], Any]) -> Any:
     """Run a command that writes a set of files into out_dir while holding its lock, so two
     commands into one folder take turns."""
-    from .io.atomic import LOCK_NAME, folder_lock
+    from .io.atomic import folder_lock
     from .io.output import prepare_out_dir
 
     existed = out_dir.exists()
@@ -103,7 +103,6 @@ def _locked(out_dir: Path, job: Callable[[], Any]) -> Any:
     except BaseException:
         if not existed:  # refused or interrupted: leave no folder this command made
             with contextlib.suppress(OSError):
-                (out_dir / LOCK_NAME).unlink()
                 out_dir.rmdir()
         raise
 
@@ -748,13 +747,15 @@ def _print_drilling(sc, rows: list[dict]) -> None:
 
 def _print_sweep(sc, rows: list[dict]) -> None:
     s = sc.sensors
+    # The worst latency is over the transitions found: an observer that misses the late ones
+    # shows a small one, so "missed" stands beside it.
     if sc.drilling:
-        heads = ("observer", "current noise (A)", "worst latency (mm)", "plunge (mm)",
-                 "noise std (N*m)", "missed", "false")  # fmt: skip
-        keys = ("max_latency_mm", "plunge_mm", "noise_std")
+        heads = ("observer", "current noise (A)", "plunge (mm)", "noise std (N*m)",
+                 "worst latency of those found (mm)", "missed", "false")  # fmt: skip
+        keys = ("plunge_mm", "noise_std", "max_latency_mm")
     else:
         heads = ("observer", "current noise (A)", "delay (ms)", "noise std (N*m)",
-                 "worst latency (ms)", "missed", "false")  # fmt: skip
+                 "worst latency of those found (ms)", "missed", "false")  # fmt: skip
         keys = ("delay_ms", "noise_std", "max_latency_ms")
     t = _table(
         f"{sc.name}: observers over {_n(len(rows[0]['seeds']), 'seed')} (mean ± std; position "

@@ -13,8 +13,12 @@ setting that stops the drill earlier is scored exactly (the record before the st
 same). A setting that has not stopped by the end of the record (events up to ``LATE_S`` after
 the stop are scored: the offline detector, sampled at the log step, lags the run's own)
 cannot be scored past it: the run is ``unscorable`` at that point, its exit counted as
-reached and missed and no false stop counted, so on the less sensitive side both the
-detection rate and the false-stop rate are lower bounds; each point says how many runs. The
+reached and missed and no false stop counted, so where runs are unscorable both the
+detection rate and the false-stop rate are lower bounds; each point says how many runs. That
+is mostly the less sensitive side, but not only: under a hand the exit is mostly the surge
+rule's, and a narrower band can come later to it (at seed 0, 16 runs of femur-variability,
+``drift`` 0.08-0.15 left 2-3 hand runs unscorable, their breakthrough event 6-40 ms after
+the recorded stop). The
 sweep at the nominal value is checked against the runs' own detector, run by run (``check``).
 A campaign run with ``--set stop.action=none`` records every run to its end, and its sweep
 is exact at every value.

@@ -18,7 +18,6 @@ from pathlib import Path
 from ..errors import DrillsenseError
 
 WRITTEN: list[Path] = []
-LOCK_NAME = ".drillsense.lock"
 
 
 def check_writable(target: str | Path, option: str, folder: bool = True) -> Path:
@@ -83,10 +82,16 @@ def write_text(path: Path, text: str) -> None:
 
 @contextlib.contextmanager
 def folder_lock(folder: Path) -> Iterator[None]:
-    """Hold the folder's lock while a command writes its set of files."""
-    with open(folder / LOCK_NAME, "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
+    """Hold the folder's lock while a command writes its set of files.
+
+    The lock is taken on the folder itself, so it leaves no file behind: a lock file could not
+    be removed afterwards without racing a process that had opened it and waits on it."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
         try:
             yield
         finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+            fcntl.flock(fd, fcntl.LOCK_UN)
+    finally:
+        os.close(fd)
