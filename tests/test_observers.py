@@ -19,7 +19,7 @@ from drillsense.observers import (
     torque_noise,
 )
 from drillsense.observers.loop_figures import step_figures
-from drillsense.observers.tuning import magnitude, tune
+from drillsense.observers.tuning import tune
 
 from .helpers import STEP, nrms
 
@@ -57,11 +57,12 @@ def test_paper_reading_reproduces_paper_figures(paper_torque):
 # --- every kind ------------------------------------------------------------------------------
 
 
-def step_oracle(sc, t, t0=0.2, amp=1.5):
-    """python-control's exact response of the analytic loop T_hat/T_d to STEP's load step of
-    amp at t0, at the log instants t: the step response itself, shifted and scaled (a forced
-    response on the log grid would ramp the step over a log interval)."""
-    tf = loop_tf(sc)
+def step_oracle(sc, t, t0=0.2, amp=1.5, tf=None):
+    """python-control's exact response of the analytic loop T_hat/T_d (the scenario's, or
+    ``tf``) to STEP's load step of amp at t0, at the log instants t: the step response itself,
+    shifted and scaled (a forced response on the log grid would ramp the step over a log
+    interval)."""
+    tf = loop_tf(sc) if tf is None else tf
     if tf.dt:  # a discrete loop: at a log instant, the estimate of the last sample before it
         tt = np.arange(0.0, t[-1] + tf.dt / 2, tf.dt)
         y = np.squeeze(control.step_response(tf, tt)[1])
@@ -105,23 +106,50 @@ def test_continuous_loop_matches_analytic(kind, setting):
     assert nrms(res["T_hat"], step_oracle(sc, res["t"])) < CONTINUOUS_LIMIT
 
 
-PID_GAINS = [
-    ["observer.error_angle=electrical"],
-    ["observer.error_angle=mechanical"],
-    ["observer.kp=0.05", "observer.ki=0.02", "observer.kd=0.01", "observer.N=200"],
-    ["observer.kp=0.02", "observer.ki=0.0", "observer.kd=0.008", "motor.poles=8"],
+PID_GAINS = [  # (settings, the position error's gain g: P/2 electrical, 1 mechanical)
+    (["observer.error_angle=electrical"], 2.0),
+    (["observer.error_angle=mechanical"], 1.0),
+    (["observer.kp=0.05", "observer.ki=0.02", "observer.kd=0.01", "observer.N=200"], 2.0),
+    (["observer.kp=0.02", "observer.ki=0.0", "observer.kd=0.008", "motor.poles=8"], 4.0),
 ]
 
 
-@pytest.mark.parametrize("gains", PID_GAINS)
+def pid_loop(sc, g: float):
+    """The PID loop of eq 4-9 with the error's gain g written out, not the package's."""
+    o = sc.observer
+    return pid.closed_loop(sc.motor.J, sc.motor.B, o.kp, o.ki, o.kd, o.N, g)
+
+
+@pytest.mark.parametrize("gains,g", PID_GAINS)
 @pytest.mark.parametrize("control", ["discrete", "continuous"])
-def test_pid_loop_matches_analytic(gains, control):
+def test_pid_loop_matches_analytic(gains, g, control):
     """The paper's observer for both readings of its position error, other gains, no
     integral action, another pole count (REFERENCE section 3's loop, docs/PHYSICS.md)."""
     sc = load_scenario("paper-torque", STEP + gains + [f"drive.control={control}"])
     res = simulate(sc)
     limit = DISCRETE_LIMIT["pid"] if control == "discrete" else CONTINUOUS_LIMIT
-    assert nrms(res["T_hat"], step_oracle(sc, res["t"])) < limit
+    assert nrms(res["T_hat"], step_oracle(sc, res["t"], tf=pid_loop(sc, g))) < limit
+
+
+@pytest.mark.parametrize("angle,g", [("electrical", 2.0), ("mechanical", 1.0)])
+def test_friction_lag_is_the_linear_loops_on_the_runs_own_disturbance(angle, g):
+    """Fig 5's lag (README: 67.8 / 138.5 ms) against the loop of eq 4-9 driven by the run's own
+    friction disturbance T_d = (B - B_n) omega through python-control, B_hat = B_n + T_hat /
+    omega, read by the same alignment search. Must-differ: the other reading's loop."""
+    from drillsense.metrics import LAG_MAX_S, best_lag
+
+    sc = load_scenario("paper-friction", [f"observer.error_angle={angle}"])
+    res = simulate(sc)
+
+    def lag_of(loop) -> float:
+        grid = np.arange(len(res["t"])) * sc.sim.log_dt
+        t_hat = control.forced_response(loop, grid, (res["B"] - sc.motor.B) * res["omega"])
+        return 1e3 * best_lag(res["t"], sc.motor.B + t_hat.outputs / res["omega"], res["B"],
+                              LAG_MAX_S)  # fmt: skip
+
+    lag = res.metrics["friction_lag_ms"]
+    assert lag == pytest.approx(lag_of(pid_loop(sc, g)), rel=0.02)
+    assert lag != pytest.approx(lag_of(pid_loop(sc, 3.0 - g)), rel=0.2)
 
 
 # must-differ: a run with one setting 5 % off no longer fits the loop of the settings asked
@@ -139,6 +167,37 @@ def test_continuous_loop_check_catches_five_percent(kind, key):
     value = sc.motor.J if key == "J_nominal" else getattr(sc.observer, key)
     off = simulate(sc.replace(**{f"observer__{key}": 1.05 * value}))
     assert nrms(off["T_hat"], step_oracle(sc, off["t"])) > 20 * CONTINUOUS_LIMIT
+
+
+def _sampled_residual(kind: str, control_hz: float, sets: list[str]) -> float:
+    """T_hat of the sampled observer (discrete control at control_hz) against the analytic
+    loop of the settings asked (without ``sets``)."""
+    base = STEP + [f"observer.kind={kind}"]
+    run = base + [f"drive.control_hz={control_hz}", f"sim.dt={1 / control_hz}"] + sets
+    res = simulate(load_scenario("paper-torque", run))
+    return nrms(res["T_hat"], step_oracle(load_scenario("paper-torque", base), res["t"]))
+
+
+@pytest.mark.parametrize("kind", ["pid", "dob", "eso"])
+def test_sampled_loop_converges_to_the_analytic_loop(kind):
+    """Discrete control (the default): the sampled observer's residual against its analytic
+    loop is the sampling's own, first order in the control period (measured: 4.0-4.4 times
+    smaller at each 4 times the rate, from 2.7e-4, 2.4e-3 and 1.8e-4 at 20 kHz)."""
+    r = [_sampled_residual(kind, hz, []) for hz in (20e3, 80e3, 320e3)]
+    assert r[0] / r[1] > 3.5 and r[1] / r[2] > 3.5, r
+
+
+@pytest.mark.parametrize("kind,key", FIVE_PERCENT)
+def test_sampled_loop_check_catches_five_percent(kind, key):
+    """Must-differ of the convergence: one setting 5 % off leaves a residual the rate does not
+    shrink (measured 0.93-1.54 times from 80 to 320 kHz; the check above asks 3.5), where the
+    20 kHz limits alone let a 5 % error of pid ki or N, dob cutoff_hz or J_nominal, eso
+    J_nominal through."""
+    sc = load_scenario("paper-torque", STEP + [f"observer.kind={kind}"])
+    value = sc.motor.J if key == "J_nominal" else getattr(sc.observer, key)
+    off = [f"observer.{key}={1.05 * value!r}"]
+    r = [_sampled_residual(kind, hz, off) for hz in (80e3, 320e3)]
+    assert r[0] / r[1] < 2.0, r
 
 
 def test_kalman_loop_check_catches_five_percent_of_bandwidth():
@@ -167,17 +226,24 @@ def test_tune_meets_bandwidth(kind, target):
     tuned = tune(sc, kind, bandwidth=target).scenario
     tf = loop_tf(tuned)
     if tf.dt:
-        # independent check: the loop is 3 dB down at the asked frequency
-        low = float(magnitude(tf, 1e-3))
-        assert float(magnitude(tf, target)) / low == pytest.approx(10 ** (-3 / 20), rel=0.05)
+        # the loop is 3 dB down at the asked frequency: the discrete loop evaluated on the unit
+        # circle here, not with the tuner's own magnitude
+        def gain(f_hz: float) -> float:
+            return float(abs(tf(np.exp(2j * math.pi * f_hz * tf.dt))))
+
+        assert gain(target) / gain(1e-3) == pytest.approx(10 ** (-3 / 20), rel=0.05)
     else:
         assert control.bandwidth(tf) / (2 * math.pi) == pytest.approx(target, rel=0.05)
 
 
 def test_tune_rise_time():
+    """The tuned observer's own run rises in the time asked (the tuner's figure is its own
+    root search's; the run's is read off the simulated estimate)."""
     sc = load_scenario("paper-torque")
     result = tune(sc, "dob", rise_ms=50.0)
     assert result.figures["rise_ms"] == pytest.approx(50.0, rel=0.05)
+    run = simulate(result.scenario).metrics["torque_transitions"][0]
+    assert run["rise_ms"] == pytest.approx(50.0, rel=0.05)
 
 
 def riccati_gain(A, C, Q, R, limit=200):
@@ -197,19 +263,30 @@ def riccati_gain(A, C, Q, R, limit=200):
     raise AssertionError("the Riccati recursion did not converge")
 
 
-@pytest.mark.parametrize("sets", [
-    ["sensors.current_noise_std=0.05", "sensors.encoder_counts=4096"],
-    ["observer.process_noise=1e-3", "sensors.position=hall"],
+@pytest.mark.parametrize("sets,counts,sigma_i", [
+    (["sensors.current_noise_std=0.05", "sensors.encoder_counts=4096"], 4096, 0.05),
+    (["observer.process_noise=1e-3", "sensors.position=hall"], 12, 1e-3),  # 6 P/2 sectors
 ])  # fmt: skip
-def test_kalman_gain_equals_the_riccati_recursion(sets):
+def test_kalman_gain_equals_the_riccati_recursion(sets, counts, sigma_i):
+    """The filter's gain on paper-torque's motor against a model written out here: the angle,
+    speed and disturbance of J omega' = T_e - B omega - T_d, sampled with scipy's zero-order
+    hold; the angle's variance a uniform quantisation's, (2 pi / counts)^2 / 12; the measured
+    torque's error (k_e / 2) sigma_i sqrt(7/3) (eq 14 with the open phase's ramp; 1 mA
+    assumed for an ideal current sensor)."""
+    from scipy.signal import cont2discrete
+
     sc = load_scenario("paper-torque", ["observer.kind=kalman"] + sets)
-    h = sc.control_dt
+    J, B, k_e, h, q = 0.0008, 1e-4, 0.7, 1 / 20000, sc.observer.process_noise
+    Ac = np.array([[0.0, 1.0, 0.0], [0.0, -B / J, -1.0 / J], [0.0, 0.0, 0.0]])
+    Bc = np.array([[0.0], [1.0 / J], [0.0]])
+    A, Bd, *_ = cont2discrete((Ac, Bc, np.eye(3), np.zeros((3, 1))), h, method="zoh")
+    G = np.hstack([Bd, [[0.0], [0.0], [1.0]]])  # T_e's error enters as T_e; T_d walks
+    C = np.array([[1.0, 0.0, 0.0]])
+    r, tn = (2 * math.pi / counts) ** 2 / 12, 0.5 * k_e * sigma_i * math.sqrt(7 / 3)
+    expected = riccati_gain(A, C, G @ np.diag([tn**2, q * h]) @ G.T, np.array([[r]]))
     J_n, B_n = nominal(sc)
-    q, r, tn = sc.observer.process_noise, measurement_noise(sc), torque_noise(sc)
-    A, _, G, C = kalman.model(J_n, B_n, h)
-    Q = G @ np.diag([tn**2, q * h]) @ G.T
-    expected = riccati_gain(A, C, Q, np.array([[r]]))
-    assert np.allclose(kalman.gain(J_n, B_n, h, q, r, tn), expected, rtol=1e-7, atol=0)
+    assert (measurement_noise(sc), torque_noise(sc)) == pytest.approx((r, tn), rel=1e-12)
+    assert np.allclose(kalman.scenario_gain(sc, sc.control_dt), expected, rtol=1e-7, atol=0)
     # must-differ: 5 % more process noise gives another gain
     assert not np.allclose(kalman.gain(J_n, B_n, h, 1.05 * q, r, tn), expected, rtol=1e-7)
 

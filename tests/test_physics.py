@@ -88,6 +88,20 @@ def test_no_load_speed_in_voltage_mode_matches_analytic():
     assert w == pytest.approx(u / (k_e + 2 * R * B / k_e), rel=2e-3)
 
 
+def test_no_load_torque_is_the_motors_friction():
+    """At a steady no-load speed the mean electrical torque is all friction, B*omega. With
+    B = 0.01 it is 1.1 N*m (measured within 1.3e-4). The speed formula above cannot carry this
+    check: at 1.6 A the speed sits 3.7 % below u / (k_e + 2 R B / k_e), which assumes two
+    phases in steady conduction (our reading: with L/R = 3 ms against a 4.8 ms sector, the
+    commutations take their share), and at B = 1e-4 the friction term is within its
+    tolerance."""
+    res = simulate(load_scenario("paper-torque", ["drive.mode=voltage", "sim.start=rest",
+                                                  "sim.t_end=1.0", "load.t=[0.0]",
+                                                  "load.value=[0.0]", "motor.B=0.01"]))  # fmt: skip
+    late = res["t"] > 0.8
+    assert res["T_e"][late].mean() == pytest.approx(0.01 * res["omega"][late].mean(), rel=1e-3)
+
+
 def test_speed_loop_holds_reference_and_current_matches_torque_constant(paper_torque):
     """Under 2 N*m the mean speed is the reference and the mean torque T_L + B*omega."""
     res = paper_torque
@@ -238,9 +252,31 @@ def test_switching_pwm_applies_the_asked_mean(dt):
     late = sw["t"] > 0.5
     assert sw["u_applied"][late].mean() == pytest.approx(90.0, rel=2e-3)
     assert sw["omega"][late].mean() == pytest.approx(av["omega"][late].mean(), rel=5e-3)
-    # the voltage does switch: single rows sit far from the mean
-    assert np.std(sw["u_applied"][1:]) == 0.0 or np.ptp(sw["v_a"][late]) > 50.0
     assert abs(sw.energy_residual()) < 0.01
+
+
+@pytest.mark.parametrize("dt", [2.5e-6, 1e-6])
+def test_switching_pwm_ripples_the_current_as_two_phases_in_series(dt):
+    """Bipolar PWM at the duty D of the mean line voltage u: the two conducting phases (2 L in
+    series) see v_dc - u for D T, so the current's peak-to-peak ripple is
+    v_dc D (1 - D) T / L (measured 0.0792 A against 0.0772 at 1 us). Must-differ: averaged PWM
+    leaves only the back-EMF's slow change (0.006 A), far below it."""
+    v_dc, u, L, T = 120.0, 90.0, 8.5e-3, 1 / 20000.0
+    D = (1 + u / v_dc) / 2
+    analytic = v_dc * D * (1 - D) * T / L
+    sets = ["drive.mode=voltage", "sim.t_end=0.12", "load.t=[0.0]", "load.value=[1.0]",
+            "tissue.t=[]", "tissue.kind=[]", f"sim.dt={dt}", f"sim.log_dt={dt}"]  # fmt: skip
+
+    def ripple(pwm: str) -> float:
+        res = simulate(load_scenario("paper-torque", sets + [f'drive.pwm="{pwm}"']))
+        i_a = res["i_a"][res["t"] > 0.1]
+        per = round(T / dt)
+        windows = i_a[: len(i_a) // per * per].reshape(-1, per)  # one PWM period each
+        flat = np.abs(windows).min(axis=1) > 0.8 * np.abs(i_a).max()  # phase a conducting
+        return float(np.median(np.ptp(windows[flat], axis=1)))
+
+    assert ripple("switching") == pytest.approx(analytic, rel=0.05)
+    assert ripple("averaged") < analytic / 5
 
 
 def test_averaged_pwm_applies_the_command():
