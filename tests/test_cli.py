@@ -167,6 +167,8 @@ def test_compare_and_tune(tmp_path):
     rows = json.loads((out / "compare.json").read_text())["rows"]
     assert [x["observer"] for x in rows] == ["pid", "dob", "eso", "kalman"]
     assert all(x["missed"] == 0 for x in rows)
+    # paper-torque's transitions at 3 and 4 s lie beyond the 2.5 s asked: said, as no column does
+    assert "2 of 4 transitions after sim.t_end = 2.5 s: not reached" in r.stdout
     assert (out / "compare.csv").read_text().startswith("observer,rise_ms")
     assert (out / "compare.png").stat().st_size > 0
     tuned = tmp_path / "tuned.toml"

@@ -3,6 +3,7 @@ where the promise is the command line's."""
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -234,6 +235,28 @@ def test_the_library_takes_names_strings_and_numpy_values():
                 lambda: drillsense.simulate(3.5)):  # fmt: skip
         with pytest.raises(ScenarioError):
             bad()
+
+
+def test_a_folder_that_cannot_be_locked_is_locked_by_its_lock_file(tmp_path, monkeypatch):
+    """NFS emulates flock with fcntl locks, whose exclusive lock needs a file open for writing:
+    there the folder's own lock fails (EBADF), and its lock file is locked instead."""
+    import errno
+    import fcntl
+    import stat
+
+    from drillsense.io import atomic
+
+    locked, real = [], fcntl.flock
+
+    def flock(fd, op):
+        if op == fcntl.LOCK_EX and stat.S_ISDIR(os.fstat(fd).st_mode):
+            raise OSError(errno.EBADF, "Bad file descriptor")
+        locked.append(os.fstat(fd).st_ino)
+        return real(fd, op)
+
+    monkeypatch.setattr(atomic.fcntl, "flock", flock)
+    with atomic.folder_lock(tmp_path):
+        assert locked == [(tmp_path / atomic.LOCK_FILE).stat().st_ino]
 
 
 def test_two_writers_into_one_folder_take_turns(tmp_path):

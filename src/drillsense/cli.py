@@ -445,8 +445,9 @@ def campaign(
             out_console.print(escape(f"run {k}: {drawn}"), highlight=False)
         return
     out_console.print(_campaign_table(sp, result))
-    out_console.print(escape(f"wrote {out_dir}/part-*.parquet, {out_dir}/campaign.json, "
-                             f"{out_dir}/campaign.html"), highlight=False)  # fmt: skip
+    out_console.print(escape(f"wrote {out_dir}/part-*.parquet, {out_dir}/campaign-spec.json, "
+                             f"{out_dir}/campaign.json, {out_dir}/campaign.html"),
+                      highlight=False)  # fmt: skip
 
 
 @contextlib.contextmanager
@@ -497,7 +498,8 @@ def _campaign_table(sp: dict, result: dict):
         p = feed["plunge_mm"]
         if p is None:  # none of its runs reached the far cortex's exit
             continue
-        t.add_row(f"{mode} ({feed['plunge_runs']} runs to the exit): plunge p50 / p99 / max (mm)",
+        t.add_row(f"{mode} ({_n(feed['plunge_runs'], 'run')} to the exit): plunge p50 / p99 / "
+                  "max (mm)",
                   f"{p['p50']:.2f} / {p['p99']:.2f} / {p['max']:.2f}")  # fmt: skip
     from .io.campaign_report import NO_TRACE, per_feed
 
@@ -520,7 +522,7 @@ def _campaign_table(sp: dict, result: dict):
         at_exit = _past_exit(p)
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
-                  f"({_n(p['unscorable'], 'run')} undecided){at_exit}")  # fmt: skip
+                  f"({_n(p['unscorable'], 'run')} unscorable){at_exit}")  # fmt: skip
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
         over = f"{sw['runs']} of {result['runs']} runs"
         t.add_row("sweep over", f"{over} (the others stored no trace: {NO_TRACE})")
@@ -715,7 +717,18 @@ def compare(
                       "-" if r["noise_std"] is None else f"{r['noise_std']:.3g}", lat,
                       str(r["false_events"]))  # fmt: skip
         out_console.print(t)
+    if not sc.drilling:
+        _say_not_reached(sc)
     _wrote(files)
+
+
+def _say_not_reached(sc) -> None:
+    """The true transitions a shortened run never reaches: no column counts them."""
+    late = sum(t > sc.sim.t_end for t in sc.tissue.t)
+    if late:
+        text = (f"{late} of {_n(len(sc.tissue.t), 'transition')} after sim.t_end = "
+                f"{sc.sim.t_end:g} s: not reached, not counted")  # fmt: skip
+        out_console.print(text, highlight=False)
 
 
 def _spread(x: dict, fmt: str = ".1f") -> str:
@@ -751,11 +764,13 @@ def _print_sweep(sc, rows: list[dict]) -> None:
     # shows a small one, so "missed" stands beside it.
     if sc.drilling:
         heads = ("observer", "current noise (A)", "plunge (mm)", "noise std (N*m)",
-                 "worst latency of those found (mm)", "missed", "false")  # fmt: skip
+                 "worst latency of those found (mm)", "missed (worst seed)",
+                 "false (worst seed)")  # fmt: skip
         keys = ("plunge_mm", "noise_std", "max_latency_mm")
     else:
         heads = ("observer", "current noise (A)", "delay (ms)", "noise std (N*m)",
-                 "worst latency of those found (ms)", "missed", "false")  # fmt: skip
+                 "worst latency of those found (ms)", "missed (worst seed)",
+                 "false (worst seed)")  # fmt: skip
         keys = ("delay_ms", "noise_std", "max_latency_ms")
     t = _table(
         f"{sc.name}: observers over {_n(len(rows[0]['seeds']), 'seed')} (mean ± std; position "

@@ -80,18 +80,38 @@ def write_text(path: Path, text: str) -> None:
         tmp.write_text(text)
 
 
+LOCK_FILE = ".drillsense.lock"
+"""Where a filesystem cannot lock a folder (NFS emulates flock with fcntl locks, whose
+exclusive lock needs a file open for writing), the lock is this file in it, left in place."""
+
+
+def _lock(folder: Path) -> int:
+    """A descriptor holding the folder's exclusive lock: the folder's own, else its lock file's."""
+    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        return fd
+    except OSError:
+        os.close(fd)
+    fd = os.open(folder / LOCK_FILE, os.O_WRONLY | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except OSError as exc:
+        os.close(fd)
+        raise DrillsenseError(f"{folder}: cannot be locked for writing ({exc.strerror})") from None
+    return fd
+
+
 @contextlib.contextmanager
 def folder_lock(folder: Path) -> Iterator[None]:
     """Hold the folder's lock while a command writes its set of files.
 
-    The lock is taken on the folder itself, so it leaves no file behind: a lock file could not
-    be removed afterwards without racing a process that had opened it and waits on it."""
-    fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    The lock is taken on the folder itself, so it leaves no file behind (a lock file could not
+    be removed afterwards without racing a process that had opened it and waits on it); where
+    the filesystem cannot lock a folder, on :data:`LOCK_FILE`."""
+    fd = _lock(folder)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fd, fcntl.LOCK_UN)
+        yield
     finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
         os.close(fd)
