@@ -230,6 +230,13 @@ def test_compare_sweep_reports_spreads(tmp_path):
     by = {(x["observer"], x["current_noise_std"]): x["noise_std"]["mean"] for x in rows}
     assert all(by[(k, 0.1)] > by[(k, 0.02)] for k in ("pid", "dob", "eso", "kalman"))
     assert (out / "compare.png").stat().st_size > 0
+    assert "2 of 4 transitions after sim.t_end = 2.5 s" in r.stdout
+    assert "seeds draw nothing" not in r.stdout  # noisy: each seed its own draw
+    # without noise or a bone the seeds repeat one run: said, as "± 0" alone leaves it a riddle
+    r = cli("compare", "paper-torque", "--noise", "0", "--seeds", "0-1", "--set",
+            "sim.t_end=1.5", "--no-figure", "--out", str(tmp_path / "quiet"))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "at current noise 0 A the seeds draw nothing here" in r.stdout
     for bad in (["--seeds", "a-b"], ["--seeds", "9-0"], ["--noise", "x"], ["--noise", "-1"]):
         r = cli("compare", "paper-torque", *bad, "--out", str(tmp_path / "no"))
         assert r.returncode == 2 and "Traceback" not in r.stderr

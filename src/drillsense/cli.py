@@ -784,6 +784,13 @@ def _print_sweep(sc, rows: list[dict]) -> None:
         t.add_row(r["observer"], f"{r['current_noise_std']:g}", *figures,
                   _max(r["missed"]), _max(r["false_events"]))  # fmt: skip
     out_console.print(t)
+    if (
+        not sc.drilling
+        and len(rows[0]["seeds"]) > 1
+        and any(r["current_noise_std"] == 0 for r in rows)
+    ):  # without a bone field, the seed draws only the current noise
+        out_console.print("at current noise 0 A the seeds draw nothing here (no bone field): "
+                          "those rows are one run each", highlight=False)  # fmt: skip
 
 
 def _max(x: dict) -> str:
