@@ -161,11 +161,15 @@ FIVE_PERCENT = [("pid", k) for k in ("kp", "ki", "kd", "N", "J_nominal")] + [
 ]
 
 
+def _five_percent_off(sc, key: str) -> float:
+    """The observer setting ``key`` 5 % off (J_nominal: the motor's J, which it defaults to)."""
+    return 1.05 * (sc.motor.J if key == "J_nominal" else getattr(sc.observer, key))
+
+
 @pytest.mark.parametrize("kind,key", FIVE_PERCENT)
 def test_continuous_loop_check_catches_five_percent(kind, key):
     sc = load_scenario("paper-torque", STEP + [f"observer.kind={kind}", "drive.control=continuous"])
-    value = sc.motor.J if key == "J_nominal" else getattr(sc.observer, key)
-    off = simulate(sc.replace(**{f"observer__{key}": 1.05 * value}))
+    off = simulate(sc.replace(**{f"observer__{key}": _five_percent_off(sc, key)}))
     assert nrms(off["T_hat"], step_oracle(sc, off["t"])) > 20 * CONTINUOUS_LIMIT
 
 
@@ -194,8 +198,7 @@ def test_sampled_loop_check_catches_five_percent(kind, key):
     20 kHz limits alone let a 5 % error of pid ki or N, dob cutoff_hz or J_nominal, eso
     J_nominal through."""
     sc = load_scenario("paper-torque", STEP + [f"observer.kind={kind}"])
-    value = sc.motor.J if key == "J_nominal" else getattr(sc.observer, key)
-    off = [f"observer.{key}={1.05 * value!r}"]
+    off = [f"observer.{key}={_five_percent_off(sc, key)!r}"]
     r = [_sampled_residual(kind, hz, off) for hz in (80e3, 320e3)]
     assert r[0] / r[1] < 2.0, r
 

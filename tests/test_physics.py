@@ -241,12 +241,16 @@ def test_the_step_comparison_can_fail():
     assert any(coarse[q] != pytest.approx(ref, rel=2e-4) for q, ref in fine.items())
 
 
+# open loop at 90 V under a 1 N*m load, no tissue: the PWM tests' drive
+PWM_LOADED = ["drive.mode=voltage", "load.t=[0.0]", "load.value=[1.0]", "tissue.t=[]",
+              "tissue.kind=[]"]  # fmt: skip
+
+
 @pytest.mark.parametrize("dt", [2.5e-6, 1e-6])
 def test_switching_pwm_applies_the_asked_mean(dt):
     """Bipolar PWM: the mean applied line voltage is the command, and the loaded steady speed
     is that of averaged PWM (before its edges were resolved, 90 V at 2.5 us applied 96 V)."""
-    sets = ["drive.mode=voltage", "sim.t_end=0.6", "load.t=[0.0]", "load.value=[1.0]",
-            "tissue.t=[]", "tissue.kind=[]", f"sim.dt={dt}"]  # fmt: skip
+    sets = PWM_LOADED + ["sim.t_end=0.6", f"sim.dt={dt}"]
     sw = simulate(load_scenario("paper-torque", sets + ['drive.pwm="switching"']))
     av = simulate(load_scenario("paper-torque", sets))
     late = sw["t"] > 0.5
@@ -264,8 +268,7 @@ def test_switching_pwm_ripples_the_current_as_two_phases_in_series(dt):
     v_dc, u, L, T = 120.0, 90.0, 8.5e-3, 1 / 20000.0
     D = (1 + u / v_dc) / 2
     analytic = v_dc * D * (1 - D) * T / L
-    sets = ["drive.mode=voltage", "sim.t_end=0.12", "load.t=[0.0]", "load.value=[1.0]",
-            "tissue.t=[]", "tissue.kind=[]", f"sim.dt={dt}", f"sim.log_dt={dt}"]  # fmt: skip
+    sets = PWM_LOADED + ["sim.t_end=0.12", f"sim.dt={dt}", f"sim.log_dt={dt}"]
 
     def ripple(pwm: str) -> float:
         res = simulate(load_scenario("paper-torque", sets + [f'drive.pwm="{pwm}"']))

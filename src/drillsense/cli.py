@@ -762,16 +762,11 @@ def _print_sweep(sc, rows: list[dict]) -> None:
     s = sc.sensors
     # The worst latency is over the transitions found: an observer that misses the late ones
     # shows a small one, so "missed" stands beside it.
-    if sc.drilling:
-        heads = ("observer", "current noise (A)", "plunge (mm)", "noise std (N*m)",
-                 "worst latency of those found (mm)", "missed (worst seed)",
-                 "false (worst seed)")  # fmt: skip
-        keys = ("plunge_mm", "noise_std", "max_latency_mm")
-    else:
-        heads = ("observer", "current noise (A)", "delay (ms)", "noise std (N*m)",
-                 "worst latency of those found (ms)", "missed (worst seed)",
-                 "false (worst seed)")  # fmt: skip
-        keys = ("delay_ms", "noise_std", "max_latency_ms")
+    first, unit = ("plunge", "mm") if sc.drilling else ("delay", "ms")
+    heads = ("observer", "current noise (A)", f"{first} ({unit})", "noise std (N*m)",
+             f"worst latency of those found ({unit})", "missed (worst seed)",
+             "false (worst seed)")  # fmt: skip
+    keys = (f"{first}_{unit}", "noise_std", f"max_latency_{unit}")
     t = _table(
         f"{sc.name}: observers over {_n(len(rows[0]['seeds']), 'seed')} (mean ± std; position "
         f"{s.position} {s.counts(sc.motor.pole_pairs) or 'ideal'})",
