@@ -230,6 +230,9 @@ def tables(sc) -> tuple:
     rows = [layer_row(top, bottom, layer.law(), sc.bit.diameter_mm)
             for layer, (top, bottom) in zip(sc.layers, bounds(sc.layers), strict=True)]  # fmt: skip
     table = np.array(rows) if rows else np.zeros((0, L_COLS))
+    if sc.feed.mode == "none":
+        # nothing drills, so nothing reads the field: its draw was 60 % of such a run's setup
+        return table, np.ones((2, 2))
     depth = bounds(sc.layers)[-1][1] if sc.layers else 0.0
     # and 50 mm beyond the last layer: a hand's lunge (at most push / stiffness, 10 mm by
     # default) stays inside it, so the field is never read past its end
