@@ -11,7 +11,7 @@ PKG = Path(__file__).resolve().parents[1] / "src" / "drillsense"
 
 # lowest first: a module may import from its own layer or below, never from above
 LAYERS = [
-    ["errors", "params", "_cache", "background"],
+    ["errors", "params", "_cache", "_blas", "background"],
     [
         "motor",
         "drive",

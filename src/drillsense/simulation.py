@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from . import detection, kernel, motor
+from ._blas import one_blas_thread
 from .drilling import feed
 from .errors import ScenarioError, SimulationError
 from .layout import (
@@ -235,7 +236,7 @@ def simulate_many(
     workers = workers or os.cpu_count() or 1
     total = len(scenarios)
     results: list[SimulationResult | None] = [None] * total
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    with one_blas_thread(), ThreadPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(simulate, sc, None, metrics): k for k, sc in enumerate(scenarios)}
         for n, fut in enumerate(as_completed(futures), start=1):
             results[futures[fut]] = fut.result()

@@ -3,7 +3,10 @@
 Accuracy is scored against an independent reference, the scipy model integrated by DOP853 at
 rtol 1e-10, never against the kernel itself. Speeds are the best of a few repeats after the
 JIT warm-up (the machines are noisy: the best is the run least disturbed); the command line's
-own costs are medians of five, as a user meets them.
+own costs are medians of five, as a user meets them. A ratio of two sides (two workers over
+one, the spread over durations) is timed in interleaved rounds, both sides back to back in
+each, so that a slow spell of the machine weighs on both: one round's ratio is one sample,
+and the median and range over the rounds are reported.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import tempfile
 import time
 import tracemalloc
 from collections.abc import Callable
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +44,24 @@ def _best(fn: Callable[[], object], repeat: int) -> tuple[float, object]:
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def _interleaved(cases: dict[str, Callable[[], float]], rounds: int) -> dict[str, list[float]]:
+    """Each case's wall time (what its callable returns) in each of ``rounds`` rounds: the
+    cases back to back within a round, in reverse order every other round, so that a slow
+    spell of the machine falls on both sides of a ratio alike."""
+    out: dict[str, list[float]] = {name: [] for name in cases}
+    for r in range(rounds):
+        for name in list(cases)[:: 1 if r % 2 == 0 else -1]:
+            out[name].append(cases[name]())
+    return out
+
+
+def _scaling(out: dict, key: str, slow: list[float], fast: list[float]) -> None:
+    """The ratio of two interleaved sides, round by round: its median, and its range."""
+    ratios = [a / b for a, b in zip(slow, fast, strict=True)]
+    out[key] = statistics.median(ratios)
+    out[f"{key}_range"] = [min(ratios), max(ratios)]
 
 
 def errors(run: dict, ref: dict) -> dict[str, float]:
@@ -232,14 +254,26 @@ def memory(say: Say) -> dict:
     return {"peak_mem_mb": peak, "peak_mem_imports_mb": idle, "run_alloc_mb": traced}
 
 
-def growth(repeat: int, say: Say) -> dict:
-    """Steps/s from 1 to 25 s of simulated time (at 10 us): the cost per step stays flat."""
-    rates = {}
-    for t_end in (1, 5, 25):
-        sc = load_scenario("paper-torque", [f"sim.t_end={t_end}", "sim.dt=1e-5"])
+def growth(rounds: int, say: Say) -> dict:
+    """Steps/s from 1 to 25 s of simulated time (at 10 us): the cost per step stays flat. In
+    each round every duration runs 25 s of simulated time in all (25 runs of 1 s, 5 of 5 s,
+    one of 25 s), the three in turn, so that each meets the machine's spells over the same
+    wall time; each one's best round counts."""
+    scs = {t: load_scenario("paper-torque", [f"sim.t_end={t}", "sim.dt=1e-5"]) for t in (1, 5, 25)}
+    for sc in scs.values():
         simulate(sc, metrics=False)
-        wall, _ = _best(lambda sc=sc: simulate(sc, metrics=False), repeat)
-        rates[t_end] = n_steps_of(sc) / wall
+
+    def block(t_end: int) -> Callable[[], float]:
+        def once() -> float:
+            t0 = time.perf_counter()
+            for _ in range(25 // t_end):
+                simulate(scs[t_end], metrics=False)
+            return (time.perf_counter() - t0) / (25 // t_end)
+
+        return once
+
+    walls = _interleaved({str(t): block(t) for t in scs}, rounds)
+    rates = {t: n_steps_of(scs[t]) / min(walls[str(t)]) for t in scs}
     spread = 100.0 * (max(rates.values()) / min(rates.values()) - 1.0)
     say(f"growth: spread {spread:.1f} %")
     return {**{f"steps_per_s_t{k}s": v for k, v in rates.items()}, "growth_spread_pct": spread}
@@ -311,49 +345,72 @@ def streaming(n: int, say: Say) -> dict:
     return out
 
 
-def campaign_throughput(n: int, say: Say) -> dict:
+def campaign_throughput(n: int, rounds: int, say: Say) -> dict:
     """Runs per second of the built-in femur-variability campaign (its first n runs): on 1
-    and on every local core (threads), and on a Dask LocalCluster of 1 and 2 workers after it
-    started and each worker ran a batch (its start is timed apart)."""
-    import tempfile
-
+    and on every local core (threads), and on Dask LocalClusters of 1 and 2 workers, both
+    started first (their start timed apart), each worker warmed by a run, and kept alive.
+    The two sides of each ratio are timed in interleaved rounds; the rates are medians."""
     from ..campaign import load_spec, run_batch, run_campaign
 
     spec = load_spec("femur-variability")
     cores = os.cpu_count() or 1
     run_batch(spec, [0])  # compile
-    out: dict = {"campaign_runs": n}
+    out: dict = {"campaign_runs": n, "campaign_rounds": rounds}
     with tempfile.TemporaryDirectory() as tmp:
-        for name, threads in (("1", 1), ("cores", cores)):
-            t0 = time.perf_counter()
-            run_campaign(spec, Path(tmp) / name, n, threads=threads)
-            out[f"campaign_runs_per_s_{name}"] = n / (time.perf_counter() - t0)
+        folders = iter(range(2 * rounds))
+
+        def local(threads: int) -> Callable[[], float]:
+            def once() -> float:
+                t0 = time.perf_counter()
+                run_campaign(spec, Path(tmp) / str(next(folders)), n, threads=threads)
+                return time.perf_counter() - t0
+
+            return once
+
+        walls = _interleaved({"1": local(1), "cores": local(cores)}, rounds)
+    for name, w in walls.items():
+        out[f"campaign_runs_per_s_{name}"] = statistics.median(n / x for x in w)
+    _scaling(out, "campaign_threads_scaling", walls["1"], walls["cores"])
     try:
         from dask.distributed import Client, LocalCluster, wait
     except ImportError:
         say("campaign on Dask: skipped (pip install 'drillsense[cluster]')")
         return out
-    for workers in (1, 2):
-        t0 = time.perf_counter()
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)  # fmt: skip
-        with cluster, Client(cluster) as client:
-            wait([client.submit(run_batch, spec, [k], pure=False) for k in range(workers)])
+    with ExitStack() as stack:
+        clients = {}
+        for workers in (1, 2):
+            t0 = time.perf_counter()
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=":0")  # fmt: skip
+            stack.enter_context(cluster)  # ":0": the second beside the first takes a free port
+            clients[workers] = stack.enter_context(Client(cluster))
+            clients[workers].run(run_batch, spec, [0])  # on every worker: each compiles once
             out[f"campaign_dask_start_s_{workers}"] = time.perf_counter() - t0
-            size = max(1, n // (4 * workers))
-            t1 = time.perf_counter()
-            wait([client.submit(run_batch, spec, list(range(k, min(n, k + size))), pure=False)
-                  for k in range(0, n, size)])  # fmt: skip
-            out[f"campaign_runs_per_s_dask_{workers}"] = n / (time.perf_counter() - t1)
-    out["campaign_dask_scaling"] = out["campaign_runs_per_s_dask_2"] / out[
-        "campaign_runs_per_s_dask_1"]  # fmt: skip
-    say(f"campaign of {n} runs: " + ", ".join(f"{k} {v:.3g}" for k, v in out.items()))
+
+        def on(workers: int) -> Callable[[], float]:
+            client, size = clients[workers], max(1, n // (4 * workers))
+
+            def once() -> float:
+                t1 = time.perf_counter()
+                wait([client.submit(run_batch, spec, list(range(k, min(n, k + size))),
+                                    pure=False) for k in range(0, n, size)])  # fmt: skip
+                return time.perf_counter() - t1
+
+            return once
+
+        dask = _interleaved({"1": on(1), "2": on(2)}, rounds)
+    for name, w in dask.items():
+        out[f"campaign_runs_per_s_dask_{name}"] = statistics.median(n / x for x in w)
+    _scaling(out, "campaign_dask_scaling", dask["1"], dask["2"])
+    say(f"campaign of {n} runs, {rounds} rounds: Dask 2 workers over 1 "
+        f"{out['campaign_dask_scaling']:.2f}")  # fmt: skip
     return out
 
 
 # one process of the machine's own scaling: loads the kernel, says so, waits for the word
 _SCALING_SCRIPT = """
 import sys, time
+from drillsense._blas import one_blas_thread
 from drillsense.campaign import load_spec, run_batch
 spec = load_spec("femur-variability")
 ks = [int(k) for k in sys.argv[1].split(",")]
@@ -361,16 +418,17 @@ run_batch(spec, [ks[0]])
 print("ready", flush=True)
 sys.stdin.readline()
 t0 = time.perf_counter()
-run_batch(spec, ks)
+with one_blas_thread():  # as a Dask worker runs (OMP_NUM_THREADS=1) and the local threads
+    run_batch(spec, ks)
 print(time.perf_counter() - t0, flush=True)
 """
 
 
-def machine_scaling(n: int, say: Say) -> dict:
+def machine_scaling(n: int, rounds: int, say: Say) -> dict:
     """The machine's own ceiling for a second core: the campaign's first n runs in two
     independent processes at once (no shared interpreter, no executor, no scheduler), their
     throughput over one such process alone. Both start on one word, after each has loaded
-    the compiled kernel."""
+    the compiled kernel. One and two alternate over ``rounds`` rounds."""
     runs = ",".join(str(k) for k in range(n))
 
     def together(count: int) -> float:
@@ -385,9 +443,10 @@ def machine_scaling(n: int, say: Say) -> dict:
             p.stdin.flush()
         return max(float(p.communicate()[0]) for p in procs)
 
-    one, two = together(1), together(2)
-    out = {"machine_runs_per_s_1": n / one, "machine_runs_per_s_2": 2 * n / two,
-           "machine_scaling": 2 * one / two}  # fmt: skip
+    walls = _interleaved({"1": lambda: together(1), "2": lambda: together(2)}, rounds)
+    out = {"machine_runs_per_s_1": statistics.median(n / x for x in walls["1"]),
+           "machine_runs_per_s_2": statistics.median(2 * n / x for x in walls["2"])}  # fmt: skip
+    _scaling(out, "machine_scaling", [2 * x for x in walls["1"]], walls["2"])
     say(f"two independent processes of {n} runs: {out['machine_scaling']:.2f} times one")
     return out
 
@@ -404,8 +463,9 @@ def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     results.update(batch(4 if quick else 8, 1.0 if quick else 5.0, say))
     results.update(memory(say))
     results.update(streaming(20000 if quick else 200000, say))
-    results.update(campaign_throughput(4 if quick else 24, say))
-    results.update(machine_scaling(2 if quick else 12, say))
+    # interleaved rounds: a ratio is taken within one round, and its range over them shown
+    results.update(campaign_throughput(2 if quick else 12, 2 if quick else 4, say))
+    results.update(machine_scaling(2 if quick else 6, 2 if quick else 4, say))
     results.update(growth(repeat, say) if not quick else {})
     results.update(command_line(say, n=2 if quick else 5, cold=not quick))
     return results
@@ -451,6 +511,7 @@ TARGETS = [
     ("campaign_runs_per_s_1", "campaign femur-variability, 1 thread", "runs/s", 1.0, "", None),
     ("campaign_runs_per_s_cores", "  every local core (1000 runs in 5 min)", "runs/s", 1.0,
      ">= 3.33", lambda v: v >= 1000 / 300),
+    ("campaign_threads_scaling", "  every core over 1 thread", "x", 1.0, "", None),
     ("campaign_runs_per_s_dask_1", "  Dask LocalCluster, 1 worker", "runs/s", 1.0, "", None),
     ("campaign_runs_per_s_dask_2", "  Dask LocalCluster, 2 workers", "runs/s", 1.0, "", None),
     ("campaign_dask_scaling", "  2 workers over 1", "x", 1.0, ">= 1.8", lambda v: v >= 1.8),

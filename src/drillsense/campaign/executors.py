@@ -23,6 +23,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from .._blas import one_blas_thread
 from ..errors import DrillsenseError
 from .runs import row_types, run_batch
 from .storage import check_same_campaign, read_rows, stored_runs, write_identity, write_part
@@ -144,7 +145,8 @@ def _same_code(client: Any, where: str) -> None:
 
 
 def _local(spec: dict, batches: list[list[int]], workers: int) -> Iterator[tuple[list, list]]:
-    with ThreadPoolExecutor(max_workers=workers) as pool:
+    # Dask's workers need no such limit: their nanny starts them with OMP_NUM_THREADS=1
+    with one_blas_thread(), ThreadPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(run_batch, spec, ks): ks for ks in batches}
         try:
             for fut in as_completed(futures):
