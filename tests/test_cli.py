@@ -268,6 +268,10 @@ def test_bench_quick_runs_and_reports_every_figure(tmp_path):
                 "machine_scaling"):  # fmt: skip
         assert data[key] > 0, key
     assert "ratio_scipy_matched" in data and "scipy_matched" in data
+    for key in ("campaign_threads_scaling", "machine_scaling"):  # interleaved rounds
+        lo, hi = data[f"{key}_range"]
+        assert 0 < lo <= data[key] <= hi, key
+    assert "median (least-most)" in r.stdout
     cont = data["continuous"]
     assert {r["method"] for r in cont["scipy"]} == {"RK45", "DOP853", "LSODA"}
     assert cont["reference"] == {"method": "DOP853", "rtol": 1e-10}
