@@ -1,6 +1,7 @@
 """The command line through subprocess, as a user runs it; bad input included."""
 
 import json
+import statistics
 import subprocess
 import sys
 import tomllib
@@ -268,9 +269,14 @@ def test_bench_quick_runs_and_reports_every_figure(tmp_path):
                 "machine_scaling"):  # fmt: skip
         assert data[key] > 0, key
     assert "ratio_scipy_matched" in data and "scipy_matched" in data
-    for key in ("campaign_threads_scaling", "machine_scaling"):  # interleaved rounds
-        lo, hi = data[f"{key}_range"]
-        assert 0 < lo <= data[key] <= hi, key
+    for key in ("campaign_threads_scaling", "campaign_dask_scaling", "machine_scaling"):
+        ratios = [slow / fast for slow, fast in data[f"{key}_rounds"]]  # interleaved rounds
+        assert data[key] == pytest.approx(statistics.median(ratios)), key
+        assert data[f"{key}_range"] == pytest.approx([min(ratios), max(ratios)]), key
+    one, cores = (data[f"campaign_runs_per_s_{k}"] for k in ("1", "cores"))
+    walls = data["campaign_threads_scaling_rounds"]  # 1 thread's wall first: the slower side
+    assert one == pytest.approx(statistics.median(data["campaign_runs"] / w for w, _ in walls))
+    assert cores == pytest.approx(statistics.median(data["campaign_runs"] / w for _, w in walls))
     assert "median (least-most)" in r.stdout
     cont = data["continuous"]
     assert {r["method"] for r in cont["scipy"]} == {"RK45", "DOP853", "LSODA"}

@@ -120,8 +120,9 @@ def test_the_inverter_never_applies_more_than_its_bus(sets):
         (["sim.seed=9007199254740993"], ("sim.seed", "2**53")),
         (["sensors.current_adc_bits=1024"], ("current_adc_bits",)),
         (["detector.canal_drift=1.5"], ("detector.canal_drift", "1.5", "[0.01, 0.99]")),
-        # found by test_sweep: the bone's field spans feed.start_mm even with no feed (6.5 km of
-        # 20 um samples, 7 GiB) and was allocated before this was refused
+        # found by test_sweep: the bone's field spanned feed.start_mm even with no feed (6.5 km
+        # of 20 um samples, 7 GiB) and was allocated before this was refused; it is no longer
+        # built with no feed, and the path keeps its bound so the file stays valid with a feed
         (["feed.start_mm=-6568016"], ("feed.start_mm", "1000 mm")),
     ],
 )

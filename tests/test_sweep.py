@@ -14,7 +14,7 @@ import math
 import os
 
 import numpy as np
-from hypothesis import HealthCheck, event, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from drillsense import DrillsenseError, load_scenario, simulate
@@ -83,6 +83,9 @@ def _toml(value) -> str:
     database=None,
 )
 @given(overrides())
+# found by a newer hypothesis in CI: a string value with a newline made a two-line refusal
+@example(("paper-torque", [("drive.control", "\n")]))
+@example(("paper-torque", [("motor.preset", "a\tb\x01")]))
 def test_every_key_either_runs_right_or_is_refused_in_one_line(drawn):
     base, sets = drawn
     if os.environ.get("DRILLSENSE_SWEEP_SHOW"):

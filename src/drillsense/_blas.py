@@ -3,21 +3,44 @@
 from __future__ import annotations
 
 import contextlib
+import threading
 from collections.abc import Iterator
+from typing import Any
+
+_lock = threading.Lock()
+_open = 0  # blocks open now: the limit is the process's, so it holds until the last closes
+_limit: Any = None
 
 
 @contextlib.contextmanager
 def one_blas_thread() -> Iterator[None]:
-    """BLAS on one thread inside the block, as it was after it.
+    """BLAS on one thread inside the block, as it was once the last open block has closed.
 
-    A run's only BLAS work is its observer's design (a Riccati equation of a few states),
-    which more threads do not speed up; but OpenBLAS keeps its idle threads spinning for a
-    while after each call, and on a machine whose every core runs a drilling they take a core
-    from the others. Measured (20 runs of ``femur-variability`` in one process, 2 cores):
-    7.3 s of CPU in 5.2 s of wall by default, 5.0 s in 5.0 s with one BLAS thread.
+    A run's only BLAS work is its observer's design (a Riccati equation or a matrix
+    exponential of a few states), which more threads do not speed up; but a call that wakes
+    OpenBLAS's threads leaves them spinning for a while after it, and on a machine whose every
+    core runs a drilling they take a core from the others. Measured (``femur-variability``, 20
+    runs in one process, 2 cores): 7.0 s of CPU in 4.9 s of wall uncapped, 4.9 in 4.9 capped.
+
+    Enter it from the thread that starts the pool (threadpoolctl lets one thread at a time set
+    OpenBLAS's limit, the first that did). The limit is the whole process's while any block is
+    open. The limit reaches the libraries loaded when it is set: scipy's own OpenBLAS is loaded
+    with any scenario (``load_scenario`` imports scipy.linalg), and imported here again so that
+    it always is.
     """
-    import scipy.linalg  # noqa: F401 - loads scipy's own OpenBLAS, so that the limit reaches it
-    from threadpoolctl import threadpool_limits
+    global _open, _limit
+    with _lock:
+        if _open == 0:
+            import scipy.linalg  # noqa: F401 - loads scipy's OpenBLAS, so that the limit reaches it
+            from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1, user_api="blas"):
+            _limit = threadpool_limits(limits=1, user_api="blas")
+        _open += 1
+    try:
         yield
+    finally:
+        with _lock:
+            _open -= 1
+            if _open == 0:
+                _limit.restore_original_limits()
+                _limit = None

@@ -569,12 +569,11 @@ def bench(
         t.add_row(label, shown, unit, target, met)
     out_console.print(t)
     spans = [f"{label.strip()} {res[key]:.2f} ({res[key + '_range'][0]:.2f}-"
-             f"{res[key + '_range'][1]:.2f})" for key, label, *_ in TARGETS
-             if key + "_range" in res]  # fmt: skip
+             f"{res[key + '_range'][1]:.2f}, {len(res[key + '_rounds'])} rounds)"
+             for key, label, *_ in TARGETS if key + "_range" in res]  # fmt: skip
     if spans:
-        out_console.print(f"each ratio of two sides timed in turn, over "
-                          f"{res['campaign_rounds']} rounds: median (least-most): "
-                          + "; ".join(spans))  # fmt: skip
+        out_console.print("each ratio of two sides timed in turn, round by round: median "
+                          "(least-most): " + "; ".join(spans))  # fmt: skip
     heads = ("solver", "step / rtol", "wall (s)", "err omega", "err omega (of its swing)",
              "err currents", "err T_hat")  # fmt: skip
     v = _table(

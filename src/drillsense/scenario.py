@@ -324,6 +324,15 @@ def _continuous_allowed(sc: Scenario, origin: str) -> None:
         )
 
 
+# a TOML basic string's escapes: a value with a newline stays one line (a refusal is one line)
+_TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+                 "\r": "\\r"}  # fmt: skip
+
+
+def _control(c: str) -> str | None:
+    return f"\\u{ord(c):04X}" if ord(c) < 0x20 or ord(c) == 0x7F else None
+
+
 def toml_value(v: Any) -> str:
     """A value as TOML writes it (a scenario file, a --set, a campaign's drawn value)."""
     if isinstance(v, np.generic):  # numpy's scalars print as np.float64(...)
@@ -331,7 +340,7 @@ def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return '"' + "".join(_TOML_ESCAPES.get(c) or _control(c) or c for c in v) + '"'
     if isinstance(v, list | tuple):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, dict):

@@ -58,10 +58,12 @@ def _interleaved(cases: dict[str, Callable[[], float]], rounds: int) -> dict[str
 
 
 def _scaling(out: dict, key: str, slow: list[float], fast: list[float]) -> None:
-    """The ratio of two interleaved sides, round by round: its median, and its range."""
+    """The ratio of two interleaved sides, round by round: its median, its range, and each
+    round's two wall times (slow side first)."""
     ratios = [a / b for a, b in zip(slow, fast, strict=True)]
     out[key] = statistics.median(ratios)
     out[f"{key}_range"] = [min(ratios), max(ratios)]
+    out[f"{key}_rounds"] = [[a, b] for a, b in zip(slow, fast, strict=True)]
 
 
 def errors(run: dict, ref: dict) -> dict[str, float]:

@@ -75,11 +75,12 @@ def run_campaign(spec: dict, out: Path, runs: int | None = None, resume: bool = 
             done(finished, n)
         types = row_types(spec)  # every part's columns, whichever runs it holds
         results = _local(spec, batches, local) if client is None else _dask(spec, batches, client)
-        for ks, rows in results:
-            write_part(out, ks, rows, types)
-            finished += len(ks)
-            if done is not None:
-                done(finished, n)
+        with contextlib.closing(results):  # a failure here cancels the batches not started
+            for ks, rows in results:
+                write_part(out, ks, rows, types)
+                finished += len(ks)
+                if done is not None:
+                    done(finished, n)
     return [r for r in read_rows(out) if r["run"] < n]
 
 

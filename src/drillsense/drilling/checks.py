@@ -27,7 +27,9 @@ def check(sc, origin: str) -> None:
         if sc.detector.exit == "feed":
             _refuse(origin, 'detector.exit = "feed" with feed.mode = "none"',
                     'a hand\'s feed (the gauge reads its lunge), or "auto"')  # fmt: skip
-        _path(sc, origin)  # the bone's field is built from feed.start_mm even with no feed
+        # no field is built with no feed (feed.tables), but the path is held to the same
+        # bound: a file valid here stays valid once its feed is switched on
+        _path(sc, origin)
         return
     if not layers:
         _refuse(
