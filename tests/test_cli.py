@@ -273,10 +273,13 @@ def test_bench_quick_runs_and_reports_every_figure(tmp_path):
         ratios = [slow / fast for slow, fast in data[f"{key}_rounds"]]  # interleaved rounds
         assert data[key] == pytest.approx(statistics.median(ratios)), key
         assert data[f"{key}_range"] == pytest.approx([min(ratios), max(ratios)]), key
-    one, cores = (data[f"campaign_runs_per_s_{k}"] for k in ("1", "cores"))
-    walls = data["campaign_threads_scaling_rounds"]  # 1 thread's wall first: the slower side
-    assert one == pytest.approx(statistics.median(data["campaign_runs"] / w for w, _ in walls))
-    assert cores == pytest.approx(statistics.median(data["campaign_runs"] / w for _, w in walls))
+    n = data["campaign_runs"]
+    for key, slow, fast in (("campaign_threads_scaling", "1", "cores"),
+                            ("campaign_dask_scaling", "dask_1", "dask_2")):  # fmt: skip
+        walls = data[f"{key}_rounds"]  # the slower side's wall first: the ratio is slow / fast
+        for name, side in ((slow, 0), (fast, 1)):
+            rate = data[f"campaign_runs_per_s_{name}"]
+            assert rate == pytest.approx(statistics.median(n / w[side] for w in walls)), name
     assert "median (least-most)" in r.stdout
     cont = data["continuous"]
     assert {r["method"] for r in cont["scipy"]} == {"RK45", "DOP853", "LSODA"}

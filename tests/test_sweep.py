@@ -97,7 +97,7 @@ def test_every_key_either_runs_right_or_is_refused_in_one_line(drawn):
         res = simulate(load_scenario(base, items))
     except DrillsenseError as exc:
         msg = str(exc)
-        assert msg and "\n" not in msg, (items, msg)
+        assert msg and msg.isprintable(), (items, msg)  # one line, no control character
         event("refused in one line")
         return
     event("ran")

@@ -1,6 +1,8 @@
 """What runs side by side in threads holds BLAS to one thread, and gives it back after; the
 benchmark's interleaved rounds."""
 
+import threading
+
 import pytest
 import scipy.linalg  # noqa: F401 - its OpenBLAS loaded, so that the tests start from two threads
 from threadpoolctl import threadpool_info, threadpool_limits
@@ -31,6 +33,42 @@ def test_nested_blocks_keep_the_cap_until_the_last_closes(two_blas_threads):
             assert set(_blas_threads()) == {1}
         assert set(_blas_threads()) == {1}
     assert set(_blas_threads()) == {2}
+
+
+def test_blocks_overlapping_across_threads_keep_the_cap_until_the_last_closes(two_blas_threads):
+    """A opens, B opens, A closes (and its thread ends), B closes: one thread inside B after A
+    left, two after B; then a block in yet another thread caps too."""
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    seen: dict[str, list[int]] = {}
+
+    def a():
+        with one_blas_thread():
+            a_in.set()
+            b_in.wait(10)
+        a_out.set()
+
+    def b():
+        a_in.wait(10)
+        with one_blas_thread():
+            b_in.set()
+            a_out.wait(10)
+            seen["b alone"] = _blas_threads()
+
+    def c():
+        with one_blas_thread():
+            seen["c"] = _blas_threads()
+
+    threads = [threading.Thread(target=f) for f in (a, b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    seen["after"] = _blas_threads()
+    third = threading.Thread(target=c)
+    third.start()
+    third.join(10)
+    assert set(seen["b alone"]) == {1} and set(seen["c"]) == {1}, seen
+    assert set(seen["after"]) == {2} and set(_blas_threads()) == {2}, seen
 
 
 def test_simulate_many_and_the_local_campaign_hold_blas_to_one_thread(

@@ -12,6 +12,17 @@ _open = 0  # blocks open now: the limit is the process's, so it holds until the 
 _limit: Any = None
 
 
+def _release_openblas() -> None:
+    """Let this thread set OpenBLAS's limit. threadpoolctl (3.6 and newer) lets only one
+    thread at a time set it, the first that did, for as long as it lives; here the setting
+    and the restoring are serialised by the lock, whichever thread they run in."""
+    from threadpoolctl import OpenBLASController
+
+    clear = getattr(OpenBLASController, "clear_controlling_thread", None)
+    if clear is not None:
+        clear(force=True)
+
+
 @contextlib.contextmanager
 def one_blas_thread() -> Iterator[None]:
     """BLAS on one thread inside the block, as it was once the last open block has closed.
@@ -22,11 +33,11 @@ def one_blas_thread() -> Iterator[None]:
     core runs a drilling they take a core from the others. Measured (``femur-variability``, 20
     runs in one process, 2 cores): 7.0 s of CPU in 4.9 s of wall uncapped, 4.9 in 4.9 capped.
 
-    Enter it from the thread that starts the pool (threadpoolctl lets one thread at a time set
-    OpenBLAS's limit, the first that did). The limit is the whole process's while any block is
-    open. The limit reaches the libraries loaded when it is set: scipy's own OpenBLAS is loaded
-    with any scenario (``load_scenario`` imports scipy.linalg), and imported here again so that
-    it always is.
+    The limit is the whole process's while any block is open, in any thread; blocks may
+    overlap across threads. It reaches the libraries loaded when it is set: scipy's own
+    OpenBLAS is loaded with any scenario (``load_scenario`` imports scipy.linalg), and imported
+    here again so that it always is. An OpenBLAS built on OpenMP limits per thread, so there
+    the pool's threads would not see it (the PyPI wheels of numpy and scipy use pthreads).
     """
     global _open, _limit
     with _lock:
@@ -34,7 +45,9 @@ def one_blas_thread() -> Iterator[None]:
             import scipy.linalg  # noqa: F401 - loads scipy's OpenBLAS, so that the limit reaches it
             from threadpoolctl import threadpool_limits
 
+            _release_openblas()
             _limit = threadpool_limits(limits=1, user_api="blas")
+            _release_openblas()  # no thread keeps the control: a user's own limits still work
         _open += 1
     try:
         yield
@@ -42,5 +55,7 @@ def one_blas_thread() -> Iterator[None]:
         with _lock:
             _open -= 1
             if _open == 0:
+                _release_openblas()
                 _limit.restore_original_limits()
+                _release_openblas()
                 _limit = None

@@ -59,7 +59,8 @@ def _interleaved(cases: dict[str, Callable[[], float]], rounds: int) -> dict[str
 
 def _scaling(out: dict, key: str, slow: list[float], fast: list[float]) -> None:
     """The ratio of two interleaved sides, round by round: its median, its range, and each
-    round's two wall times (slow side first)."""
+    round's two values as divided (the slower side's wall time first; for the machine's own
+    scaling, twice one process's wall against the two processes')."""
     ratios = [a / b for a, b in zip(slow, fast, strict=True)]
     out[key] = statistics.median(ratios)
     out[f"{key}_range"] = [min(ratios), max(ratios)]

@@ -168,14 +168,17 @@ def _dask(spec: dict, batches: list[list[int]], client: Any) -> Iterator[tuple[l
                for ks in batches}  # fmt: skip
     lost: list[int] = []
     reason = ""
-    for fut in finished(futures):
-        try:
-            rows = fut.result()
-        except Exception as exc:  # noqa: BLE001 - the cluster's failure, not a run's
-            lost += futures[fut]
-            reason = reason or f"{type(exc).__name__}: {exc}"
-            continue
-        yield futures[fut], rows
+    try:
+        for fut in finished(futures):
+            try:
+                rows = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the cluster's failure, not a run's
+                lost += futures[fut]
+                reason = reason or f"{type(exc).__name__}: {exc}"
+                continue
+            yield futures[fut], rows
+    finally:  # closed early (an interrupt, a failure to store): the batches left are cancelled
+        client.cancel([fut for fut in futures if not fut.done()])
     if lost:
         raise ClusterError(f"campaign: {len(lost)} runs not stored (the cluster could not "
                            f"finish their batches: {reason}); allowed: --resume runs them "
