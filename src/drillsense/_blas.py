@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 _lock = threading.Lock()
@@ -12,14 +12,17 @@ _open = 0  # blocks open now: the limit is the process's, so it holds until the 
 _limit: Any = None
 
 
-def _release_openblas() -> None:
-    """Let this thread set OpenBLAS's limit. threadpoolctl (3.6 and newer) lets only one
-    thread at a time set it, the first that did, for as long as it lives; here the setting
-    and the restoring are serialised by the lock, whichever thread they run in."""
+def _from_any_thread(change: Callable[[], Any]) -> Any:
+    """``change()`` to OpenBLAS's limit, from whichever thread. threadpoolctl (3.6 and newer)
+    lets one thread at a time set it, the first that did, for as long as it lives; the lock
+    serialises ours, and no thread keeps the control after (a user's own limits still work)."""
     from threadpoolctl import OpenBLASController
 
-    clear = getattr(OpenBLASController, "clear_controlling_thread", None)
-    if clear is not None:
+    clear = getattr(OpenBLASController, "clear_controlling_thread", lambda force: None)
+    clear(force=True)
+    try:
+        return change()
+    finally:
         clear(force=True)
 
 
@@ -45,9 +48,7 @@ def one_blas_thread() -> Iterator[None]:
             import scipy.linalg  # noqa: F401 - loads scipy's OpenBLAS, so that the limit reaches it
             from threadpoolctl import threadpool_limits
 
-            _release_openblas()
-            _limit = threadpool_limits(limits=1, user_api="blas")
-            _release_openblas()  # no thread keeps the control: a user's own limits still work
+            _limit = _from_any_thread(lambda: threadpool_limits(limits=1, user_api="blas"))
         _open += 1
     try:
         yield
@@ -55,7 +56,5 @@ def one_blas_thread() -> Iterator[None]:
         with _lock:
             _open -= 1
             if _open == 0:
-                _release_openblas()
-                _limit.restore_original_limits()
-                _release_openblas()
+                _from_any_thread(_limit.restore_original_limits)
                 _limit = None

@@ -324,13 +324,15 @@ def _continuous_allowed(sc: Scenario, origin: str) -> None:
         )
 
 
-# a TOML basic string's escapes: a value with a newline stays one line (a refusal is one line)
+# a TOML basic string's escapes, so that a written value reads back as it was
 _TOML_ESCAPES = {"\\": "\\\\", '"': '\\"', "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
                  "\r": "\\r"}  # fmt: skip
 
 
-def _control(c: str) -> str | None:
-    return f"\\u{ord(c):04X}" if ord(c) < 0x20 or ord(c) == 0x7F else None
+def _toml_char(c: str) -> str:
+    if c in _TOML_ESCAPES:
+        return _TOML_ESCAPES[c]
+    return f"\\u{ord(c):04X}" if ord(c) < 0x20 or ord(c) == 0x7F else c
 
 
 def toml_value(v: Any) -> str:
@@ -340,7 +342,7 @@ def toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, str):
-        return '"' + "".join(_TOML_ESCAPES.get(c) or _control(c) or c for c in v) + '"'
+        return '"' + "".join(_toml_char(c) for c in v) + '"'
     if isinstance(v, list | tuple):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
     if isinstance(v, dict):

@@ -358,7 +358,7 @@ def campaign_throughput(n: int, rounds: int, say: Say) -> dict:
     spec = load_spec("femur-variability")
     cores = os.cpu_count() or 1
     run_batch(spec, [0])  # compile
-    out: dict = {"campaign_runs": n, "campaign_rounds": rounds}
+    out: dict = {"campaign_runs": n}
     with tempfile.TemporaryDirectory() as tmp:
         folders = iter(range(2 * rounds))
 
