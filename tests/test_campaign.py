@@ -312,6 +312,22 @@ def test_a_dask_local_cluster_gives_the_identical_table(variants_campaign):
     assert run_campaign(spec, folder / "dask", workers=2) == rows
 
 
+def test_the_local_clusters_workers_run_no_profiler():
+    """With no dashboard nobody reads Dask's statistical profiler; it would sample the
+    drilling thread under the GIL every 10 ms. The client's own setting is left as it was."""
+    import dask
+    from dask.distributed import Client
+
+    from drillsense.campaign.executors import local_cluster
+
+    def profiling() -> bool:
+        return dask.config.get("distributed.worker.profile.enabled")
+
+    with local_cluster(2) as cluster, Client(cluster) as client:
+        assert list(client.run(profiling).values()) == [False, False]
+    assert profiling()  # Dask's default, here
+
+
 def test_a_failed_run_is_a_row_with_its_error_and_the_campaign_goes_on(tmp_path):
     path = tmp_path / "f.toml"
     # a load that drives the motor beyond what the step resolves: that run stops with an error

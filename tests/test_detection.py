@@ -36,6 +36,17 @@ def test_detector_sees_no_event_in_a_flat_signal():
     assert detect_offline(t, 0.1 * np.ones_like(t), DetectorParams()) == []
 
 
+def test_detector_refuses_a_signal_and_times_of_other_lengths():
+    """The compiled loop reads x and the gauge at every t: a shorter one is refused, not read
+    past its end."""
+    t = np.arange(0, 1, 1e-3)
+    with pytest.raises(ValueError, match="same length: 1000, 999, 1000"):
+        detect_offline(t, np.zeros(999), DetectorParams())
+    with pytest.raises(ValueError, match="same length: 1000, 1000, 10"):
+        detect_offline(t, np.zeros(1000), DetectorParams(exit="feed"), hand=True,
+                       depth=np.zeros(10))  # fmt: skip
+
+
 def test_detector_kinds_follow_the_cortex_count():
     t = np.arange(0, 5, 1e-3)
     x = np.where((t > 1) & (t < 2) | (t > 3) & (t < 4), 2.0, 0.0)

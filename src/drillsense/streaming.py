@@ -50,7 +50,10 @@ def _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, the
     return T_e, t_hat, b_hat, os[estimates.S_OMEGA_F], n_ev, code
 
 
-@njit(cache=True)
+# both without numba's reference counting, as the kernel and the offline detector: with it,
+# the state arrays handed to the inlined observer and detector were counted in and out at
+# every sample
+@njit(cache=True, _nrt=False)
 def _one(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, thrust,
          depth, ev):  # fmt: skip
     _, t_hat, b_hat, _, _, code = _sample(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t,
@@ -58,7 +61,7 @@ def _one(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_
     return t_hat, b_hat, code
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _run(op, os, dp, ds, k_e, pp, offset, theta_ref, h, t, i_a, i_b, i_c, theta_m, thrust, depth,
          out, ev):  # fmt: skip
     """Every sample of a log; out[k] = (T_e, T_hat, B_hat, omega), ev rows (t, code, value).

@@ -354,6 +354,7 @@ def campaign_throughput(n: int, rounds: int, say: Say) -> dict:
     started first (their start timed apart), each worker warmed by a run, and kept alive.
     The two sides of each ratio are timed in interleaved rounds; the rates are medians."""
     from ..campaign import load_spec, run_batch, run_campaign
+    from ..campaign.executors import local_cluster
 
     spec = load_spec("femur-variability")
     cores = os.cpu_count() or 1
@@ -375,7 +376,7 @@ def campaign_throughput(n: int, rounds: int, say: Say) -> dict:
         out[f"campaign_runs_per_s_{name}"] = statistics.median(n / x for x in w)
     _scaling(out, "campaign_threads_scaling", walls["1"], walls["cores"])
     try:
-        from dask.distributed import Client, LocalCluster, wait
+        from dask.distributed import Client, wait
     except ImportError:
         say("campaign on Dask: skipped (pip install 'drillsense[cluster]')")
         return out
@@ -383,9 +384,8 @@ def campaign_throughput(n: int, rounds: int, say: Say) -> dict:
         clients = {}
         for workers in (1, 2):
             t0 = time.perf_counter()
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")  # fmt: skip
-            stack.enter_context(cluster)  # ":0": the second beside the first takes a free port
+            # the campaign's own cluster (no dashboard, no profiler); each its own ports
+            cluster = stack.enter_context(local_cluster(workers))
             clients[workers] = stack.enter_context(Client(cluster))
             clients[workers].run(run_batch, spec, [0])  # on every worker: each compiles once
             out[f"campaign_dask_start_s_{workers}"] = time.perf_counter() - t0
@@ -466,8 +466,11 @@ def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     results.update(batch(4 if quick else 8, 1.0 if quick else 5.0, say))
     results.update(memory(say))
     results.update(streaming(20000 if quick else 200000, say))
-    # interleaved rounds: a ratio is taken within one round, and its range over them shown
-    results.update(campaign_throughput(2 if quick else 12, 2 if quick else 4, say))
+    # interleaved rounds: a ratio is taken within one round, and its range over them shown.
+    # 48 runs, so that two workers' last batches (one may wait on the other) weigh little, as
+    # at the end of a campaign: over 12 the tail made Dask's ratio 1.70 where 48 gave 1.89
+    # (three rounds each, 24 December 2026)
+    results.update(campaign_throughput(2 if quick else 48, 2 if quick else 3, say))
     results.update(machine_scaling(2 if quick else 6, 2 if quick else 4, say))
     results.update(growth(repeat, say) if not quick else {})
     results.update(command_line(say, n=2 if quick else 5, cold=not quick))

@@ -101,7 +101,7 @@ def _executor(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         yield None
         return
     try:
-        from dask.distributed import Client, LocalCluster
+        from dask.distributed import Client
     except ImportError:
         raise ClusterError("campaign: --workers and --scheduler need Dask; allowed: pip "
                            "install 'drillsense[cluster]', or neither option (the local "
@@ -112,9 +112,7 @@ def _executor(workers: int | None, scheduler: str | None) -> Iterator[Any]:
             if scheduler is not None:
                 client = stack.enter_context(Client(scheduler, timeout="10s"))
             else:
-                cluster = stack.enter_context(LocalCluster(
-                    n_workers=workers, threads_per_worker=1, processes=True,
-                    dashboard_address=None))  # fmt: skip
+                cluster = stack.enter_context(local_cluster(workers))
                 client = stack.enter_context(Client(cluster))
         except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, CommClosedError...
             raise ClusterError(f"campaign: cannot start or reach {where}: "
@@ -122,6 +120,20 @@ def _executor(workers: int | None, scheduler: str | None) -> Iterator[Any]:
         if scheduler is not None:
             _same_code(client, where)
         yield client
+
+
+def local_cluster(workers: int) -> Any:
+    """A LocalCluster of ``workers`` single-threaded processes, no dashboard. Its workers'
+    statistical profiler is off: with no dashboard nobody reads it, and it sampled the
+    drilling thread's stack every 10 ms under the GIL (a worker's event loop took 3.1 % of a
+    core while busy with it, 1.8 % without, December 2026), time taken from the other
+    worker's core."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)  # fmt: skip
 
 
 def _same_code(client: Any, where: str) -> None:
