@@ -325,6 +325,8 @@ def test_the_local_clusters_workers_run_no_profiler():
 
     with local_cluster(2) as cluster, Client(cluster) as client:
         assert list(client.run(profiling).values()) == [False, False]
+        client.restart()  # as a nanny restarts a worker that died
+        assert list(client.run(profiling).values()) == [False, False]
     assert profiling()  # Dask's default, here
 
 

@@ -40,9 +40,9 @@ def test_detector_refuses_a_signal_and_times_of_other_lengths():
     """The compiled loop reads x and the gauge at every t: a shorter one is refused, not read
     past its end."""
     t = np.arange(0, 1, 1e-3)
-    with pytest.raises(ValueError, match="same length: 1000, 999, 1000"):
+    with pytest.raises(ValueError, match="x has 999 samples against 1000 of t"):
         detect_offline(t, np.zeros(999), DetectorParams())
-    with pytest.raises(ValueError, match="same length: 1000, 1000, 10"):
+    with pytest.raises(ValueError, match="depth has 10 samples against 1000 of t"):
         detect_offline(t, np.zeros(1000), DetectorParams(exit="feed"), hand=True,
                        depth=np.zeros(10))  # fmt: skip
 

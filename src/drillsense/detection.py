@@ -501,9 +501,10 @@ def detect_offline(
     if dp[P_EXIT_FEED] != 0.0 and depth is None:
         raise ValueError('exit = "feed" needs the depth gauge\'s readings (depth)')
     gauge = np.full(len(t), np.nan) if depth is None else np.ascontiguousarray(depth, float)
-    if len(x) != len(t) or len(gauge) != len(t):
-        raise ValueError(f"t, x and depth must have the same length: {len(t)}, {len(x)}, "
-                         f"{len(gauge)}")  # fmt: skip
+    for name, given in (("x", x), ("depth", gauge)):
+        if len(given) != len(t):  # the compiled loop reads them at every t
+            raise ValueError(f"detect_offline: {name} has {len(given)} samples against "
+                             f"{len(t)} of t")  # fmt: skip
     out = np.zeros((len(t), 3))
     return events_from_array(out[: _run(dp, np.zeros(S_SIZE), t, x, gauge, out)])
 

@@ -123,17 +123,17 @@ def _executor(workers: int | None, scheduler: str | None) -> Iterator[Any]:
 
 
 def local_cluster(workers: int) -> Any:
-    """A LocalCluster of ``workers`` single-threaded processes, no dashboard. Its workers'
-    statistical profiler is off: with no dashboard nobody reads it, and it sampled the
-    drilling thread's stack every 10 ms under the GIL (a worker's event loop took 3.1 % of a
-    core while busy with it, 1.8 % without, December 2026), time taken from the other
-    worker's core."""
-    import dask
+    """A LocalCluster of ``workers`` single-threaded processes, no dashboard, and its workers'
+    statistical profiler off: with no dashboard nobody reads it, and it sampled the drilling
+    thread's stack every 10 ms under the GIL (a busy worker's event loop took 3.1 % of a core
+    with it, 1.8 % without, December 2026), time taken from the other worker's core. The
+    setting is each nanny's own (``config``), so a worker its nanny restarts keeps it; a
+    ``dask.config.set`` block would be undone, for a restart, when the block closed."""
     from dask.distributed import LocalCluster
 
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
-        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                            dashboard_address=None)  # fmt: skip
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                        dashboard_address=None,
+                        config={"distributed.worker.profile.enabled": False})  # fmt: skip
 
 
 def _same_code(client: Any, where: str) -> None:
