@@ -58,6 +58,24 @@ def test_update_equals_run_sample_for_sample_and_rejects_a_nan():
     assert np.array_equal(np.array(one), batch["T_hat"])
 
 
+@pytest.mark.parametrize("bad", [
+    {"t": math.inf}, {"i_a": math.nan}, {"i_b": -math.inf}, {"i_c": math.nan},
+    {"theta_m": math.nan}, {"hall": (1, math.nan, 0)},
+])  # fmt: skip
+def test_update_refuses_any_reading_not_finite_and_keeps_its_state(bad):
+    """The motor's readings alone take a short path through update's checks: each is still
+    checked, and a refused sample changes nothing (the next equals a fresh observer's)."""
+    sc = load_scenario("paper-torque", IDEAL)
+    sample = {"t": 1e-4, "i_a": 0.2, "i_b": -0.1, "i_c": -0.1, "theta_m": 0.01}
+    if "hall" in bad:
+        sample.pop("theta_m")
+        sample["hall"] = (1, 0, 0)
+    obs, fresh = StreamingObserver(sc), StreamingObserver(sc)
+    with pytest.raises(SampleError, match="expected (a )?finite"):
+        obs.update(**{**sample, **bad})
+    assert obs.update(**sample) == fresh.update(**sample)
+
+
 def test_update_refuses_what_observe_refuses_of_a_whole_log():
     """Found by a review: a time going back, a position source switched mid-stream, a reading
     the detector does not read; each refused with the state unchanged."""

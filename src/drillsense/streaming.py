@@ -83,6 +83,9 @@ def _num(x) -> str:
         return repr(x)
 
 
+_UNREAD = (math.nan, math.nan)
+"""The sensors' readings (thrust, depth) handed to the compiled sample where none is read."""
+
 _NEEDED = {
     "thrust": 'N, the force sensor\'s reading: detector.signal = "thrust"',
     "depth": "m, the depth gauge's reading: the gauge reads the last cortex's exit",
@@ -207,10 +210,17 @@ class StreamingObserver:
             i_c = -(i_a + i_b)
         # every reading checked before the hall tracker takes its edge: a refused sample
         # changes nothing
-        given = self._given("update", thrust=thrust, depth=depth)
-        sensed = [math.nan if x is None else float(x) for x in given.values()]
-        read = [x for name, x in zip(given, sensed, strict=True) if name in self.needs]
-        if not all(math.isfinite(v) for v in (t, i_a, i_b, i_c, *read, *(hall or ()))):
+        if thrust is None and depth is None and not self.needs:
+            # the motor's readings alone, the common case, taken short: the sensors' checks
+            # cost more than the compiled sample (1.3 of 3 us, December 2026)
+            given, sensed, read = {}, _UNREAD, ()
+        else:
+            given = self._given("update", thrust=thrust, depth=depth)
+            sensed = [math.nan if x is None else float(x) for x in given.values()]
+            read = [x for name, x in zip(given, sensed, strict=True) if name in self.needs]
+        finite = math.isfinite(t) and math.isfinite(i_a) and math.isfinite(i_b) \
+            and math.isfinite(i_c)  # fmt: skip
+        if not (finite and all(map(math.isfinite, (*read, *hall) if hall else read))):
             extra = "".join(f", {name} = {_num(given[name])}" for name in self.needs)
             raise SampleError(
                 f"sample at t = {_num(t)}: i_a = {_num(i_a)}, i_b = {_num(i_b)}, i_c = "
