@@ -92,7 +92,9 @@ def test_update_refuses_what_observe_refuses_of_a_whole_log():
                    ((res.t[k], res["i_a"][k], res["i_b"][k]), {"hall": (1, 0, 1)},
                     "one source a stream"),
                    ((res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k]),
-                    {"thrust": 30.0}, "does not read")]  # fmt: skip
+                    {"thrust": 30.0}, "does not read"),
+                   ((res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k]),
+                    {"depth": 0.01}, "does not read")]  # fmt: skip
             for args, kw, words in bad:
                 with pytest.raises(SampleError, match=words) as err:
                     obs.update(*args, **kw)
