@@ -467,9 +467,9 @@ def run_bench(quick: bool = False, say: Say = lambda s: None) -> dict:
     results.update(memory(say))
     results.update(streaming(20000 if quick else 200000, say))
     # interleaved rounds: a ratio is taken within one round, and its range over them shown.
-    # 48 runs, so that two workers' last batches (one may wait on the other) weigh little, as
-    # at the end of a campaign: over 12 the tail made Dask's ratio 1.70 where 48 gave 1.89
-    # (three rounds each, 24 December 2026)
+    # 48 runs, so that a round's last run, which one of two workers may run alone, weighs
+    # little, as at the end of a campaign: the first 12 end on their longest, and gave Dask
+    # 1.70 where the first 48 gave 1.89 (three rounds each, 24 December 2026)
     results.update(campaign_throughput(2 if quick else 48, 2 if quick else 3, say))
     results.update(machine_scaling(2 if quick else 6, 2 if quick else 4, say))
     results.update(growth(repeat, say) if not quick else {})
