@@ -1,8 +1,9 @@
 """The built-in drillings over many seeds: how often each stops in time, and how far it plunges.
 
-One seed proves little: the bone's strength field, the sensor noise and the flutes' phase
-change with it. This runs every drilling built-in over seeds 0..N-1 (on all cores) and prints
-the table of the README's "Real drilling" section:
+One seed proves little: the bone's strength field and the sensors' noise change with it
+(the flutes' ripple follows the bit's angle, the same at every seed). This runs every
+drilling built-in over seeds 0..N-1 (on all cores) and prints the table of the README's
+"Real drilling" section:
 
     python examples/plunge_over_seeds.py [N]      # N = 30 by default
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from drillsense.campaign import (
@@ -43,6 +44,25 @@ def test_a_run_is_drawn_from_seed_and_number_alone(spec):
     assert later[::-1] == [draw_values(spec, k) for k in range(4)]
     assert draw_values(spec, 0) != draw_values(spec, 1)
     assert all(v["sensors.current_noise_std"] <= 0.05 for v in later)
+
+
+def test_a_bound_holding_little_of_the_mass_draws_every_run_from_the_truncated_law(tmp_path):
+    """Found by a review: bounds 3 standard deviations out (0.13 % of the mass inside) made
+    a run in three fail after 1000 rejected draws. Past those, the truncated normal's inverse
+    (scipy) draws it: every run within the bounds, the mean the truncated law's (scipy's
+    truncnorm.mean, within 4 standard errors over 2000 runs)."""
+    from scipy.stats import truncnorm
+
+    path = tmp_path / "tail.toml"
+    draw = '{ dist = "normal", mean = 0.1, std = 0.02, low = 0.16, high = 0.3 }'
+    path.write_text(
+        f'base = "femur-human-robot"\nruns = 40\n[draw]\n"bone.strength_std" = {draw}\n'
+    )
+    spec = load_spec(path)
+    v = np.array([draw_values(spec, k)["bone.strength_std"] for k in range(2000)])
+    assert ((0.16 <= v) & (v <= 0.3)).all()
+    law = truncnorm(3.0, 10.0, loc=0.1, scale=0.02)
+    assert abs(v.mean() - law.mean()) < 4 * law.std() / math.sqrt(len(v))
 
 
 def test_rank_correlation_finds_the_driver():
@@ -108,15 +128,31 @@ def test_resume_after_a_lost_batch_equals_an_uninterrupted_campaign(spec, tmp_pa
         (SPEC + '"motor.Rx" = { dist = "fixed", value = 1.0 }\n', "[draw] motor.Rx: unknown key"),
         ("[motor]\nR = 1.0\n", "has a scenario's [motor], not a spec's keys"),
         (SPEC + '[sweep]\nparameter = "canal_drift"\nvalues = [0.3, 1.5]\n', "canal_drift"),
+        # found by a review: each of these ended in a traceback
+        ('base = "paper-torque"\ndraw = 3\n', "draw = 3; expected a table ([draw])"),
+        ("name = 3\n" + SPEC, "name = 3; expected a string"),
+        (None, "built-ins: femur-variability, femur-variability-sensors"),
     ],
 )
 def test_a_bad_spec_is_refused_in_one_line_before_any_run(text, words, tmp_path):
     path = tmp_path / "bad.toml"
-    path.write_text(text)
-    r = cli("campaign", str(path), "--out", str(tmp_path / "o"))
+    if text is not None:
+        path.write_text(text)
+    # no file: a scenario's name where a spec's is asked (found by a review: "cannot read")
+    r = cli("campaign", str(path) if text is not None else "femur-human-robot", "--out",
+            str(tmp_path / "o"))  # fmt: skip
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and words in lines[0], r.stderr
     assert not list((tmp_path / "o").glob("part-*")) if (tmp_path / "o").exists() else True
+
+
+@pytest.mark.parametrize("parameter", ["drift", "canal_drift", "lunge", "spread"])
+def test_a_sweep_without_values_takes_its_default_multiples(parameter, tmp_path):
+    """Found by a review: without values the check tried the value 1.0 against the
+    parameter's range, so the README's [sweep] parameter = "lunge" was refused."""
+    path = tmp_path / "s.toml"
+    path.write_text(SPEC + f'[sweep]\nparameter = "{parameter}"\n')
+    assert load_spec(path)["sweep"] == {"parameter": parameter}
 
 
 def test_campaign_from_the_command_line(tmp_path):
@@ -208,6 +244,33 @@ def test_the_sweep_finds_a_drop_below_the_drift_and_not_above_it():
     assert rate[0.2] == rate[0.3] == rate[0.34] == 1.0
     assert rate[0.36] == rate[0.5] == 0.5  # the cortex's entry alone
     assert all(p["false_stop_rate"] == 0.0 for p in out["points"])
+
+
+def test_runs_with_their_own_values_are_swept_at_multiples_of_each_ones_own():
+    """Found by a review: the grid and the nominal came from run 0 alone, so where variants
+    set the drift apart (femur-variability-sensors: a robot's 0.35, a hand's 0.2) the
+    "nominal" point scored every run at run 0's. Two runs, a drop of 0.35 each, their own
+    drifts 0.2 and 0.3: at f times its own drift each finds the exit while 0.35 > f * drift
+    (f < 1.75 and f < 1.17). Given values replace each run's own: no nominal point then."""
+    import json
+
+    from drillsense.campaign import sweep
+
+    runs = [_trace(0.35), _trace(0.35)]
+    for run, drift in zip(runs, (0.2, 0.3), strict=True):
+        run["trace:detector"] = json.dumps({**json.loads(run["trace:detector"]), "drift": drift})
+    out = sweep(runs, "drift")
+    assert out["relative"] and out["nominal"] == 1.0 and out["own_values"] == [0.2, 0.3]
+    exits = {p["value"]: p["by_kind"]["breakthrough"] for p in out["points"]}
+    assert exits == {0.4: 1.0, 0.5: 1.0, 0.6: 1.0, 0.75: 1.0, 1.0: 1.0, 1.25: 0.5, 1.5: 0.5,
+                     2.0: 0.0}  # fmt: skip
+    fixed = sweep(runs, "drift", [0.25, 0.34, 0.36])
+    assert fixed["nominal"] is None and "relative" not in fixed
+    assert [p["by_kind"]["breakthrough"] for p in fixed["points"]] == [1.0, 1.0, 0.0]
+    # one value among the runs: its multiples, as before
+    same = sweep([_trace(0.35)], "drift")
+    assert same["nominal"] == 0.2 and "own_values" not in same
+    assert [p["value"] for p in same["points"]] == [0.08, 0.1, 0.12, 0.15, 0.2, 0.25, 0.3, 0.4]
 
 
 def test_the_sweeps_exit_latency_is_the_cusums_analytic_delay():

@@ -10,7 +10,7 @@ import pytest
 
 from drillsense import load_scenario, simulate
 from drillsense.io.toml_text import builtin_names, builtin_text
-from drillsense.scenario import SECTIONS
+from drillsense.scenario import LISTS, SECTIONS
 
 from .conftest import cli
 
@@ -32,6 +32,9 @@ def test_builtins_spell_out_every_key(name):
 
     for sec, cls in SECTIONS.items():
         assert set(raw[sec]) == {f.name for f in dataclasses.fields(cls)}, sec
+    for sec, cls in LISTS.items():  # found by a review: [[layer]] had no scale spelled out
+        for table in raw.get(sec, []):
+            assert set(table) == {f.name for f in dataclasses.fields(cls)}, sec
 
 
 def test_run_writes_files(tmp_path):
@@ -85,6 +88,7 @@ BAD = [
     (["--set", "sim.log_dt=1.5e-5"], "whole multiple"),
     (["--set", "load.t=[0, 2, 1]", "--set", "load.value=[0, 0, 0]"], "non-decreasing"),
     (["--set", "load.t=[0, 1]"], "same number"),
+    (["--set", "log.counts_per_rev=4096.5"], "expected an integer >= 0"),  # found by a review
 ]
 
 
@@ -118,6 +122,14 @@ def test_bad_files(tmp_path):
         assert r.returncode == 2, path
         assert needle in r.stderr
         assert "Traceback" not in r.stderr
+    # found by a review: a --set into a section that is no table ended in a traceback
+    notable = tmp_path / "notable.toml"
+    notable.write_text("motor = 3\nlayer = 5\n")
+    for item, needle in (("motor.R=1", "motor = 3 is not a table"),
+                         ("layer.1.scale=1", "layer = 5 is not a list of tables")):  # fmt: skip
+        r = cli("run", str(notable), "--set", item, "--out", str(tmp_path / "o"))
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and needle in lines[0], r.stderr
     r = cli("show", "nope")
     assert r.returncode == 2 and "unknown built-in" in r.stderr
 
@@ -180,6 +192,30 @@ def test_compare_and_tune(tmp_path):
     assert sc.observer.kind == "eso" and sc.observer.bandwidth_hz == pytest.approx(19.65, rel=0.01)
 
 
+def test_tune_in_place_keeps_the_users_comments_and_other_lines(tmp_path):
+    """Found by a review: retuning a user's file in place rewrote it whole, its comments and
+    edits' notes lost. Now its [observer] table alone is written anew; where that would not
+    read back as the tuned scenario (a --set into another section), the file is rewritten
+    whole, as before, and the line does not claim the rest was kept."""
+    mine = tmp_path / "mine.toml"
+    text = cli("show", "femur-human-robot").stdout.replace(
+        "\nR = 0.635  # Ohm: phase resistance", "\nR = 0.7  # measured on the bench 12 Dec"
+    )
+    mine.write_text("# my drill: prototype B\n" + text)
+    r = cli("tune", "kalman", "--bandwidth", "5", "--write", str(mine))
+    assert r.returncode == 0 and "every other line as it was" in " ".join(r.stdout.split())
+    after = mine.read_text()
+    assert after.startswith("# my drill: prototype B\n") and "bench 12 Dec" in after
+    sc = load_scenario(str(mine))
+    assert sc.motor.R == 0.7 and sc.observer.kind == "kalman"
+    changed = [a for a, b in zip(text.splitlines(), after.splitlines()[1:], strict=True) if a != b]
+    assert changed and all(line.split("=")[0].strip() in {"R", "process_noise", "kind"}
+                           for line in changed), changed  # fmt: skip
+    r = cli("tune", "kalman", "--bandwidth", "4", "--write", str(mine), "--set", "motor.R=0.8")
+    assert r.returncode == 0 and "its comments are not kept" in " ".join(r.stdout.split())
+    assert load_scenario(str(mine)).motor.R == 0.8 and "prototype B" not in mine.read_text()
+
+
 def test_compare_on_a_drilling_gives_each_observers_latency_in_mm_and_its_plunge(tmp_path):
     """Found by a review: every drilling scenario raised a KeyError (the paper's step
     figures). Each observer stops the drill on its own detection, so each has its plunge."""
@@ -238,11 +274,32 @@ def test_compare_sweep_reports_spreads(tmp_path):
             "sim.t_end=1.5", "--no-figure", "--out", str(tmp_path / "quiet"))  # fmt: skip
     assert r.returncode == 0, r.stderr
     assert "at current noise 0 A the seeds draw nothing here" in r.stdout
-    for bad in (["--seeds", "a-b"], ["--seeds", "9-0"], ["--noise", "x"], ["--noise", "-1"]):
+    # found by a review: a sweep's seeds passed unchecked, and seeds past 2**53 drew alike
+    for bad in (["--seeds", "a-b"], ["--seeds", "9-0"], ["--noise", "x"], ["--noise", "-1"],
+                ["--seeds", "9007199254740992"]):  # fmt: skip
         r = cli("compare", "paper-torque", *bad, "--out", str(tmp_path / "no"))
         assert r.returncode == 2 and "Traceback" not in r.stderr
         assert len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "no").exists()
+
+
+def test_compare_under_continuous_control_runs_the_observers_that_have_a_continuous_form(
+    tmp_path,
+):
+    """Found by a review: the Kalman filter was packed under continuous control, which has
+    no form of it, and the command ended in a traceback."""
+    out = tmp_path / "cont"
+    r = cli("compare", "paper-torque", "--set", "drive.control=continuous", "--set",
+            "sim.t_end=0.5", "--no-figure", "--out", str(out))  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = json.loads((out / "compare.json").read_text())["rows"]
+    assert [x["observer"] for x in rows] == ["pid", "dob", "eso"]
+    assert "kalman: not run (a discrete filter, with no continuous form" in r.stdout
+    # noise has no continuous form either: refused in one line, as `run` refuses it
+    r = cli("compare", "paper-torque", "--set", "drive.control=continuous", "--noise", "0.05",
+            "--out", str(tmp_path / "no"))  # fmt: skip
+    assert r.returncode == 2 and "sensors.current_noise_std = 0" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "no").exists()
 
 
 def test_tune_and_stability_refusals(tmp_path):
@@ -254,6 +311,14 @@ def test_tune_and_stability_refusals(tmp_path):
             "--set", "observer.ki=1", "--set", "observer.kd=0.0001")  # fmt: skip
     assert r.returncode == 2 and "unstable" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_bench_refuses_a_json_file_it_cannot_write_before_measuring(tmp_path):
+    """Found by a review: --json was first tried after the minutes of the bench."""
+    r = cli("bench", "--quick", "--json", str(tmp_path / "none" / "b.json"))
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "does not exist" in lines[0], r.stderr
+    assert r.stdout == ""  # nothing measured
 
 
 def test_bench_quick_runs_and_reports_every_figure(tmp_path):

@@ -78,6 +78,9 @@ def test_exit_loses_thrust_as_the_emerged_fraction_and_torque_as_its_square():
     ],
 )
 def test_cutting_law_within_the_cited_forces(name, diameter, rpm, torque_nmm, thrust_n):
+    """At the speeds each law was fitted to (1000 and 1500 rpm), this checks the figures'
+    transcription and the law's evaluation, not a prediction; between them, only that the law
+    stays within the two (a review's reading, kept). The one prediction is the next test's."""
     torque, thrust = MATERIALS[name].at(diameter, rpm, 2.0)
     assert torque_nmm[0] * 0.999 <= 1e3 * torque <= torque_nmm[1] * 1.001
     assert thrust_n[0] * 0.999 <= thrust <= thrust_n[1] * 1.001

@@ -3,6 +3,7 @@ where the promise is the command line's."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -170,7 +171,17 @@ def test_output_faults_are_refused_before_the_run(tmp_path):
                          str(tmp_path / "missing" / "x.toml")), "--write")  # fmt: skip
     one_line_refusal(cli("tune", "kalman", "--bandwidth", "5", "--write", str(tmp_path)),
                      "--write")  # fmt: skip
-    assert a_file.read_text() == "keep"
+    # found by a review: an empty --write was taken as none (exit 0, nothing written) and an
+    # empty export --out as the default; a file as the folder was said not to exist
+    one_line_refusal(cli("tune", "kalman", "--bandwidth", "5", "--write", ""), "empty")
+    run = tmp_path / "run"
+    assert cli("run", "paper-torque", "--set", "sim.t_end=0.1", "--no-figure", "--out",
+               str(run)).returncode == 0  # fmt: skip
+    one_line_refusal(cli("export", str(run), "--out", ""), "empty")
+    for command in (["tune", "kalman", "--bandwidth", "5", "--write"], ["export", str(run),
+                                                                         "--out"]):  # fmt: skip
+        one_line_refusal(cli(*command, str(a_file / "x.csv")), "is a file, not a folder")
+    assert a_file.read_text() == "keep" and not (run / "log.csv").exists()
 
 
 def _signals_of_this_process() -> str:
@@ -205,6 +216,42 @@ def test_an_interrupt_leaves_whole_files_and_says_what_was_written(tmp_path):
     assert not list(tmp_path.rglob("*.tmp*"))
 
 
+def test_an_interrupt_in_the_middle_of_a_write_leaves_the_file_as_it_was(tmp_path):
+    """The test above interrupts a run before it writes (found by a review: it cannot see a
+    half-written file). Here the interrupt comes inside the write of an output, half of its
+    new text written: the folder keeps its old files, whole, and no temporary; the folder's
+    lock is let go. Must-differ: a write straight into the file leaves it half written."""
+    from drillsense.io import atomic as atomic_io
+    from drillsense.io.output import write_run
+
+    out = tmp_path / "o"
+    write_run(out, simulate(load_scenario("paper-torque", ["sim.t_end=0.1"])), figure=False)
+    before = {f.name: f.read_bytes() for f in out.iterdir()}
+    longer = simulate(load_scenario("paper-torque", ["sim.t_end=0.2"]))
+    real = atomic_io.atomic
+
+    def cut_short(straight: bool):
+        @contextlib.contextmanager
+        def write(path):
+            with real(path) as tmp:
+                yield tmp
+                text = tmp.read_bytes()
+                (path if straight else tmp).write_bytes(text[: len(text) // 2])
+                raise KeyboardInterrupt
+
+        return write
+
+    for straight in (False, True):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(atomic_io, "atomic", cut_short(straight))
+            with pytest.raises(KeyboardInterrupt):
+                write_run(out, longer, figure=False)
+        after = {f.name: f.read_bytes() for f in out.iterdir()}
+        assert (after == before) is not straight
+    with atomic_io.folder_lock(out):  # not held any longer
+        pass
+
+
 # 6. conventions
 def test_version_and_python_m():
     from drillsense import __version__
@@ -215,12 +262,15 @@ def test_version_and_python_m():
     assert r.returncode == 0 and __version__ in r.stdout
 
 
-@pytest.mark.parametrize("args", [("run",), ("run", "paper-torque", "--bogus"), ("frobnicate",)])
+@pytest.mark.parametrize("args", [("run",), ("run", "paper-torque", "--bogus"), ("frobnicate",),
+                                  ("run", "paper-torque", "--set")])  # fmt: skip
 def test_usage_errors_are_two_plain_lines(args):
     r = cli(*args)
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) <= 2 and lines[0].startswith("error:"), r.stderr
     assert "╭" not in r.stderr and "Usage:" not in r.stderr
+    if args[0] == "run":  # the command's own help (found by a review: --set's pointed to all)
+        assert lines[1] == "usage: drillsense run --help", r.stderr
 
 
 # 7. the library says the same
@@ -231,9 +281,14 @@ def test_the_library_takes_names_strings_and_numpy_values():
     sc = load_scenario("paper-torque").replace(motor__poles=np.int64(6), load__t=(0.0, 1.0),
                                                load__value=np.array([0.0, 1.0]))  # fmt: skip
     assert sc.motor.poles == 6 and sc.load.t == [0.0, 1.0]
+    # a layer's key as layer__N__key (found by a review: a TypeError)
+    femur = load_scenario("femur-human-robot")
+    assert femur.replace(layer__2__thickness_mm=5).layers[1].thickness_mm == 5.0
     for bad in (lambda: drillsense.simulation.simulate("paper-torque"),
                 lambda: load_scenario(3), lambda: load_scenario("paper-torque", [1]),
-                lambda: drillsense.simulate(3.5)):  # fmt: skip
+                lambda: drillsense.simulate(3.5),
+                lambda: femur.replace(layer__9__scale=2.0),
+                lambda: load_scenario("paper-torque").replace(layer__1__scale=2.0)):  # fmt: skip
         with pytest.raises(ScenarioError):
             bad()
 

@@ -115,9 +115,13 @@ PID_GAINS = [  # (settings, the position error's gain g: P/2 electrical, 1 mecha
 
 
 def pid_loop(sc, g: float):
-    """The PID loop of eq 4-9 with the error's gain g written out, not the package's."""
-    o = sc.observer
-    return pid.closed_loop(sc.motor.J, sc.motor.B, o.kp, o.ki, o.kd, o.N, g)
+    """The PID loop of eq 4-9 with the error's gain g, written out here in python-control (a
+    review found it called the package's own ``pid.closed_loop``): the filtered PID on the
+    angle error through the nominal plant 1 / (J s^2 + B s), T_hat / T_d = C P / (1 + C P)."""
+    o, s = sc.observer, control.tf("s")
+    c = g * (o.kp + o.ki / s + o.kd * o.N * s / (s + o.N))
+    plant = 1 / (sc.motor.J * s**2 + sc.motor.B * s)
+    return control.feedback(c * plant, 1)
 
 
 @pytest.mark.parametrize("gains,g", PID_GAINS)

@@ -311,6 +311,13 @@ def _bad_logs(run_dir, tmp_path):
     body = "\n".join(",".join(r) for r in rows)
     (tmp_path / "text.csv").write_text(lines[0] + "\n" + body + "\n")
     yield "text", tmp_path / "text.csv", "column 'i_b' (log.i_b) holds text, 'err' at data row 42"
+    j = lines[0].split(",").index("T_L")
+    rows = [r.split(",") for r in lines[1:]]
+    rows[41][j] = "abc"  # found by a review: said as 4000 blanks from data row 1
+    body = "\n".join(",".join(r) for r in rows)
+    (tmp_path / "truth.csv").write_text(lines[0] + "\n" + body + "\n")
+    words = "column 'T_L' (the truth the events are scored against) holds text, 'abc' at data row"
+    yield "text in the truth", tmp_path / "truth.csv", words + " 42"
     hall = {k: v[:4000] for k, v in log_columns(run_dir, hall=True).items()}
     yield "hall read as an angle", csv("hall.csv", hall), 'set log.position = "hall"'
     (tmp_path / "semi.csv").write_text(text.replace(",", ";"))
@@ -344,6 +351,15 @@ def test_a_column_nobody_reads_may_hold_text_or_blanks(run_dir, tmp_path):
     with pytest.raises(LogError, match="column 'flag' \\(log.i_b\\) holds text, 'True'"):
         observe_log(tmp_path / "flags.parquet", load_scenario(str(run_dir / "scenario.toml"),
                                                               ["log.i_b=flag"]))  # fmt: skip
+    # a column of lists (tags per sample) is no number either (found by a review: the read
+    # ended in numpy's "truth value of an array" error, where a note's column is allowed)
+    tags = [["a", "b"] if k % 2 else [] for k in range(len(cols["t"]))]
+    pq.write_table(pa.table({**cols, "tags": tags}), tmp_path / "tags.parquet")
+    tagged = observe_log(tmp_path / "tags.parquet", sc)
+    assert np.array_equal(plain.columns["T_hat"], tagged.columns["T_hat"])
+    with pytest.raises(LogError, match="column 'tags' \\(log.i_b\\) holds text"):
+        observe_log(tmp_path / "tags.parquet", load_scenario(str(run_dir / "scenario.toml"),
+                                                             ["log.i_b=tags"]))  # fmt: skip
 
 
 def test_every_bad_log_gets_one_line(run_dir, tmp_path):
@@ -366,6 +382,43 @@ def test_observe_and_export_from_the_command_line(run_dir, tmp_path):
         assert (out / f).exists(), f
     assert _events_within(json.loads((out / "metrics.json").read_text()))
     assert (out / "estimates.csv").read_text().splitlines()[0] == "t,omega,T_e,T_hat,B_hat"
+    # into the run's own folder (found by a review: its metrics, events and scenario were
+    # replaced by observe's, a mix of two commands left): refused, nothing touched
+    before = {f.name: f.read_bytes() for f in run_dir.iterdir()}
+    for command, folder in (("observe", run_dir), ("run", out)):
+        args = [str(tmp_path / "l.parquet"), "--scenario", str(run_dir / "scenario.toml")] \
+            if command == "observe" else ["paper-torque"]  # fmt: skip
+        r = cli(command, *args, "--out", str(folder), "--no-figure")
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "holds the output of" in lines[0]
+    assert {f.name: f.read_bytes() for f in run_dir.iterdir()} == before
+
+
+def test_export_of_a_damaged_run_folder_gets_one_line(run_dir, tmp_path):
+    """Found by a review: a truncated last row or a header alone ended in numpy's traceback."""
+    text = (run_dir / "timeseries.csv").read_text()
+    cases = {
+        "cut": (text.rstrip("\n")[:-20] + "\n", "the number of columns changed"),
+        "head": (text.splitlines()[0] + "\n", "a header of 25 columns and no rows"),
+        "empty": ("", "a header of 1 columns and no rows"),
+        "no_i_b": (
+            "\n".join(
+                ",".join(c for j, c in enumerate(line.split(",")) if j != 4)
+                for line in text.splitlines()
+            )
+            + "\n",
+            "has no column i_b",
+        ),
+    }
+    for name, (body, words) in cases.items():
+        bad = tmp_path / name
+        bad.mkdir()
+        (bad / "scenario.toml").write_text((run_dir / "scenario.toml").read_text())
+        (bad / "timeseries.csv").write_text(body)
+        r = cli("export", str(bad), "--out", str(tmp_path / f"{name}.csv"))
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and words in lines[0], r.stderr
+        assert not (tmp_path / f"{name}.csv").exists()
 
 
 def test_update_takes_counts_and_hall_states(run_dir):
@@ -385,6 +438,13 @@ def test_update_takes_counts_and_hall_states(run_dir):
         )
         first += [(x["kind"], round(x["t"], 1)) for x in (e, f) if x]
     assert sorted(first) == sorted(2 * [("enter_cortical", 1.0), ("enter_cancellous", 2.0)])
+    # found by a review: two states for three ended in a TypeError
+    t = hall["t"][n]
+    for states, words in (((1, 0), "expected three, \\(a, b, c\\)"), ((1, 1, 1), "no sector")):
+        with pytest.raises(SampleError, match=words):
+            by_hall.update(t, hall["i_a"][n], hall["i_b"][n], hall=states)
+    by_hall.update(t, hall["i_a"][n], hall["i_b"][n], hall=(hall["hall_a"][n], hall["hall_b"][n],
+                                                              hall["hall_c"][n]))  # fmt: skip
 
 
 def test_the_truth_of_a_logged_load_scores_the_events(run_dir):

@@ -266,6 +266,34 @@ def test_after_a_gap_the_rows_wait_for_the_sensors_next_reading(gauge_run, tmp_p
     assert len(obs.t) == int(keep.sum()) - gap["rows_without_a_reading"]
 
 
+def test_a_sensor_that_reads_nothing_after_a_gap_leaves_an_unread_tail_that_is_said(
+    gauge_run, tmp_path
+):
+    """Found by a review: the gauge blank from a gap to the log's end dropped every row after
+    the gap with no word of it (no gap listed, the far cortex never mentioned). The rows are
+    still not read (no reading to hold), but metrics.json and the command say so."""
+    out, res = gauge_run
+    cols = log_columns(out)
+    far = res.events[2]["t"]
+    keep = (cols["t"] < far) | (cols["t"] > far + 0.05)
+    cols = {k: v[keep] for k, v in cols.items()}
+    k = int(np.argmax(cols["t"] > far))  # the first row after the gap
+    _sparse(cols, "depth_gauge", tmp_path / "tail.parquet", np.arange(len(cols["t"])) >= k)
+    scenario = str(out / "scenario.toml")
+    r = cli("observe", str(tmp_path / "tail.parquet"), "--scenario", scenario, "--out",
+            str(tmp_path / "o"), "--no-figure")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    n = len(cols["t"]) - k
+    line = f"the last {n} rows, from t = {cols['t'][k]:g} s, not read: after a gap log.gauge"
+    assert line in r.stdout, r.stdout
+    tail = json.loads((tmp_path / "o" / "metrics.json").read_text())["log"]["unread_tail"]
+    assert tail == {"t": pytest.approx(cols["t"][k]), "rows": n, "sensors": ["gauge"]}
+    # the same log with the gauge read after the gap (must differ): nothing unread
+    sc = load_scenario(scenario)
+    whole = observe_log(write_log(cols, tmp_path / "whole.parquet", "parquet"), sc)
+    assert whole.metrics["log"]["unread_tail"] is None and len(whole.t) == len(cols["t"])
+
+
 @pytest.mark.parametrize("mode", ["carry", "restart"])
 def test_a_gap_in_the_far_cortex_keeps_the_gauges_exit(gauge_run, tmp_path, mode):
     """50 ms missing at 80 % of the far cortex, the hand's run with its gauge: carried over,

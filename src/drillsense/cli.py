@@ -66,11 +66,24 @@ def _guard(fn: Callable[[], Any]) -> Any:
         _fail(str(exc))
 
 
-def _out_dir(out: str) -> Path:
-    """The output folder, checked before any work (a run can take minutes)."""
+OWN_FILE = {"run": "timeseries.csv", "observe": "estimates.csv",
+            "reproduce": "timeseries_torque.csv"}  # fmt: skip
+"""The file only each command writes: their metrics.json, events.json and scenario.toml share
+names, so one command's output into another's folder would leave a mix of the two."""
+
+
+def _out_dir(out: str, command: str | None = None) -> Path:
+    """The output folder, checked before any work (a run can take minutes); refused where
+    another command's output is (see :data:`OWN_FILE`)."""
     from .io.atomic import check_writable
 
-    return _guard(lambda: check_writable(out, "--out"))
+    path = _guard(lambda: check_writable(out, "--out"))
+    for other, own in OWN_FILE.items():
+        if command is not None and other != command and (path / own).exists():
+            _fail(f"--out {path}: holds the output of drillsense {other} ({own}), whose "
+                  f"metrics.json {command} would replace; allowed: a folder of its "
+                  "own")  # fmt: skip
+    return path
 
 
 LONG_STEPS = 1e9  # about a minute at the kernel's 15-50 M steps/s (README, Speed)
@@ -196,7 +209,7 @@ def reproduce(
     """Run the paper's scenarios; write Figs 4-5, metrics.json, time series; print the table."""
     from .background import Background
 
-    out_dir = _out_dir(out)
+    out_dir = _out_dir(out, "reproduce")
 
     # first: a process that imports matplotlib while this one imports numba and simulates
     draw = None if no_figure else Background(preload=_import_figures)
@@ -250,7 +263,7 @@ def run(
     from .io.output import write_run
     from .io.toml_text import load_scenario
 
-    out_dir = _out_dir(out)
+    out_dir = _out_dir(out, "run")
 
     def job():
         sc = load_scenario(scenario, set_ or [])
@@ -296,7 +309,7 @@ def observe(
 ) -> None:
     """Run the scenario's observer and detector over a recorded log; write estimates.csv,
     events.json, metrics.json and a figure."""
-    out_dir = _out_dir(out)
+    out_dir = _out_dir(out, "observe")
 
     def job():
         from .io.output import write_estimates
@@ -318,6 +331,12 @@ def observe(
     )  # fmt: skip
     for e in obs.events:
         out_console.print(escape(f"  {e['t']:.4f} s  {e['kind']}"), highlight=False)
+    tail = m["unread_tail"]
+    if tail:
+        sensors = " and ".join(f"log.{x}" for x in tail["sensors"])
+        text = (f"the last {_n(tail['rows'], 'row')}, from t = {tail['t']:g} s, not read: "
+                f"after a gap {sensors} read nothing again")  # fmt: skip
+        out_console.print(escape(text), highlight=False)
     _wrote(files)
 
 
@@ -347,7 +366,8 @@ def export(
         # the run folder and the options first: a wrong folder is not an --out fault
         check_export(Path(run_dir), format, out, math.isfinite(noise) and noise >= 0,
                      counts, hall, seed)  # fmt: skip
-        return check_writable(out or str(Path(run_dir) / f"log.{format}"), "--out", folder=False)
+        dest = str(Path(run_dir) / f"log.{format}") if out is None else out
+        return check_writable(dest, "--out", folder=False)
 
     dest_path = _guard(checks)
 
@@ -378,7 +398,7 @@ def export_c_command(
 
         return export_c(load_scenario(scenario, set_ or []), out_dir, float32)
 
-    files = _guard(job)
+    files = _guard(lambda: _locked(out_dir, job))  # two writers into one folder take turns
     _wrote(files)
 
 
@@ -520,7 +540,8 @@ def _campaign_table(sp: dict, result: dict):
     for p in sw.get("points", []):
         rate = "-" if p["detection_rate"] is None else f"{100 * p['detection_rate']:.2f} %"
         at_exit = _past_exit(p)
-        t.add_row(f"sweep {sw['parameter']} = {p['value']:g}",
+        times = " x each run's own" if sw.get("relative") else ""
+        t.add_row(f"sweep {sw['parameter']} = {p['value']:g}{times}",
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
                   f"({_n(p['unscorable'], 'run')} unscorable){at_exit}")  # fmt: skip
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
@@ -556,8 +577,11 @@ def bench(
 ) -> None:
     """Measure the kernel: speed, scipy at matched accuracy, batches, memory, start-up."""
     from .bench.run import TARGETS, run_bench
+    from .io.atomic import check_writable
     from .io.output import write_json
 
+    if json_file is not None:  # before the minutes of measuring, not after
+        json_file = _guard(lambda: check_writable(str(json_file), "--json", folder=False))
     with err_console.status("benchmarking") as status:
         res = run_bench(quick, say=lambda msg: status.update(f"benchmarking: {msg}"))
     t = _table(f"drillsense bench ({res['machine']})", ("figure", "value", "unit", "target",
@@ -603,7 +627,7 @@ def bench(
             f"{m['kernel_wall_s'] * 1e3:.1f} ms, {m['ratio']:.0f} times faster"
         )
     if json_file is not None:
-        write_json(json_file, res)
+        _guard(lambda: write_json(json_file, res))
         out_console.print(escape(f"wrote {json_file}"), highlight=False)
 
 
@@ -631,20 +655,27 @@ def tune(
 ) -> None:
     """Derive observer settings for a target bandwidth or rise time; print gains, poles, figures."""
     from .io.atomic import check_writable, write_text
-    from .io.toml_text import load_scenario, to_toml
+    from .io.toml_text import load_scenario, to_toml, with_section
     from .observers.config import KINDS
     from .observers.tuning import tune as run_tune
 
-    dest = _guard(lambda: write and check_writable(write, "--write", folder=False))
+    dest = _guard(lambda: None if write is None else check_writable(write, "--write",
+                                                                    folder=False))  # fmt: skip
+    kept = whole = False
 
     def job():
+        nonlocal kept, whole
         if kind not in KINDS:
             raise DrillsenseError(f"tune: unknown observer '{kind}'; allowed: {', '.join(KINDS)}")
-        base = scenario or (str(dest) if dest and dest.is_file() else "paper-torque")
-        sc = load_scenario(base, set_ or [])
+        in_place = scenario is None and dest and dest.is_file()
+        sc = load_scenario(str(dest) if in_place else scenario or "paper-torque", set_ or [])
         result = run_tune(sc, kind, bandwidth=bandwidth, rise_ms=rise_ms)
         if dest:
-            write_text(dest, to_toml(result.scenario))
+            # retuned in place: its [observer] anew, the rest of the user's file as it was
+            text = with_section(dest.read_text(), "observer", result.scenario) if in_place \
+                else None  # fmt: skip
+            kept, whole = text is not None, in_place and text is None
+            write_text(dest, text if kept else to_toml(result.scenario))
         return result
 
     result = _guard(job)
@@ -659,7 +690,10 @@ def tune(
     t.add_row("poles (rad/s)", poles)
     out_console.print(t)
     if dest:
-        out_console.print(escape(f"wrote {dest}"), highlight=False)
+        how = " (its [observer] table anew, every other line as it was)" if kept else (
+            " whole, as the tuned scenario: more than its [observer] changed, so its comments "
+            "are not kept" if whole else "")  # fmt: skip
+        out_console.print(escape(f"wrote {dest}{how}"), highlight=False)
 
 
 @app.command()
@@ -678,7 +712,7 @@ def compare(
     """Run every observer on the same scenario and noise draw; or sweep the current noise and
     the seeds (--noise, --seeds) and report each figure with its spread."""
     from .compare import compare as run_compare
-    from .compare import parse_noises, parse_seeds, sweep, write_compare, write_sweep
+    from .compare import parse_noises, parse_seeds, runnable, sweep, write_compare, write_sweep
     from .io.toml_text import load_scenario
 
     out_dir = _out_dir(out)
@@ -725,6 +759,9 @@ def compare(
         out_console.print(t)
     if not sc.drilling:
         _say_not_reached(sc)
+    if "kalman" not in runnable(sc):
+        out_console.print('kalman: not run (a discrete filter, with no continuous form for '
+                          'drive.control = "continuous")', highlight=False)  # fmt: skip
     _wrote(files)
 
 
@@ -823,10 +860,12 @@ def show(
 @app.command()
 def schema() -> None:
     """Print every scenario key with its unit, default and meaning (Markdown)."""
-    from .scenario import SECTION_UNITS, SECTIONS
+    from .scenario import LISTS, SECTION_UNITS, SECTIONS
 
     lines = ["| key | default | unit | meaning |", "|---|---|---|---|"]
-    for sec, cls in SECTIONS.items():
+    # the [[layer]] tables' keys too, as --set spells them (N from 1)
+    tables = [*SECTIONS.items(), *((f"{sec}.N", cls) for sec, cls in LISTS.items())]
+    for sec, cls in tables:
         for f in dataclasses.fields(cls):
             default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
             unit = (
@@ -864,6 +903,10 @@ def _usage_error(exc: Exception) -> int:
     """A usage error (missing argument, unknown option or command) in two plain lines."""
     ctx = getattr(exc, "ctx", None)
     command = ctx.command_path if ctx is not None else "drillsense"
+    if ctx is None:  # an option's missing value is found before the command's context is made
+        names = {c.name or c.callback.__name__.replace("_", "-") for c in app.registered_commands}
+        given = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
+        command = f"drillsense {given}" if given in names else command
     message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
     if type(exc).__name__ == "NoArgsIsHelpError":  # plain `drillsense`: its help, no error
         print(message, file=sys.stderr)

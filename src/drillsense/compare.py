@@ -126,12 +126,21 @@ def run_pair(sc: Scenario) -> tuple[SimulationResult, SimulationResult]:
     return res, ideal
 
 
+def runnable(sc: Scenario, kinds: tuple[str, ...] = KINDS) -> tuple[str, ...]:
+    """The observer kinds the scenario can run: under continuous control no Kalman filter (a
+    discrete filter, with no continuous form)."""
+    return tuple(k for k in kinds if not (sc.continuous and k == "kalman"))
+
+
 def compare(
-    sc: Scenario, kinds: tuple[str, ...] = KINDS
+    sc: Scenario, kinds: tuple[str, ...] | None = None
 ) -> tuple[list[dict], list[SimulationResult]]:
-    """Run the scenario once per observer kind (and once more with ideal sensors, for the
-    noise figure), in parallel; rows of figures and the results with the scenario's sensors."""
-    scs = [replace(sc, observer=replace(sc.observer, kind=k)) for k in kinds]
+    """Run the scenario once per observer kind (by default every kind it can run, see
+    :func:`runnable`), and once more with ideal sensors for the noise figure, in parallel;
+    rows of figures and the results with the scenario's sensors. Each kind's scenario is
+    checked as a scenario file's would be."""
+    kinds = runnable(sc) if kinds is None else kinds
+    scs = [sc.replace(observer__kind=k) for k in kinds]
     runs = simulate_many(scs + [ideal_sensors(x) for x in scs])
     n = len(kinds)
     rows = [row_of(k, runs[j], runs[n + j]) for j, k in enumerate(kinds)]
@@ -208,20 +217,22 @@ def swept(sc: Scenario) -> tuple[str, ...]:
 
 
 def sweep(
-    sc: Scenario, noises: list[float], seeds: list[int], kinds: tuple[str, ...] = KINDS,
+    sc: Scenario, noises: list[float], seeds: list[int], kinds: tuple[str, ...] | None = None,
     done: Callable[[int, int], None] | None = None,
 ) -> list[dict]:  # fmt: skip
-    """Every observer at each current-noise level over the seeds: each figure's mean, spread
-    (standard deviation), least and largest, per observer and level."""
+    """Every observer (as :func:`compare`) at each current-noise level over the seeds: each
+    figure's mean, spread (standard deviation), least and largest, per observer and level.
+    Every level, kind and seed is checked as a scenario file's value would be."""
+    kinds = runnable(sc) if kinds is None else kinds
     rows = []
     per_level = len(kinds) * (2 * len(seeds) if sc.drilling else len(seeds) + 1)
     total = len(noises) * per_level
     for n_done, noise in enumerate(noises):
-        at = replace(sc, sensors=replace(sc.sensors, current_noise_std=noise))
+        at = sc.replace(sensors__current_noise_std=noise)
         runs, refs = [], []
         for kind in kinds:
-            base = replace(at, observer=replace(at.observer, kind=kind))
-            seeded = [replace(base, sim=replace(base.sim, seed=s)) for s in seeds]
+            base = at.replace(observer__kind=kind)
+            seeded = [base.replace(sim__seed=s) for s in seeds]
             runs += seeded
             # the seed draws a drilling's bone too: its ideal-sensor run drills the same bone
             refs += [ideal_sensors(x) for x in seeded] if sc.drilling else [ideal_sensors(base)]

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .motor import trapezoidal
-from .params import between, nonnegative, one_of, param, positive
+from .params import between, nonnegative, nonnegative_int, one_of, param, positive
 
 POSITIONS = ("angle", "counts", "hall")
 HALL_READ_AT = 0.25  # where in its sector a hall code is defined (its centre has a zero)
@@ -45,7 +45,7 @@ class LogParams:
     theta_m: str = param("theta_m", "-", "column of the rotor angle (position = angle)", _name)
     counts: str = param("counts", "-", "column of the encoder counter (position = counts)", _name)
     counts_per_rev: int = param(
-        0, "counts/rev", "encoder counts per revolution (position = counts)", nonnegative
+        0, "counts/rev", "encoder counts per revolution (position = counts)", nonnegative_int
     )
     hall_a: str = param("hall_a", "-", "column of hall sensor a, 0 or 1 (position = hall)", _name)
     hall_b: str = param("hall_b", "-", "column of hall sensor b (position = hall)", _name)

@@ -24,7 +24,7 @@ from numba import njit
 
 from . import drive
 from .drilling.outcome import outcome
-from .io.recorded import SPEED_LAG, LogError, RecordedLog, read_log
+from .io.recorded import LOG_KEYS, SPEED_LAG, LogError, RecordedLog, read_log
 from .metrics import detection_metrics
 from .motor import electrical_torque, emf_shapes
 from .scenario import Scenario
@@ -36,7 +36,6 @@ START_MATCH = 0.01  # a log's first speed within this of the scenario's start is
 SPIN_UP = 0.9  # a stretch that starts below this share of the drive's speed spins up
 SPIN_LAG = 10  # samples over which a spin-up's speed is read
 SPEED_CHANGE = 0.25  # a speed after a gap this far from the carried one: the observer restarts
-LOG_KEYS = {"thrust": "thrust", "depth": "gauge"}  # each sensor by its log.KEY, for metrics
 
 
 @dataclass
@@ -47,6 +46,9 @@ class Observed:
     columns: dict[str, np.ndarray]
     events: list[dict]
     metrics: dict[str, Any] = field(default_factory=dict)
+    sensed: dict[str, np.ndarray] = field(default_factory=dict)
+    """The readings of the sensors beside the motor the detector read (``thrust`` in N,
+    ``depth`` in m), at every sample of ``t``."""
 
 
 def estimate_offset(log: RecordedLog, k_e: float, pole_pairs: int) -> float:
@@ -123,12 +125,13 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         "log": {"samples": len(log.t), "rate_hz": 1.0 / log.h, "offset_deg": offset_deg,
                 "offset_estimated": sc.log.estimate_offset, "gaps": log.gaps,
                 "sensors": {LOG_KEYS[name]: {"rows_held": log.held.get(name, 0)}
-                            for name in log.sensed}, "spin_ups": spin_ups},
+                            for name in log.sensed}, "spin_ups": spin_ups,
+                "unread_tail": log.unread_tail},
         "events": len(events),
         "events_not_kept": max(0, n_events - len(events)),
     }  # fmt: skip
     metrics["detection"] = _scored(sc, log, events)
-    return Observed(log.t, columns, events, metrics)
+    return Observed(log.t, columns, events, metrics, dict(log.sensed))
 
 
 def _armed_after_spin_up(sc: Scenario, t: np.ndarray, theta: np.ndarray) -> dict | None:

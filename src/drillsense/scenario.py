@@ -143,11 +143,20 @@ class Scenario:
         return self.control_steps * self.sim.dt
 
     def replace(self, **changes: Any) -> Scenario:
-        """A copy with ``section.key`` (as ``section__key``) or whole sections replaced."""
+        """A copy with ``section.key`` (as ``section__key``; a layer's as ``layer__N__key``,
+        N from 1) or whole sections replaced, checked as a scenario file is."""
         raw = to_dict(self)
         for key, value in changes.items():
             sec, _, name = key.partition("__")
-            if name:
+            if name and sec in LISTS:
+                index, _, name = name.partition("__")
+                items = raw.get(sec, [])
+                if not (index.isdigit() and 1 <= int(index) <= len(items) and name):
+                    have = f"N from 1 to {len(items)}" if items else f"it has no [[{sec}]]"
+                    raise ScenarioError(f"{self.name}: replace({key}=...): expected "
+                                        f"{sec}__N__key ({have})")  # fmt: skip
+                items[int(index) - 1][name] = value
+            elif name:
                 raw.setdefault(sec, {})[name] = value
             else:
                 raw[sec] = value

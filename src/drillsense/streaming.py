@@ -172,6 +172,8 @@ class StreamingObserver:
     def _hall_angle(self, t: float | None, hall: tuple) -> float:
         """The rotor angle from one sample of hall states, causally (see update); ``t`` None
         after a gap: the sector's own angle, an edge crossed in the gap giving no speed."""
+        if len(hall) != 3:
+            raise SampleError(f"hall states {hall} at t = {_num(t)}: expected three, (a, b, c)")
         sector = hall_table().get(int(hall_code(*hall)))
         if sector is None:
             raise SampleError(f"hall states {hall} at t = {_num(t)} are no sector")

@@ -66,8 +66,14 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     (its identity for ``--resume``, and the report's spec)."""
     from importlib import resources
 
-    builtin = resources.files("drillsense") / "campaigns" / f"{path}.toml"
-    path = Path(str(builtin)) if not Path(path).exists() and builtin.is_file() else Path(path)
+    folder = resources.files("drillsense") / "campaigns"
+    builtin = folder / f"{path}.toml"
+    if not Path(path).exists() and not builtin.is_file():
+        names = sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".toml"))
+        also = " (a scenario: name it as a spec's base)" if str(path) in builtin_names() else ""
+        raise SpecError(f"campaign: '{path}' is neither a spec file nor a built-in campaign"
+                        f"{also}; built-ins: {', '.join(names)}")  # fmt: skip
+    path = Path(str(builtin)) if not Path(path).exists() else Path(path)
     try:
         text = path.read_text()
         spec = tomllib.loads(text)
@@ -89,6 +95,10 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
         v = spec.setdefault(key, 100 if key == "runs" else 0)
         if not isinstance(v, int) or isinstance(v, bool) or v < want:
             raise SpecError(f"campaign: {key} = {v!r}; expected an integer >= {want}")
+    for key, want in (("name", str), ("base", str), ("draw", dict)):
+        if key in spec and not isinstance(spec[key], want):
+            what = "a string" if want is str else f"a table ([{key}])"
+            raise SpecError(f"campaign: {key} = {toml_value(spec[key])}; expected {what}")
     draws = spec.setdefault("draw", {})
     for key, d in draws.items():
         _check_draw(key, d)
@@ -186,7 +196,9 @@ def _check_sweep(sweep: Any) -> None:
     if parameter not in SWEEP_PARAMETERS:
         raise SpecError(f"campaign: sweep = {sweep!r}; expected a table with parameter one "
                         f"of {', '.join(SWEEP_PARAMETERS)} and values, numbers > 0")  # fmt: skip
-    values = sweep.get("values", [1.0])
+    if "values" not in sweep:  # multiples of the runs' own value, made in the summary
+        return
+    values = sweep["values"]
     if not (
         isinstance(values, list)
         and values
@@ -258,13 +270,33 @@ def draw_values(spec: dict, k: int) -> dict[str, Any]:
                     value = float(d["median"] * math.exp(d["sigma"] * rng.standard_normal()))
                 if lo <= value <= hi:
                     break
-            else:
-                raise SpecError(
-                    f"campaign: draw {key!r}: no value within [{lo}, {hi}] in 1000 draws"
-                )
+            else:  # little mass inside: the same truncated distribution, by its inverse
+                value = _inverse_draw(key, d, lo, hi, float(rng.random()))
         out[key] = value
     out["sim.seed"] = int(rng.integers(2**31))
     return out
+
+
+def _inverse_draw(key: str, d: dict, lo: float, hi: float, u: float) -> float:
+    """A normal or lognormal draw within [lo, hi] from one uniform u, through the truncated
+    distribution's inverse (scipy): exact however little of the mass lies inside, where
+    rejection (tried first, so that a spec's usual draws do not change) gave up. Each route
+    draws from the same truncated distribution, so mixing them changes nothing of it."""
+    from scipy.stats import truncnorm
+
+    if d["dist"] == "normal":
+        mean, std, a, b = d["mean"], d["std"], lo, hi
+    else:  # the log's normal, its bounds in logs (a bound <= 0 bounds nothing)
+        mean, std = math.log(d["median"]), d["sigma"]
+        a = math.log(lo) if lo > 0 else -math.inf
+        b = math.log(hi) if hi > 0 else -math.inf
+    x = float(truncnorm.ppf(u, (a - mean) / std, (b - mean) / std, loc=mean, scale=std))
+    value = x if d["dist"] == "normal" else math.exp(x)
+    if not (math.isfinite(value) and lo <= value <= hi):
+        raise SpecError(f"campaign: draw {key!r}: no value within [{lo}, {hi}]: the "
+                        f"{d['dist']} distribution has no mass there a float can hold; "
+                        "expected bounds nearer its centre")  # fmt: skip
+    return value
 
 
 def scenario_of(spec: dict, values: dict) -> Scenario:

@@ -166,18 +166,29 @@ def _point(scores: list[Score]) -> dict:
 def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | None = None,
           factors: tuple[float, ...] | None = None) -> dict:  # fmt: skip
     """Detection rate and false-stop rate at each value of the detector's ``parameter``,
-    over every run and per feed (a hand's and a robot's runs trade differently)."""
+    over every run and per feed (a hand's and a robot's runs trade differently).
+
+    Where the runs' own values differ (variants: a robot's drift and a hand's) and no
+    ``values`` are given, each run is scored at multiples of its own value: the points'
+    ``value`` is then the multiple (``relative``, the nominal 1, ``own_values`` the runs'
+    values). Given ``values`` replace every run's own; with the runs' own values differing
+    there is then no nominal point (``nominal`` None)."""
     if not traces:
         return {"parameter": f"detector.{parameter}", "points": [], "runs": 0}
     nominal_params = [detector_of(tr) for tr in traces]
-    nominal = getattr(nominal_params[0], parameter)
+    own = sorted({getattr(p, parameter) for p in nominal_params})
+    relative = values is None and len(own) > 1 and min(own) > 0
+    nominal = 1.0 if relative else own[0] if len(own) == 1 else None
     if values is None:
         factors = factors or PARAMETER_FACTORS.get(parameter, FACTORS)
-        values = [round(nominal * f, 12) for f in factors] if nominal else list(FROM_ZERO)
+        if relative:
+            values = [round(f, 12) for f in factors]
+        else:
+            values = [round(own[0] * f, 12) for f in factors] if own[0] else list(FROM_ZERO)
     feeds = ["hand" if tr["trace:hand"] else "robot" for tr in traces]
     points = []
-    for value in sorted(set(values) | {nominal}):
-        scores = _scores(traces, nominal_params, parameter, value)
+    for value in sorted(set(values) | ({nominal} if nominal is not None else set())):
+        scores = _scores(traces, nominal_params, parameter, value, relative)
         point = {"value": value, **_point(scores)}
         if len(set(feeds)) > 1:
             point["by_feed"] = {
@@ -185,15 +196,27 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
                 for mode in sorted(set(feeds))
             }
         points.append(point)
-    return {"parameter": f"detector.{parameter}", "nominal": nominal, "runs": len(traces),
-            "points": points}  # fmt: skip
+    out = {"parameter": f"detector.{parameter}", "nominal": nominal, "runs": len(traces),
+           "points": points}  # fmt: skip
+    if len(own) > 1:
+        out["own_values"] = own
+    if relative:
+        out["relative"] = True
+    return out
 
 
 def _scores(traces: list[dict], params: list[DetectorParams], parameter: str,
-            value: float | None) -> list[Score]:  # fmt: skip
-    """Every trace scored with ``parameter`` at ``value`` (None: each run's own detector)."""
-    return [_score(tr, p if value is None else dataclasses.replace(p, **{parameter: value}))
-            for tr, p in zip(traces, params, strict=True)]  # fmt: skip
+            value: float | None, relative: bool = False) -> list[Score]:  # fmt: skip
+    """Every trace scored with ``parameter`` at ``value`` (None: each run's own detector;
+    ``relative``: at ``value`` times the run's own)."""
+
+    def at(p: DetectorParams) -> DetectorParams:
+        if value is None:
+            return p
+        v = value * getattr(p, parameter) if relative else value
+        return dataclasses.replace(p, **{parameter: v})
+
+    return [_score(tr, at(p)) for tr, p in zip(traces, params, strict=True)]
 
 
 def check(traces: list[dict], rows: list[dict]) -> dict:

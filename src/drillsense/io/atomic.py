@@ -33,7 +33,8 @@ def check_writable(target: str | Path, option: str, folder: bool = True) -> Path
     if not folder and path.is_dir():
         raise DrillsenseError(f"{option} {path}: is a folder; allowed: a file name")
     if not folder and not path.parent.is_dir():
-        raise DrillsenseError(f"{option} {path}: the folder {path.parent} does not exist")
+        why = "is a file, not a folder" if path.parent.exists() else "does not exist"
+        raise DrillsenseError(f"{option} {path}: the folder {path.parent} {why}")
     probe = path if folder else path.parent
     while not probe.exists():
         probe = probe.parent

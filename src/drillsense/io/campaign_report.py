@@ -266,6 +266,7 @@ def _plunge_figure(rows: list[dict]) -> str:
     ax.set_xlabel("plunge past the far cortex (mm)")
     ax.set_ylabel("runs (count, log scale)")
     ax.set_yscale("log")  # the few late stops of the tail stay visible beside the hundreds
+    ax.set_ylim(bottom=0.5)  # a bin of one run a bar, not a sliver on the axis (a review)
     if len(names) > 1:
         ax.legend()
     parts = ", ".join(f"{n}: {len(groups[n])} runs" for n in names)
@@ -350,12 +351,15 @@ def _sweep(summary: dict) -> str:
     if not points:
         return NONE
     name, nominal = str(sw.get("parameter", "threshold")), _float(sw.get("nominal"))
+    own = ", ".join(_value(v) for v in sw.get("own_values") or [])
+    relative = bool(sw.get("relative"))
+    head = f"{name}, multiple of each run's own value ({own})" if relative else _unit(name)
     latencies = [per_feed(p, "exit_latency_mm") for p in points]
     columns = sorted({mode for lat in latencies for mode in lat})  # "": every run, pooled
     past = "the tip past the exit at the setting's first breakthrough event, p50 / p99 (mm; runs)"
     table = _table(
         [
-            _unit(name),
+            head,
             "detection rate (%)",
             "false stops (% of runs)",
             "runs stopped falsely (count)",
@@ -417,7 +421,14 @@ def _sweep(summary: dict) -> str:
     ax.set_ylabel("detection rate (%)")
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="lower right")
-    where = "the square marks the nominal value" if nominal is not None else "no nominal given"
+    if relative:
+        where = (f"the value is a multiple of each run's own ({own}: the runs' variants differ), "
+                 "the square marks 1, each run's own")  # fmt: skip
+    elif own:
+        where = (f"the values replace each run's own ({own}: the runs' variants differ), so no "
+                 "point is the nominal")  # fmt: skip
+    else:
+        where = "the square marks the nominal value" if nominal is not None else "no nominal given"
     return table + _figure(
         fig,
         f"Detection rate in % against false stops in % of runs, over {_label(name)}.",

@@ -53,6 +53,10 @@ def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, count
         raise DrillsenseError("export: --counts and --hall together; allowed: one position")
 
 
+TRUTH = ("T_L", "depth", "T_hat")
+"""The columns a log carries beside its signals, for scoring its events."""
+
+
 def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool = False,
                 seed: int = 0) -> dict[str, np.ndarray]:  # fmt: skip
     """The log's columns from a run folder (timeseries.csv and scenario.toml)."""
@@ -62,7 +66,12 @@ def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool
         raise DrillsenseError(f"export: {run_dir} holds no timeseries.csv and scenario.toml "
                               "(a folder written by drillsense run)")  # fmt: skip
     sc = load_scenario(str(scen))
-    data = _exact(read_timeseries(series), sc)  # re-runs the whole simulation (seconds)
+    data = read_timeseries(series)
+    missing = [c for c in ("t", "i_a", "i_b", "i_c", "theta_m", *TRUTH) if c not in data]
+    if missing:
+        raise DrillsenseError(f"export: {series} has no column {', '.join(missing)}; allowed: "
+                              "the columns drillsense run writes")  # fmt: skip
+    data = _exact(data, sc)  # re-runs the whole simulation (seconds)
     rng = np.random.default_rng(seed)
     cols = {"t": data["t"]}
     for ph in ("i_a", "i_b", "i_c"):
@@ -79,7 +88,7 @@ def log_columns(run_dir: Path, noise_a: float = 0.0, counts: int = 0, hall: bool
         cols["counts"] = np.floor(theta / (2 * math.pi) * counts)
     else:
         cols["theta_m"] = theta
-    for truth in ("T_L", "depth", "T_hat"):
+    for truth in TRUTH:
         cols[truth] = data[truth]
     for sensed in SENSOR_COLUMNS:  # the force sensor's and the gauge's readings, where fitted
         if sensed in data:

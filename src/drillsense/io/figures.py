@@ -173,18 +173,39 @@ def sweep_figure(rows: list[dict], path: Path, latency: str = "max_latency_ms") 
     return path
 
 
-def estimates_figure(t, columns: dict, events: list[dict], path: Path, title: str) -> Path:
-    """``observe``'s figure: T_e and T_hat of a recorded log against time, with the events."""
-    fig = Figure(figsize=(10, 5))
-    ax = fig.subplots()
+SENSED = {"thrust": ("axial force sensor (N)", 1.0), "depth": ("depth gauge (mm)", 1e3)}
+"""A sensor's reading in observe's figure: its axis label and its scale from SI."""
+
+
+def estimates_figure(t, columns: dict, events: list[dict], path: Path, title: str,
+                     sensed: dict | None = None) -> Path:  # fmt: skip
+    """``observe``'s figure: T_e and T_hat of a recorded log against time, with the events;
+    below, the reading of each sensor the detector read (``sensed``). The torque's axis
+    spans the estimate up to the first breakthrough event: a drill braked after it would
+    stretch the axis past the drilling's few mN·m (a review found them a thin band)."""
+    sensed = sensed or {}
+    fig = Figure(figsize=(10, 5 + 2.5 * len(sensed)))
+    axes = fig.subplots(1 + len(sensed), 1, sharex=True, squeeze=False)[:, 0]
+    ax = axes[0]
     ax.plot(t, 1e3 * columns["T_e"], color="tab:blue", lw=0.3, alpha=0.5, label="T_e (measured)")
     ax.plot(t, 1e3 * columns["T_hat"], color="tab:orange", lw=1.2, label=r"$\hat T$")
-    for e in events:
-        ax.axvline(e["t"], color=EVENT_COLOURS.get(e["kind"], "tab:purple"), ls="--", lw=1.0)
-    ax.set_xlabel("time (s)")
+    exits = [e["t"] for e in events if e["kind"] == "breakthrough"]
+    shown = 1e3 * columns["T_hat"][t <= min(exits)] if exits else np.array([])
+    if shown.size > 1 and np.isfinite(shown).all() and np.ptp(shown) > 0:
+        pad = 0.15 * np.ptp(shown)
+        ax.set_ylim(shown.min() - pad, shown.max() + pad)
+    for a in axes:
+        for e in events:
+            a.axvline(e["t"], color=EVENT_COLOURS.get(e["kind"], "tab:purple"), ls="--", lw=1.0)
+        a.grid(alpha=0.3)
+    for a, (name, x) in zip(axes[1:], sensed.items(), strict=True):
+        label, scale = SENSED.get(name, (name, 1.0))
+        a.plot(t, scale * np.asarray(x), color="tab:green", lw=0.8)
+        a.set_ylabel(label)
+    axes[-1].set_xlabel("time (s)")
     ax.set_ylabel("torque at the motor (mN·m)")
-    ax.set_title(f"{title}: observer over a recorded log; events dashed")
+    clipped = "" if ax.get_autoscaley_on() else "; the torque's axis up to the breakthrough"
+    ax.set_title(f"{title}: observer over a recorded log; events dashed{clipped}")
     ax.legend(loc="upper right", fontsize=8)
-    ax.grid(alpha=0.3)
     save(fig, path)
     return path

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -57,10 +58,21 @@ def write_timeseries(path: Path, res: SimulationResult) -> None:
 
 
 def read_timeseries(path: Path) -> dict[str, np.ndarray]:
-    """Read a ``timeseries.csv`` (ours or a bench log with the same header) by column name."""
-    with open(path) as fh:
-        header = fh.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    """Read a ``timeseries.csv`` (ours or a bench log with the same header) by column name;
+    a damaged file (a truncated row, text, no rows) is refused in one line."""
+    want = "allowed: a header row, then rows of as many numbers (a file drillsense run wrote)"
+    try:
+        with open(path) as fh:
+            header = fh.readline().strip().split(",")
+        with warnings.catch_warnings():  # no rows: said below, in the one line
+            warnings.simplefilter("ignore", UserWarning)
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        why = str(exc).split(";")[0]  # numpy's advice to select columns is not ours
+        raise DrillsenseError(f"{path}: cannot be read ({why}); {want}") from None
+    if data.shape[0] == 0 or data.shape[1] != len(header):
+        what = "no rows" if data.shape[0] == 0 else f"rows of {data.shape[1]} values"
+        raise DrillsenseError(f"{path}: a header of {len(header)} columns and {what}; {want}")
     return {name: data[:, j] for j, name in enumerate(header)}
 
 
@@ -111,7 +123,8 @@ def write_estimates(out: Path, obs, sc, figure: bool = True) -> list[Path]:
     if figure:
         from .figures import estimates_figure
 
-        files.append(estimates_figure(obs.t, obs.columns, obs.events, out / "observe.png", sc.name))
+        files.append(estimates_figure(obs.t, obs.columns, obs.events, out / "observe.png", sc.name,
+                                      obs.sensed))  # fmt: skip
     else:
         drop_stale(out / "observe.png")
     return files

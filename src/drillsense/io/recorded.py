@@ -31,6 +31,9 @@ class LogError(DrillsenseError):
     """A recorded log that cannot be read as it is; the message names the column and the fix."""
 
 
+LOG_KEYS = {"thrust": "thrust", "depth": "gauge"}  # each sensor by its log.KEY, for metrics
+
+
 @dataclass
 class RecordedLog:
     """A log in SI units at a uniform rate: time, phase currents, rotor angle, and gaps."""
@@ -48,6 +51,9 @@ class RecordedLog:
     ``depth`` (m, the depth gauge's), at every row (a blank cell holds the reading above)."""
     held: dict[str, int] = field(default_factory=dict)
     """Per sensor read, the rows whose cell was blank and held the reading above it."""
+    unread_tail: dict | None = None
+    """The log's last rows, not read: after a gap a sensor read nothing again to the end
+    (``t`` of the first such row, ``rows``, the ``sensors`` without a reading)."""
 
 
 class Table(dict):
@@ -84,7 +90,9 @@ def read_table(path: Path) -> Table:
         columns, text = {}, {}
         for name in table.column_names:
             values = table.column(name).to_numpy(zero_copy_only=False)
-            if pa.types.is_boolean(table.column(name).type):  # no current nor angle in 0/1
+            kind = table.column(name).type
+            # no current nor angle in 0/1, nor in a list or a record (a note's column)
+            if pa.types.is_boolean(kind) or pa.types.is_nested(kind):
                 first = next((k for k, v in enumerate(values) if v is not None), 0)
                 columns[name] = np.full(len(values), math.nan)
                 text[name] = (first, str(values[first]) if len(values) else "")
@@ -292,6 +300,12 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
         )
     truth = {k: cols[k] for k in ("T_L", "depth", "T_hat") if k in cols}
     for name, x in truth.items():
+        text = getattr(cols, "text", {}).get(name)
+        if text is not None:
+            raise LogError(
+                f"log: column '{name}' (the truth the events are scored against) holds text, "
+                f"'{text[1]}' at data row {text[0] + 1}; allowed: numbers, or no such column"
+            )
         if not np.isfinite(x).all():
             k = int(np.argmax(~np.isfinite(x)))
             raise LogError(
@@ -303,10 +317,12 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     sensed = _sensed(cols, log, needs, blank)
     # after a gap a sensor's reading is not known again until its next sample: the rows
     # before it join the gap (a reading from before would read the travel in the gap)
-    keep = np.ones(len(t), bool)
-    fresh = ~np.logical_or.reduce(list(blank.values())) if blank else keep
-    for k in np.nonzero(dt > gap_limit)[0] + 1:
-        keep[k : k + int(np.argmax(fresh[k:])) if fresh[k:].any() else len(t)] = False
+    keep, tail = _kept_after_gaps(t, dt > gap_limit, blank)
+    if keep.sum() < 3:
+        raise LogError(
+            f"log: {int(keep.sum())} samples with every sensor's reading (after a gap, the rows "
+            "before a sensor's next reading are not read); expected at least 3"
+        )
     t, cur, i_c = t[keep], [x[keep] for x in cur], i_c[keep]
     truth = {k: x[keep] for k, x in truth.items()}
     sensed = {k: x[keep] for k, x in sensed.items()}
@@ -330,7 +346,26 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
             f"drive can ({top_speed:.4g} rad/s): degrees or counts read as radians? set "
             'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
         )
-    return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, sensed, held)
+    return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, sensed, held, tail)
+
+
+def _kept_after_gaps(t: np.ndarray, gap: np.ndarray, blank: dict[str, np.ndarray]
+                     ) -> tuple[np.ndarray, dict | None]:  # fmt: skip
+    """The rows read: after each gap (``gap``: the steps longer than a gap), a sensor's rows
+    wait for its next reading. A sensor that reads nothing again to the end leaves the rest
+    unread: returned as the tail (from when, how many rows, which sensors)."""
+    keep = np.ones(len(t), bool)
+    fresh = ~np.logical_or.reduce(list(blank.values())) if blank else keep
+    for k in np.nonzero(gap)[0] + 1:
+        if not fresh[k:].any():
+            keep[k:] = False
+            return keep, {
+                "t": float(t[k]),
+                "rows": len(t) - int(k),
+                "sensors": [LOG_KEYS[n] for n, b in blank.items() if b[k:].all()],
+            }
+        keep[k : k + int(np.argmax(fresh[k:]))] = False
+    return keep, None
 
 
 def _sensed(cols: Table, log: LogParams, needs: tuple, blank: dict[str, np.ndarray]

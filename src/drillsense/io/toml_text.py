@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -108,12 +109,23 @@ def apply_override(raw: dict, item: str) -> None:
         raise ScenarioError(
             f"--set {key}: unknown key '{name}' in [{sec}]; allowed: {', '.join(allowed)}"
         )
-    raw.setdefault(sec, {})[name] = parse_value(value.strip())
+    table = raw.setdefault(sec, {})
+    if not isinstance(table, dict):  # as the scenario itself would be refused, before the --set
+        raise ScenarioError(
+            f"--set {key}: the scenario's {sec} = {toml_value(table)} is not a table; "
+            f"allowed: a [{sec}] table"
+        )
+    table[name] = parse_value(value.strip())
 
 
 def _override_layer(raw: dict, key: str, sec: str, rest: str, value: str) -> None:
     index, dot, name = rest.partition(".")
     items = raw.get(sec, [])
+    if not isinstance(items, list) or not all(isinstance(x, dict) for x in items):
+        raise ScenarioError(
+            f"--set {key}: the scenario's {sec} = {toml_value(items)} is not a list of "
+            f"tables; allowed: [[{sec}]] tables"
+        )
     if not (index.isdigit() and 1 <= int(index) <= len(items) and dot and name):
         raise ScenarioError(
             f"--set {key}: expected {sec}.N.key=value with N from 1 to {len(items)} "
@@ -148,3 +160,34 @@ def to_toml(sc: Scenario) -> str:
             value = toml_value(getattr(layer, f.name))
             lines.append(f"{f.name} = {value}  # {f.metadata['unit']}: {f.metadata['doc']}")
     return "\n".join(lines) + "\n"
+
+
+_HEADER = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.-]+)\s*\]\]?\s*(#.*)?$")
+
+
+def with_section(text: str, sec: str, sc: Scenario) -> str | None:
+    """The scenario file ``text`` with its ``[sec]`` table written anew from ``sc`` and every
+    other line kept as it was (a user's comments and layout); None where that would not read
+    back as ``sc`` (the table absent or spread out, another section changed too)."""
+
+    def table(lines: list[str]) -> tuple[int, int] | None:
+        heads = [k for k, line in enumerate(lines) if _HEADER.match(line)]
+        at = [k for k in heads if lines[k].strip().startswith(f"[{sec}]")]
+        if len(at) != 1:
+            return None
+        end = next((k for k in heads if k > at[0]), len(lines))
+        while end > at[0] + 1 and (not lines[end - 1].strip() or lines[end - 1].lstrip()
+                                   .startswith("#")):  # fmt: skip
+            end -= 1  # the comments above the next table are that table's
+        return at[0], end
+
+    lines, fresh = text.splitlines(), to_toml(sc).splitlines()
+    mine, new = table(lines), table(fresh)
+    if mine is None or new is None:
+        return None
+    out = "\n".join(lines[: mine[0]] + fresh[new[0] : new[1]] + lines[mine[1] :]) + "\n"
+    try:
+        again = scenario_from_text(out, sc.name)
+    except ScenarioError:
+        return None
+    return out if again == sc else None
