@@ -310,3 +310,20 @@ def test_a_sweep_over_fewer_runs_than_the_campaign_says_over_how_many():
     sweep = {"parameter": "detector.drift", "nominal": 0.2, "runs": 4, "points": [point]}
     assert "Over 4 of the 10 runs" in _sweep({"runs": 10, "threshold_sweep": sweep})
     assert "Over 4" not in _sweep({"runs": 4, "threshold_sweep": sweep})
+
+
+def test_a_sweep_over_each_runs_own_value_says_so_and_keeps_its_heading_short():
+    """Variants with their own drift: the values are multiples of each run's own, which the
+    table's heading and the caption say, listing two values and, where the parameter was
+    drawn run by run, their range (a second review found a heading of 7945 characters)."""
+    from drillsense.io.campaign_report import _sweep
+
+    point = {"value": 1.0, "detection_rate": 0.99, "false_stop_rate": 0.0,
+             "runs_with_false_stops": 0, "unscorable": 0, "runs": 4}  # fmt: skip
+    sweep = {"parameter": "detector.drift", "nominal": 1.0, "runs": 4, "points": [point],
+             "relative": True, "own_values": [0.2, 0.35]}  # fmt: skip
+    text = _sweep({"runs": 4, "threshold_sweep": sweep})
+    assert "multiple of each run&#x27;s own value (0.2, 0.35)" in text
+    drawn = [0.15 + 1e-4 * k for k in range(1000)]
+    text = _sweep({"runs": 4, "threshold_sweep": {**sweep, "own_values": drawn}})
+    assert "(0.15 to 0.2499, 1000 values)" in text and "0.1501" not in text

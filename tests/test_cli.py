@@ -8,7 +8,7 @@ import tomllib
 
 import pytest
 
-from drillsense import load_scenario, simulate
+from drillsense import ScenarioError, load_scenario, simulate
 from drillsense.io.toml_text import builtin_names, builtin_text
 from drillsense.scenario import LISTS, SECTIONS
 
@@ -203,7 +203,7 @@ def test_tune_in_place_keeps_the_users_comments_and_other_lines(tmp_path):
     )
     mine.write_text("# my drill: prototype B\n" + text)
     r = cli("tune", "kalman", "--bandwidth", "5", "--write", str(mine))
-    assert r.returncode == 0 and "every other line as it was" in " ".join(r.stdout.split())
+    assert r.returncode == 0 and "every line outside it as it was" in " ".join(r.stdout.split())
     after = mine.read_text()
     assert after.startswith("# my drill: prototype B\n") and "bench 12 Dec" in after
     sc = load_scenario(str(mine))
@@ -211,9 +211,27 @@ def test_tune_in_place_keeps_the_users_comments_and_other_lines(tmp_path):
     changed = [a for a, b in zip(text.splitlines(), after.splitlines()[1:], strict=True) if a != b]
     assert changed and all(line.split("=")[0].strip() in {"R", "process_noise", "kind"}
                            for line in changed), changed  # fmt: skip
+    # a second review: named by --scenario too, the file was rewritten whole, silently; the
+    # table's header comment is kept; a file without [observer] gets it at its end
+    mine.write_text(after.replace("\n[observer]\n", "\n[observer]  # tuned on the bench\n"))
+    r = cli("tune", "eso", "--bandwidth", "5", "--scenario", str(mine), "--write", str(mine))
+    assert r.returncode == 0 and "every line outside it as it was" in " ".join(r.stdout.split())
+    assert "prototype B" in mine.read_text() and "# tuned on the bench" in mine.read_text()
+    bare = tmp_path / "bare.toml"
+    head, _, rest = text.partition("\n[observer]\n")
+    bare.write_text("# mine\n" + head + "\n[" + rest.split("\n[", 1)[1])  # no [observer]
+    assert "[observer]" not in bare.read_text()
+    r = cli("tune", "dob", "--bandwidth", "5", "--write", str(bare))
+    assert r.returncode == 0 and "every line outside it" in " ".join(r.stdout.split())
+    assert (
+        bare.read_text().startswith("# mine\n") and load_scenario(str(bare)).observer.kind == "dob"
+    )
     r = cli("tune", "kalman", "--bandwidth", "4", "--write", str(mine), "--set", "motor.R=0.8")
-    assert r.returncode == 0 and "its comments are not kept" in " ".join(r.stdout.split())
+    assert r.returncode == 0 and "its comments not kept" in " ".join(r.stdout.split())
     assert load_scenario(str(mine)).motor.R == 0.8 and "prototype B" not in mine.read_text()
+    r = cli("tune", "kalman", "--bandwidth", "4", "--scenario", "paper-torque", "--write",
+            str(mine))  # fmt: skip
+    assert r.returncode == 0 and "in place of the file that was there" in " ".join(r.stdout.split())
 
 
 def test_compare_on_a_drilling_gives_each_observers_latency_in_mm_and_its_plunge(tmp_path):
@@ -296,9 +314,20 @@ def test_compare_under_continuous_control_runs_the_observers_that_have_a_continu
     assert [x["observer"] for x in rows] == ["pid", "dob", "eso"]
     assert "kalman: not run (a discrete filter, with no continuous form" in r.stdout
     # noise has no continuous form either: refused in one line, as `run` refuses it
-    r = cli("compare", "paper-torque", "--set", "drive.control=continuous", "--noise", "0.05",
+    # (and every level before the first run: a second review found 0 run before 0.05 refused)
+    r = cli("compare", "paper-torque", "--set", "drive.control=continuous", "--noise", "0,0.05",
             "--out", str(tmp_path / "no"))  # fmt: skip
-    assert r.returncode == 2 and "sensors.current_noise_std = 0" in r.stderr
+    assert r.returncode == 2 and "current noise 0.05 A" in r.stderr
+    assert "sensors.current_noise_std = 0" in r.stderr
+    from drillsense import compare as comparing
+
+    runs = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(comparing, "simulate_many", lambda scs, **_: runs.append(scs) or [])
+        with pytest.raises(ScenarioError, match="current noise 0.05 A"):
+            comparing.sweep(load_scenario("paper-torque", ["drive.control=continuous"]),
+                            [0.0, 0.05], [0])  # fmt: skip
+    assert runs == []
     assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "no").exists()
 
 

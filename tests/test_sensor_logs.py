@@ -294,6 +294,21 @@ def test_a_sensor_that_reads_nothing_after_a_gap_leaves_an_unread_tail_that_is_s
     assert whole.metrics["log"]["unread_tail"] is None and len(whole.t) == len(cols["t"])
 
 
+def test_after_a_gap_the_rows_wait_for_every_sensors_next_reading_each_at_its_own_row():
+    """Found by a second review: the rows waited for one row where every sensor read at once,
+    so two sensors written at their own rows left the whole rest unread, naming neither."""
+    from drillsense.io.recorded import _kept_after_gaps
+
+    t = 1e-3 * np.arange(40)
+    gap = np.arange(39) == 9  # the step after row 9: row 10 the first after the gap
+    thrust = np.arange(40) % 4 != 0  # blank but at rows 0, 4, 8, 12, ...
+    gauge = ~np.isin(np.arange(40), [0, 14, 30])
+    keep, tail = _kept_after_gaps(t, gap, {"thrust": thrust, "depth": gauge})
+    assert tail is None and np.nonzero(~keep)[0].tolist() == [10, 11, 12, 13]
+    keep, tail = _kept_after_gaps(t, gap, {"thrust": thrust, "depth": np.arange(40) > 0})
+    assert tail == {"t": 0.01, "rows": 30, "sensors": ["gauge"]} and not keep[10:].any()
+
+
 @pytest.mark.parametrize("mode", ["carry", "restart"])
 def test_a_gap_in_the_far_cortex_keeps_the_gauges_exit(gauge_run, tmp_path, mode):
     """50 ms missing at 80 % of the far cortex, the hand's run with its gauge: carried over,

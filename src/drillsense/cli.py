@@ -66,23 +66,14 @@ def _guard(fn: Callable[[], Any]) -> Any:
         _fail(str(exc))
 
 
-OWN_FILE = {"run": "timeseries.csv", "observe": "estimates.csv",
-            "reproduce": "timeseries_torque.csv"}  # fmt: skip
-"""The file only each command writes: their metrics.json, events.json and scenario.toml share
-names, so one command's output into another's folder would leave a mix of the two."""
-
-
 def _out_dir(out: str, command: str | None = None) -> Path:
-    """The output folder, checked before any work (a run can take minutes); refused where
-    another command's output is (see :data:`OWN_FILE`)."""
-    from .io.atomic import check_writable
+    """The output folder, checked before any work (a run can take minutes); where another
+    command's output is, refused (checked again under the folder's lock, before writing)."""
+    from .io.atomic import check_own, check_writable
 
     path = _guard(lambda: check_writable(out, "--out"))
-    for other, own in OWN_FILE.items():
-        if command is not None and other != command and (path / own).exists():
-            _fail(f"--out {path}: holds the output of drillsense {other} ({own}), whose "
-                  f"metrics.json {command} would replace; allowed: a folder of its "
-                  "own")  # fmt: skip
+    if command is not None:
+        _guard(lambda: check_own(path, command))
     return path
 
 
@@ -218,6 +209,9 @@ def reproduce(
     from .reproduce import reproduce as run_reproduce
 
     def job():
+        from .io.atomic import check_own
+
+        check_own(out_dir, "reproduce")  # under the folder's lock now
         try:
             with _progress() as bar:
                 return run_reproduce(
@@ -312,10 +306,12 @@ def observe(
     out_dir = _out_dir(out, "observe")
 
     def job():
+        from .io.atomic import check_own
         from .io.output import write_estimates
         from .io.toml_text import load_scenario
         from .observe import observe_log
 
+        check_own(out_dir, "observe")  # under the folder's lock now
         sc = load_scenario(scenario, set_ or [])
         with err_console.status("observing"):
             obs = observe_log(log, sc)
@@ -661,20 +657,23 @@ def tune(
 
     dest = _guard(lambda: None if write is None else check_writable(write, "--write",
                                                                     folder=False))  # fmt: skip
-    kept = whole = False
+    kept, whole = False, ""
 
     def job():
         nonlocal kept, whole
         if kind not in KINDS:
             raise DrillsenseError(f"tune: unknown observer '{kind}'; allowed: {', '.join(KINDS)}")
-        in_place = scenario is None and dest and dest.is_file()
+        same = scenario is not None and dest and Path(scenario).resolve() == dest.resolve()
+        in_place = bool(dest and dest.is_file() and (scenario is None or same))
+        replaced = bool(dest and dest.is_file() and not in_place)
         sc = load_scenario(str(dest) if in_place else scenario or "paper-torque", set_ or [])
         result = run_tune(sc, kind, bandwidth=bandwidth, rise_ms=rise_ms)
         if dest:
             # retuned in place: its [observer] anew, the rest of the user's file as it was
             text = with_section(dest.read_text(), "observer", result.scenario) if in_place \
                 else None  # fmt: skip
-            kept, whole = text is not None, in_place and text is None
+            kept = text is not None
+            whole = "rewritten" if in_place and not kept else "replaced" if replaced else ""
             write_text(dest, text if kept else to_toml(result.scenario))
         return result
 
@@ -690,9 +689,14 @@ def tune(
     t.add_row("poles (rad/s)", poles)
     out_console.print(t)
     if dest:
-        how = " (its [observer] table anew, every other line as it was)" if kept else (
-            " whole, as the tuned scenario: more than its [observer] changed, so its comments "
-            "are not kept" if whole else "")  # fmt: skip
+        how = {
+            "rewritten": " whole, as the tuned scenario, its comments not kept: its [observer] "
+            "could not be replaced alone (a --set into another section, or the table written "
+            "as dotted keys or a quoted name)",
+            "replaced": f" in place of the file that was there (--scenario {scenario} was "
+            "tuned, not it)",
+        }.get(whole, " (its [observer] table anew, every line outside it as it was)" if kept
+              else "")  # fmt: skip
         out_console.print(escape(f"wrote {dest}{how}"), highlight=False)
 
 

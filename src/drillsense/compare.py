@@ -227,12 +227,19 @@ def sweep(
     rows = []
     per_level = len(kinds) * (2 * len(seeds) if sc.drilling else len(seeds) + 1)
     total = len(noises) * per_level
+    levels = {}  # every level, kind and seed checked before the first run
+    for noise in noises:
+        try:
+            at = sc.replace(sensors__current_noise_std=noise)
+            levels[noise] = {k: (at.replace(observer__kind=k),
+                                 [at.replace(observer__kind=k, sim__seed=s) for s in seeds])
+                             for k in kinds}  # fmt: skip
+        except ScenarioError as exc:
+            raise ScenarioError(f"current noise {noise:g} A: {exc}") from None
     for n_done, noise in enumerate(noises):
-        at = sc.replace(sensors__current_noise_std=noise)
         runs, refs = [], []
         for kind in kinds:
-            base = at.replace(observer__kind=kind)
-            seeded = [base.replace(sim__seed=s) for s in seeds]
+            base, seeded = levels[noise][kind]
             runs += seeded
             # the seed draws a drilling's bone too: its ideal-sensor run drills the same bone
             refs += [ideal_sensors(x) for x in seeded] if sc.drilling else [ideal_sensors(base)]

@@ -62,6 +62,22 @@ def _probe_write(folder: Path, option: str, path: Path) -> None:
                 d.rmdir()
 
 
+OWN_FILE = {"run": "timeseries.csv", "observe": "estimates.csv",
+            "reproduce": "timeseries_torque.csv"}  # fmt: skip
+"""The file only each command writes: their metrics.json, events.json and scenario.toml share
+names, so one command's output into another's folder would leave a mix of the two."""
+
+
+def check_own(out: Path, command: str) -> None:
+    """Refuse a folder that holds another command's output (see :data:`OWN_FILE`)."""
+    for other, own in OWN_FILE.items():
+        if other != command and (Path(out) / own).exists():
+            raise DrillsenseError(
+                f"--out {out}: holds the output of drillsense {other} ({own}), whose "
+                f"metrics.json {command} would replace; allowed: a folder of its own"
+            )
+
+
 @contextlib.contextmanager
 def atomic(path: Path) -> Iterator[Path]:
     """A temporary path beside ``path`` (same suffix) that becomes ``path`` on success."""

@@ -351,7 +351,10 @@ def _sweep(summary: dict) -> str:
     if not points:
         return NONE
     name, nominal = str(sw.get("parameter", "threshold")), _float(sw.get("nominal"))
-    own = ", ".join(_value(v) for v in sw.get("own_values") or [])
+    values = [v for v in sw.get("own_values") or [] if _float(v) is not None]
+    # a drawn parameter has a value a run: its range then, not a list of them (a review)
+    own = ", ".join(_value(v) for v in values) if len(values) <= 4 else (
+        f"{_value(min(values))} to {_value(max(values))}, {len(values)} values")  # fmt: skip
     relative = bool(sw.get("relative"))
     head = f"{name}, multiple of each run's own value ({own})" if relative else _unit(name)
     latencies = [per_feed(p, "exit_latency_mm") for p in points]

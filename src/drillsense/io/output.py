@@ -12,7 +12,7 @@ import numpy as np
 
 from ..errors import DrillsenseError
 from ..result import SimulationResult
-from .atomic import check_writable, folder_lock, write_text
+from .atomic import check_own, check_writable, folder_lock, write_text
 from .toml_text import to_toml
 
 
@@ -86,6 +86,7 @@ def write_run(out: Path, res: SimulationResult, figure: bool = True) -> list[Pat
         out / "scenario.toml",
     ]
     with folder_lock(out):
+        check_own(out, "run")  # under the lock: a command started beside this one
         write_timeseries(files[0], res)
         write_json(files[1], res.metrics)
         write_json(files[2], res.events)

@@ -355,16 +355,16 @@ def _kept_after_gaps(t: np.ndarray, gap: np.ndarray, blank: dict[str, np.ndarray
     wait for its next reading. A sensor that reads nothing again to the end leaves the rest
     unread: returned as the tail (from when, how many rows, which sensors)."""
     keep = np.ones(len(t), bool)
-    fresh = ~np.logical_or.reduce(list(blank.values())) if blank else keep
     for k in np.nonzero(gap)[0] + 1:
-        if not fresh[k:].any():
+        # each sensor's first reading from the gap on: the rows wait for the last of them (a
+        # second review: they waited for a row where all read at once, which two sensors at
+        # their own rows never give)
+        never = [LOG_KEYS[n] for n, b in blank.items() if b[k:].all()]
+        if never:
             keep[k:] = False
-            return keep, {
-                "t": float(t[k]),
-                "rows": len(t) - int(k),
-                "sensors": [LOG_KEYS[n] for n, b in blank.items() if b[k:].all()],
-            }
-        keep[k : k + int(np.argmax(fresh[k:]))] = False
+            return keep, {"t": float(t[k]), "rows": len(t) - int(k), "sensors": never}
+        wait = max((int(np.argmax(~b[k:])) for b in blank.values()), default=0)
+        keep[k : k + wait] = False
     return keep, None
 
 

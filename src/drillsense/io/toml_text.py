@@ -166,9 +166,11 @@ _HEADER = re.compile(r"^\s*\[\[?\s*([A-Za-z0-9_.-]+)\s*\]\]?\s*(#.*)?$")
 
 
 def with_section(text: str, sec: str, sc: Scenario) -> str | None:
-    """The scenario file ``text`` with its ``[sec]`` table written anew from ``sc`` and every
-    other line kept as it was (a user's comments and layout); None where that would not read
-    back as ``sc`` (the table absent or spread out, another section changed too)."""
+    """The scenario file ``text`` with its ``[sec]`` table written anew from ``sc`` (the
+    table's own header line kept, comment and all; a file without the table gets it at its
+    end) and every line outside the table kept as it was (a user's comments and layout); None
+    where that would not read back as ``sc`` (the table spread out, spelled as dotted keys or
+    a quoted name, another section changed too)."""
 
     def table(lines: list[str]) -> tuple[int, int] | None:
         heads = [k for k, line in enumerate(lines) if _HEADER.match(line)]
@@ -183,9 +185,16 @@ def with_section(text: str, sec: str, sc: Scenario) -> str | None:
 
     lines, fresh = text.splitlines(), to_toml(sc).splitlines()
     mine, new = table(lines), table(fresh)
-    if mine is None or new is None:
+    if new is None:
         return None
-    out = "\n".join(lines[: mine[0]] + fresh[new[0] : new[1]] + lines[mine[1] :]) + "\n"
+    body = fresh[new[0] + 1 : new[1]]
+    if mine is None and not any(line.strip().startswith(f"[{sec}]") for line in lines):
+        out_lines = lines + ["", fresh[new[0]], *body]
+    elif mine is None:
+        return None
+    else:
+        out_lines = lines[: mine[0] + 1] + body + lines[mine[1] :]
+    out = "\n".join(out_lines) + "\n"
     try:
         again = scenario_from_text(out, sc.name)
     except ScenarioError:
