@@ -199,3 +199,53 @@ def test_log_columns_are_named_in_order():
 
     for j, name in enumerate(kernel.COLUMNS):
         assert getattr(kernel, "C_" + name.upper()) == j
+
+
+BOUNDS_RUNS = """
+import numpy as np
+from numba import njit
+from drillsense import load_scenario, simulate
+from drillsense.kernel import _block
+from drillsense.streaming import StreamingObserver
+
+@njit(_nrt=False)
+def past(v):  # must differ: a slot past its block is caught under these settings
+    _block(v, 2, 2)[2] = 7.0
+
+try:
+    past(np.zeros(6))
+    raise SystemExit("a write past a block was not caught")
+except IndexError:
+    pass
+short = ["sim.t_end=0.2"]
+cases = [("paper-torque", []), ("paper-torque", ["drive.control=continuous"]),
+         ("paper-torque", ["drive.pwm=switching", "sim.dt=2.5e-6", "sim.log_dt=1e-3"]),
+         ("femur-human-force", []), ("femur-human-hand", ["sensors.depth_hz=1000"]),
+         ("femur-human-robot", ["observer.kind=eso"]), ("femur-human-robot", ["observer.kind=dob"]),
+         ("femur-human-robot", ["observer.kind=pid"])]
+for name, sets in cases:
+    res = simulate(load_scenario(name, short + sets + ["sim.log_dt=5e-5"]))
+    if "drive.control=continuous" not in sets and "drive.pwm=switching" not in sets:
+        obs = StreamingObserver(res.scenario)
+        extra = {k: res[c] for k, c in (("thrust", "thrust_sensor"), ("depth", "depth_gauge"))
+                 if k in obs.needs}
+        obs.run(res.t, res["i_a"], res["i_b"], res["theta_m"], res["i_c"], **extra)
+print("ok")
+"""
+
+
+def test_no_compiled_loop_writes_past_its_block(tmp_path):
+    """Every kernel variant (discrete and continuous control, switching PWM, each observer
+    kind, the force sensor and the depth gauge) and the streaming observer's loop, compiled
+    with numba's bounds checks on (NUMBA_BOUNDSCHECK=1, a cache of its own): a slot read or
+    written past its block's end raises IndexError instead of touching the next block (a
+    review found the views' sizes alone catch nothing: the checks are off in the shipped
+    build, for speed). Must-differ: a write one past a 2-slot view is caught."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(tmp_path))
+    r = subprocess.run([sys.executable, "-c", BOUNDS_RUNS], capture_output=True, text=True,
+                       env=env, timeout=900)  # fmt: skip
+    assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-3000:]

@@ -10,6 +10,8 @@ import pytest
 
 from drillsense import ScenarioError, load_scenario, simulate
 from drillsense.io.toml_text import builtin_names, builtin_text
+from drillsense.observers.config import KINDS
+from drillsense.observers.registry import CONTINUOUS
 from drillsense.scenario import LISTS, SECTIONS
 
 from .conftest import cli
@@ -89,6 +91,11 @@ BAD = [
     (["--set", "load.t=[0, 2, 1]", "--set", "load.value=[0, 0, 0]"], "non-decreasing"),
     (["--set", "load.t=[0, 1]"], "same number"),
     (["--set", "log.counts_per_rev=4096.5"], "expected an integer >= 0"),  # found by a review
+    # ignored under continuous control, silently (found by a review): refused as noise is
+    (
+        ["--set", "drive.control=continuous", "--set", "sensors.current_adc_bits=6"],
+        "current_adc_bits = 0",
+    ),
 ]
 
 
@@ -178,7 +185,7 @@ def test_compare_and_tune(tmp_path):
             "sensors.encoder_counts=4096", "--set", "sim.t_end=2.5", "--out", str(out))  # fmt: skip
     assert r.returncode == 0, r.stderr
     rows = json.loads((out / "compare.json").read_text())["rows"]
-    assert [x["observer"] for x in rows] == ["pid", "dob", "eso", "kalman"]
+    assert [x["observer"] for x in rows] == list(KINDS)
     assert all(x["missed"] == 0 for x in rows)
     # paper-torque's transitions at 3 and 4 s lie beyond the 2.5 s asked: said, as no column does
     assert "2 of 4 transitions after sim.t_end = 2.5 s: not reached" in r.stdout
@@ -242,7 +249,7 @@ def test_compare_on_a_drilling_gives_each_observers_latency_in_mm_and_its_plunge
     assert r.returncode == 0, r.stderr
     assert "plunge (mm)" in r.stdout
     rows = json.loads((out / "compare.json").read_text())["rows"]
-    assert [x["observer"] for x in rows] == ["pid", "dob", "eso", "kalman"]
+    assert [x["observer"] for x in rows] == list(KINDS)
     sim = simulate(load_scenario("femur-sheep-robot"))  # its own observer, run alone
     (own,) = [x for x in rows if x["observer"] == sim.scenario.observer.kind]
     assert own["plunge_mm"] == pytest.approx(sim.metrics["summary"]["plunge_mm"])
@@ -276,14 +283,14 @@ def test_compare_sweep_reports_spreads(tmp_path):
     assert r.returncode == 0, r.stderr
     rows = json.loads((out / "compare.json").read_text())["sweep"]
     assert [(x["observer"], x["current_noise_std"]) for x in rows] == [
-        (k, n) for n in (0.02, 0.1) for k in ("pid", "dob", "eso", "kalman")
+        (k, n) for n in (0.02, 0.1) for k in KINDS
     ]
     for x in rows:
         assert x["seeds"] == [0, 1] and x["noise_std"]["n"] == 2
         assert x["noise_std"]["min"] <= x["noise_std"]["mean"] <= x["noise_std"]["max"]
     # more current noise, more estimate noise, for every observer
     by = {(x["observer"], x["current_noise_std"]): x["noise_std"]["mean"] for x in rows}
-    assert all(by[(k, 0.1)] > by[(k, 0.02)] for k in ("pid", "dob", "eso", "kalman"))
+    assert all(by[(k, 0.1)] > by[(k, 0.02)] for k in KINDS)
     assert (out / "compare.png").stat().st_size > 0
     assert "2 of 4 transitions after sim.t_end = 2.5 s" in r.stdout
     assert "seeds draw nothing" not in r.stdout  # noisy: each seed its own draw
@@ -311,8 +318,9 @@ def test_compare_under_continuous_control_runs_the_observers_that_have_a_continu
             "sim.t_end=0.5", "--no-figure", "--out", str(out))  # fmt: skip
     assert r.returncode == 0, r.stderr
     rows = json.loads((out / "compare.json").read_text())["rows"]
-    assert [x["observer"] for x in rows] == ["pid", "dob", "eso"]
-    assert "kalman: not run (a discrete filter, with no continuous form" in r.stdout
+    assert [x["observer"] for x in rows] == list(CONTINUOUS) and "kalman" not in CONTINUOUS
+    for kind in set(KINDS) - set(CONTINUOUS):
+        assert f"{kind}: not run (a discrete filter, with no continuous form" in r.stdout
     # noise has no continuous form either: refused in one line, as `run` refuses it
     # (and every level before the first run: a second review found 0 run before 0.05 refused)
     r = cli("compare", "paper-torque", "--set", "drive.control=continuous", "--noise", "0,0.05",

@@ -9,8 +9,9 @@ import time
 import numpy as np
 import pytest
 
-from drillsense import detection, load_scenario, simulate
+from drillsense import ScenarioError, detection, load_scenario, simulate
 from drillsense.observers import dispatch
+from drillsense.observers.config import KINDS
 from drillsense.streaming import StreamingObserver
 
 from .helpers import CC, build_c, c_events
@@ -41,7 +42,7 @@ def _run_c(lib, sc, res, float32: bool, wrapped: bool = False):
     return out, (time.perf_counter() - t0) / n
 
 
-@pytest.mark.parametrize("kind", ["pid", "dob", "eso", "kalman"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_c_equals_the_streaming_observer(kind, tmp_path):
     sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", f"observer.kind={kind}"])
     res = simulate(sc, metrics=False)
@@ -210,3 +211,20 @@ def test_continuous_control_is_refused_in_one_line_naming_the_key(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and 'drive.control = "continuous"' in lines[0]
     assert 'allowed: drive.control = "discrete"' in lines[0] and not (tmp_path / "c").exists()
+
+
+def test_a_kind_on_an_engine_the_c_has_no_step_for_is_refused(monkeypatch, tmp_path):
+    """Found by a review: a new kind's engine fell to the C's state-space step and the C
+    returned T_hat = 0 throughout, without a word. Must-differ: the kind's own engine writes."""
+    import dataclasses
+
+    from drillsense import export_c as exporting
+    from drillsense.observers.registry import kind_of
+
+    sc = load_scenario("femur-human-robot")
+    assert exporting.export_c(sc, tmp_path / "ok")
+    other = dataclasses.replace(kind_of(sc), engine=7)
+    monkeypatch.setattr(exporting, "kind_of", lambda _sc: other)
+    with pytest.raises(ScenarioError, match="runs an engine \\(7\\) the C export has no step"):
+        exporting.export_c(sc, tmp_path / "no")
+    assert not (tmp_path / "no").exists()

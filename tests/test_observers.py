@@ -19,6 +19,7 @@ from drillsense.observers import (
     torque_noise,
 )
 from drillsense.observers.loop_figures import step_figures
+from drillsense.observers.registry import CONTINUOUS
 from drillsense.observers.tuning import tune
 
 from .helpers import STEP, nrms
@@ -97,7 +98,7 @@ def test_linear_loop_matches_analytic(kind, setting):
     assert nrms(res["T_hat"], step_oracle(sc, res["t"])) < DISCRETE_LIMIT[kind]
 
 
-@pytest.mark.parametrize("kind", ["pid", "dob", "eso"])
+@pytest.mark.parametrize("kind", CONTINUOUS)
 @pytest.mark.parametrize("setting", ["default", "other"])
 def test_continuous_loop_matches_analytic(kind, setting):
     sets = STEP + [f"observer.kind={kind}", "drive.control=continuous"]
@@ -186,7 +187,7 @@ def _sampled_residual(kind: str, control_hz: float, sets: list[str]) -> float:
     return nrms(res["T_hat"], step_oracle(load_scenario("paper-torque", base), res["t"]))
 
 
-@pytest.mark.parametrize("kind", ["pid", "dob", "eso"])
+@pytest.mark.parametrize("kind", CONTINUOUS)
 def test_sampled_loop_converges_to_the_analytic_loop(kind):
     """Discrete control (the default): the sampled observer's residual against its analytic
     loop is the sampling's own, first order in the control period (measured: 4.0-4.4 times

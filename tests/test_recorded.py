@@ -14,6 +14,7 @@ from drillsense.io.export import log_columns, write_log
 from drillsense.io.output import write_run
 from drillsense.io.recorded import LogError
 from drillsense.observe import observe_log
+from drillsense.observers.config import KINDS
 from drillsense.streaming import SampleError, StreamingObserver
 
 from .conftest import cli
@@ -28,7 +29,7 @@ def run_dir(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("kind", ["pid", "dob", "eso", "kalman"])
+@pytest.mark.parametrize("kind", KINDS)
 def test_the_streaming_observer_is_the_kernels(kind):
     sc = load_scenario("paper-torque", IDEAL + [f"observer.kind={kind}"])
     res = simulate(sc)
@@ -56,6 +57,16 @@ def test_update_equals_run_sample_for_sample_and_rejects_a_nan():
                 obs.update(res.t[k], math.nan, res["i_b"][k], res["theta_m"][k])
         one.append(obs.update(res.t[k], res["i_a"][k], res["i_b"][k], res["theta_m"][k])[0])
     assert np.array_equal(np.array(one), batch["T_hat"])
+    # run refuses it too (found by a review: it ran on, T_hat NaN to the end, no event), and
+    # a refused run changes nothing: the next run is a fresh observer's
+    cols = {k: res[k][:n].copy() for k in ("i_a", "i_b", "theta_m")}
+    for name in ("i_a", "i_b", "theta_m"):
+        bad = dict(cols, **{name: np.where(np.arange(n) == 7, math.nan, cols[name])})
+        again = StreamingObserver(sc)
+        with pytest.raises(SampleError, match=f"run: {name} = nan at sample 7; expected finite"):
+            again.run(res.t[:n], bad["i_a"], bad["i_b"], bad["theta_m"])
+        out, _, _ = again.run(res.t[:n], cols["i_a"], cols["i_b"], cols["theta_m"])
+        assert np.array_equal(out["T_hat"], batch["T_hat"])
 
 
 @pytest.mark.parametrize("bad", [

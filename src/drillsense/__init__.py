@@ -8,10 +8,20 @@ The names below are imported when first used, so that ``drillsense --help`` and 
 argument answer without loading numba, scipy or matplotlib.
 """
 
+from __future__ import annotations
+
 import os
+from collections.abc import Callable, Iterable
 from importlib import import_module
+from typing import TYPE_CHECKING
 
 from ._cache import use_source_keyed_cache
+
+if TYPE_CHECKING:  # the names alone: importing them would load numba
+    from .result import SimulationResult
+    from .scenario import Scenario
+
+    ScenarioLike = Scenario | str | os.PathLike
 
 use_source_keyed_cache()  # before numba compiles anything of this package
 
@@ -28,7 +38,7 @@ _WHERE = {
 __all__ = sorted([*_WHERE, "simulate", "simulate_many"])
 
 
-def _scenario(scenario):
+def _scenario(scenario: ScenarioLike) -> Scenario:
     if isinstance(scenario, str | os.PathLike):
         from .io.toml_text import load_scenario
 
@@ -36,7 +46,11 @@ def _scenario(scenario):
     return scenario
 
 
-def simulate(scenario, progress=None, metrics: bool = True):
+def simulate(
+    scenario: ScenarioLike,
+    progress: Callable[[float, float], None] | None = None,
+    metrics: bool = True,
+) -> SimulationResult:
     """Simulate a Scenario, or a built-in's name or a TOML file's path as it is
     (:func:`drillsense.simulation.simulate`)."""
     from .simulation import simulate as run
@@ -44,7 +58,12 @@ def simulate(scenario, progress=None, metrics: bool = True):
     return run(_scenario(scenario), progress, metrics)
 
 
-def simulate_many(scenarios, workers: int | None = None, metrics: bool = True, done=None):
+def simulate_many(
+    scenarios: Iterable[ScenarioLike],
+    workers: int | None = None,
+    metrics: bool = True,
+    done: Callable[[int, int], None] | None = None,
+) -> list[SimulationResult]:
     """Simulate many scenarios (or names, or paths) on all cores
     (:func:`drillsense.simulation.simulate_many`)."""
     from .simulation import simulate_many as run

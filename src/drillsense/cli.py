@@ -763,8 +763,10 @@ def compare(
         out_console.print(t)
     if not sc.drilling:
         _say_not_reached(sc)
-    if "kalman" not in runnable(sc):
-        out_console.print('kalman: not run (a discrete filter, with no continuous form for '
+    from .observers.config import KINDS
+
+    for kind in (k for k in KINDS if k not in runnable(sc)):
+        out_console.print(f'{kind}: not run (a discrete filter, with no continuous form for '
                           'drive.control = "continuous")', highlight=False)  # fmt: skip
     _wrote(files)
 

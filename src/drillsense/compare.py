@@ -21,6 +21,7 @@ from .io.output import drop_stale, prepare_out_dir, write_json
 from .metrics import true_disturbance
 from .observers import measurement_noise
 from .observers.config import KINDS
+from .observers.registry import CONTINUOUS
 from .result import SimulationResult
 from .scenario import Scenario
 from .sensors import SensorsParams
@@ -127,9 +128,9 @@ def run_pair(sc: Scenario) -> tuple[SimulationResult, SimulationResult]:
 
 
 def runnable(sc: Scenario, kinds: tuple[str, ...] = KINDS) -> tuple[str, ...]:
-    """The observer kinds the scenario can run: under continuous control no Kalman filter (a
-    discrete filter, with no continuous form)."""
-    return tuple(k for k in kinds if not (sc.continuous and k == "kalman"))
+    """The observer kinds the scenario can run: under continuous control those with a
+    continuous form (not the Kalman filter, designed in discrete time)."""
+    return tuple(k for k in kinds if not sc.continuous or k in CONTINUOUS)
 
 
 def compare(

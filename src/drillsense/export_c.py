@@ -36,7 +36,8 @@ from . import detection, drive
 from .io.atomic import write_text
 from .logformat import hall_table
 from .observers import dispatch, estimates, pid, statespace
-from .observers.kind import ENGINE_PID
+from .observers.kind import ENGINE_PID, ENGINE_STATE_SPACE
+from .observers.registry import kind_of
 from .observers.registry import pack as pack_observer
 from .observers.shift import angle_shift
 from .scenario import Scenario
@@ -501,6 +502,10 @@ def single(source: str) -> str:
     return _MATH.sub(r"\1f(", _LITERAL.sub(r"\1f", source))
 
 
+C_ENGINES = (ENGINE_PID, ENGINE_STATE_SPACE)
+"""The observer engines whose step SOURCE holds (its ``ENGINE_PID ? pid_step : ss_step``)."""
+
+
 def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
     """Write drillsense_observer.h and .c for the scenario into folder ``out``."""
     from importlib.metadata import version
@@ -512,6 +517,12 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
             f'{sc.name}: drive.control = "continuous" (the observer in continuous time, '
             "integrated with the plant, as the paper's Simulink) has no C at a sample rate; "
             'allowed: drive.control = "discrete", at drive.control_hz'
+        )
+    engine = kind_of(sc).engine
+    if engine not in C_ENGINES:  # a new engine needs its step in SOURCE, as dispatch has it
+        raise ScenarioError(
+            f"{sc.name}: observer.kind = {sc.observer.kind!r} runs an engine ({engine}) the C "
+            f"export has no step for; allowed: a kind on the PID or the state-space engine"
         )
     h = sc.control_dt
     omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)

@@ -53,7 +53,8 @@ STATUS_OK, STATUS_NONFINITE, STATUS_FINISHED = 0, 1, 2  # finished: the stop's r
 
 @njit(cache=True, inline="always")
 def _block(v, at: int, size: int):
-    """The view of one block of a kernel vector (sized, so a slot past it fails the bounds)."""
+    """The view of one block of a kernel vector, sized so that a slot past it fails numba's
+    bounds checks where they are on (NUMBA_BOUNDSCHECK=1: tests/test_architecture.py)."""
     return v[at : at + size]
 
 

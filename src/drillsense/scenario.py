@@ -33,6 +33,7 @@ from .logformat import LogParams
 from .motor import PRESETS as MOTOR_PRESETS
 from .motor import MotorParams
 from .observers.config import ObserverParams
+from .observers.registry import CONTINUOUS
 from .observers.stability import check_resolved, check_stable
 from .params import nonnegative_int, one_of, param, positive
 from .sensors import SensorsParams
@@ -320,16 +321,18 @@ def _continuous_allowed(sc: Scenario, origin: str) -> None:
     """Continuous control has no samples: its observer sees the true torque and angle, and a
     discrete filter has no continuous form."""
     s = sc.sensors
-    if s.current_noise_std or s.encoder_counts or s.position != "encoder":
+    if s.current_noise_std or s.encoder_counts or s.position != "encoder" or s.current_adc_bits:
+        # (current_adc_bits: a review found it ignored there, silently)
         raise ScenarioError(
             f'{origin}: drive.control = "continuous" runs the observer in continuous time, '
             "with ideal sensors; allowed: sensors.current_noise_std = 0, encoder_counts = 0, "
-            'position = "encoder" (or drive.control = "discrete")'
+            'position = "encoder", current_adc_bits = 0 (or drive.control = "discrete")'
         )
-    if sc.observer.kind == "kalman":
+    if sc.observer.kind not in CONTINUOUS:
         raise ScenarioError(
-            f'{origin}: observer.kind = "kalman" is a discrete filter, with no continuous form '
-            'for drive.control = "continuous"; allowed: pid, dob, eso'
+            f"{origin}: observer.kind = {toml_value(sc.observer.kind)} is a discrete filter, "
+            'with no continuous form for drive.control = "continuous"; allowed: '
+            + ", ".join(CONTINUOUS)
         )
 
 

@@ -79,8 +79,8 @@ def at_their_samples(sc: Scenario, name: str, x: np.ndarray) -> np.ndarray:
 def simulate(
     sc: Scenario, progress: ProgressFn | None = None, metrics: bool = True
 ) -> SimulationResult:
-    """Simulate a scenario (or a built-in's name, or a TOML file's path); returns the logged
-    time series, events, energy and metrics."""
+    """Simulate a Scenario; returns the logged time series, events, energy and metrics
+    (:func:`drillsense.simulate` takes a built-in's name or a TOML file's path too)."""
     sc = as_scenario(sc)
     check_size(sc)
     ki = pack(sc)

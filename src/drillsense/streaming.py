@@ -20,6 +20,7 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.typing import ArrayLike
 
 from . import detection, drive
 from .errors import DrillsenseError, ScenarioError
@@ -102,8 +103,10 @@ class StreamingObserver:
     offset : float
         Electrical angle (rad) added to (P/2) theta_m: the encoder's zero against the model's
         electrical zero (0 for drillsense's own logs).
-    omega0, theta0 : float or None
-        The speed (rad/s) and angle the loop starts from (default: the scenario's start).
+    omega0 : float or None
+        The speed (rad/s) the loop starts from (default: the scenario's start).
+    theta0 : float
+        The rotor angle (rad) the loop starts from (default 0).
     h : float or None
         The sample period (s); default the scenario's control period. Another period is
         checked as the scenario's is (stable, resolved) before the observer is built at it.
@@ -296,8 +299,10 @@ class StreamingObserver:
                 )
         return {name: x if name in self.needs else None for name, x in readings.items()}
 
-    def run(self, t, i_a, i_b, theta_m, i_c=None, max_events: int = 256, *, thrust=None,
-            depth=None):  # fmt: skip
+    def run(self, t: ArrayLike, i_a: ArrayLike, i_b: ArrayLike, theta_m: ArrayLike,
+            i_c: ArrayLike | None = None, max_events: int = 256, *,
+            thrust: ArrayLike | None = None, depth: ArrayLike | None = None
+            ) -> tuple[dict[str, np.ndarray], list[dict], int]:  # fmt: skip
         """Every sample of a log at once (compiled): returns ``(columns, events, n_events)``,
         columns a dict of T_e, T_hat, B_hat, omega arrays. ``thrust`` and ``depth``: the
         sensors' readings at the same samples (finite: a sensor slower than the log holds its
@@ -321,6 +326,12 @@ class StreamingObserver:
             before = self._t_last if k == 0 else t[k - 1]
             raise SampleError(f"run: t = {_num(t[k])} at sample {k} after t = {_num(before)}; "
                               "expected time going forward")  # fmt: skip
+        for name, x in (("i_a", i_a), ("i_b", i_b), ("i_c", i_c), ("theta_m", theta_m)):
+            bad = ~np.isfinite(x)  # as update refuses them (a review: NaN ran on, T_hat NaN)
+            if bad.any():
+                k = int(np.argmax(bad))
+                raise SampleError(f"run: {name} = {float(x[k])!r} at sample {k}; expected "
+                                  "finite numbers (the state is unchanged)")  # fmt: skip
         for name, x in zip(given, sensed, strict=True):
             bad = ~np.isfinite(x)
             if name in self.needs and bad.any():

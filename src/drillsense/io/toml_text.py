@@ -26,7 +26,9 @@ def builtin_text(name: str) -> str:
     return (resources.files("drillsense") / "scenarios" / f"{name}.toml").read_text()
 
 
-def load_scenario(source: str | Path, overrides: list[str] | None = None) -> Scenario:
+def load_scenario(
+    source: str | Path, overrides: str | list[str] | tuple[str, ...] | None = None
+) -> Scenario:
     """Load a built-in scenario by name or a TOML file, then apply ``section.key=value`` sets
     (a list of them, or one as a string)."""
     if not isinstance(source, str | Path):

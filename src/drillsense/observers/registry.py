@@ -15,6 +15,11 @@ BY_NAME: dict[str, ObserverKind] = {k.name: k for k in (pid.KIND, dob.KIND, eso.
 assert tuple(BY_NAME) == KINDS, "observers/config.py lists the kinds of this table, in order"
 
 
+CONTINUOUS = tuple(name for name, k in BY_NAME.items() if k.continuous is not None)
+"""The kinds with a continuous form, which continuous control can run (the Kalman filter,
+designed in discrete time, has none)."""
+
+
 def kind_of(sc) -> ObserverKind:
     """The record of the scenario's observer."""
     return BY_NAME[sc.observer.kind]
