@@ -317,3 +317,29 @@ def test_the_kernel_detector_matches_the_offline_one_sample_by_sample(name, t_en
 )
 def test_drilling_settings_that_cannot_work_are_refused(sets, words):
     assert_run_refused("femur-human-robot", sets, words)
+
+
+def test_a_stop_after_the_runs_end_is_no_stop_and_the_cortex_left_is_never_negative():
+    """Found by a review: a stop due 5 s after the breakthrough, past the run's end, was
+    reported as a stop (its time after the end, the depth at the end), and a feed fast
+    enough to carry the full diameter through before the stop gave a negative cortex left
+    beside a complete breakthrough. Must-differ: the shipped stop."""
+    late = simulate(load_scenario("femur-human-robot", ["stop.delay_ms=5000"]))
+    d = late.metrics["drilling"]
+    assert d["stop_t"] is None and d["stop_depth_mm"] is None
+    assert d["cortex_left_at_stop_mm"] is None and d["breakthrough_complete"]
+    fast = simulate(load_scenario("femur-human-robot", ["feed.rate_mm_s=20"]))
+    d = fast.metrics["drilling"]
+    assert d["breakthrough_complete"] and d["cortex_left_at_stop_mm"] == 0.0
+    shipped = simulate(load_scenario("femur-human-robot")).metrics["drilling"]
+    assert shipped["stop_t"] is not None and shipped["cortex_left_at_stop_mm"] > 0.0
+
+
+def test_currents_beyond_the_adcs_range_are_said():
+    """Found by a review: a motor with little friction drew 18 A through a +-10 A current
+    ADC for most of the run and every transition was lost, without a word. Must-differ: the
+    shipped motor, one logged row above 10 A, says nothing."""
+    clipped = simulate(load_scenario("femur-human-robot", ["motor.B=1e-3", "sim.t_end=3"]))
+    assert any("beyond the current ADC's +-10 A" in w for w in clipped.metrics["warnings"])
+    shipped = simulate(load_scenario("femur-human-robot", ["sim.t_end=3"]))
+    assert not any("current ADC" in w for w in shipped.metrics["warnings"])

@@ -30,6 +30,8 @@ LAG_MAX_S = 0.5
 
 
 ENERGY_WARN = 1e-3  # a residual beyond this is reported: 50 us reaches 5e-5
+CLIP_WARN = 0.001
+"""A share of logged rows with a phase current beyond the ADC's range that is said."""
 
 
 def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
@@ -247,6 +249,17 @@ def compute_metrics(res: SimulationResult) -> dict:
             f"the energy balance closes only to {residual:.2g} of the largest flow: the step is "
             "coarse for these settings (try a smaller sim.dt)"
         )
+    adc = sc.sensors
+    if adc.current_adc_bits and not sc.continuous:
+        peak = max(float(np.max(np.abs(res[c]))) for c in ("i_a", "i_b", "i_c"))
+        clipped = np.mean(np.max(np.abs([res[c] for c in ("i_a", "i_b", "i_c")]), axis=0)
+                          > adc.current_range_a)  # fmt: skip
+        if clipped > CLIP_WARN:  # a review: all four transitions lost to it, silently
+            out["warnings"].append(
+                f"the phase currents reach {peak:.3g} A beyond the current ADC's +-"
+                f"{adc.current_range_a:g} A in {100 * clipped:.0f} % of the logged rows: the "
+                "observers see them clipped (sensors.current_range_a)"
+            )
     steps = torque or friction
     out["summary"] = {
         "rise_ms": _mean(steps, "rise_ms"),

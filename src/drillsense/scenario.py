@@ -304,7 +304,8 @@ def validate(sc: Scenario, origin: str) -> None:
         _multiple(origin, "drive.control_hz", 1.0 / d.control_hz, s.dt, shown=d.control_hz)
     if s.t_end < s.log_dt:
         raise ScenarioError(
-            f"{origin}: sim.t_end = {s.t_end:g} s is shorter than sim.log_dt = {s.log_dt:g} s"
+            f"{origin}: sim.t_end = {s.t_end:g} s is shorter than sim.log_dt = {s.log_dt:g} s; "
+            f"allowed: sim.t_end >= sim.log_dt"
         )
     steps = s.t_end / s.dt
     if steps > 2e10:

@@ -154,10 +154,12 @@ def check_resolved(sc: Scenario, log: np.ndarray, first: int, last: int) -> None
         k = int(over[0])
         t, rpm = log[first + k, kernel.C_T], log[first + k, kernel.C_OMEGA] * 30.0 / math.pi
         raise SimulationError(
-            f"the run left the step's range at t = {t:.4g} s: at {rpm:.4g} rpm the rotor turns "
-            f"{rate[k] * sc.sim.dt:.3g} electrical rad per step, more than pi/6 (a load that "
-            "drives the motor beyond what the drive can hold); allowed: "
-            f"sim.dt <= {MAX_SECTOR_PER_STEP / rate[k]:.3g} s at that speed, or a smaller load"
+            f"the run left the step's range at t = {t:.4g} s: at {rpm:.4g} rpm and "
+            f"{sc.motor.pole_pairs} pole pairs the rotor turns {rate[k] * sc.sim.dt:.3g} "
+            "electrical rad per step, more than pi/6 (a speed the step does not resolve: many "
+            "poles, a high speed reference, or a load driving the motor); allowed: sim.dt < "
+            f"{MAX_SECTOR_PER_STEP / rate[k]:.4g} s at that speed (now {sc.sim.dt:g}), fewer "
+            "poles, or a lower speed"
         )
 
 

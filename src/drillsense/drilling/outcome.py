@@ -81,6 +81,8 @@ def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
 def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: float,
             stop_t: float | None) -> dict[str, Any]:  # fmt: skip
     """The drilling figures of a run (see the module's docstring); depths in mm."""
+    if stop_t is not None and stop_t > sc.sim.t_end:  # scheduled after the run's end: no stop
+        stop_t = None
     rows, used = match_events(true_transitions(sc, t, depth), t, depth, events)
     reached = [r for r in rows if r["t_true"] is not None]
     far = far_cortex(sc.layers)
@@ -105,7 +107,8 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
     out["plunge_mm"] = 1e3 * max(0.0, z_max - exit_z)
     out["breakthrough_complete"] = bool(z_max >= exit_z + tip)
     # how much of the far cortex the full diameter had still to cut when the drill stopped
+    # (0 once the full diameter is through: a review found it negative beside a complete one)
     out["cortex_left_at_stop_mm"] = (
-        None if stop_t is None else 1e3 * (exit_z + tip - _depth_at(t, depth, stop_t))
+        None if stop_t is None else 1e3 * max(0.0, exit_z + tip - _depth_at(t, depth, stop_t))
     )
     return out

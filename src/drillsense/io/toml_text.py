@@ -129,9 +129,10 @@ def _override_layer(raw: dict, key: str, sec: str, rest: str, value: str) -> Non
             f"tables; allowed: [[{sec}]] tables"
         )
     if not (index.isdigit() and 1 <= int(index) <= len(items) and dot and name):
+        have = f"N from 1 to {len(items)} (the scenario's [[{sec}]] tables)" if items else (
+            f"the scenario has no [[{sec}]] table to set")  # fmt: skip
         raise ScenarioError(
-            f"--set {key}: expected {sec}.N.key=value with N from 1 to {len(items)} "
-            f"(the scenario's [[{sec}]] tables), e.g. {sec}.1.thickness_mm=6"
+            f"--set {key}: expected {sec}.N.key=value with {have}, e.g. {sec}.1.thickness_mm=6"
         )
     allowed = [f.name for f in dataclasses.fields(LISTS[sec])]
     if name not in allowed:

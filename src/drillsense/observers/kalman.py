@@ -14,6 +14,7 @@ the filter is x[k+1] = A x + B T_e + L (theta_m - C x), T_hat = x3, omega_hat = 
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -50,8 +51,11 @@ def gain(J_n: float, B_n: float, h: float, q: float, r: float, torque_noise: flo
     Q = process_covariance(G, h, q, torque_noise)
     R = np.array([[r]])
     try:
-        P = solve_discrete_are(A.T, C.T, Q, R)
-        L = A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            # scipy's own warning on a degenerate equation is said below, in one line
+            warnings.simplefilter("ignore", RuntimeWarning)
+            P = solve_discrete_are(A.T, C.T, Q, R)
+            L = A @ P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ScenarioError(
             f"observer kalman: no steady-state gain for J_nominal = {J_n:g}, B_nominal = "
