@@ -313,10 +313,17 @@ def test_the_kernel_detector_matches_the_offline_one_sample_by_sample(name, t_en
         (["layer.2.material=granite"], "layer"),
         # switching PWM needs a step of 1/(20 pwm_hz), 2.5 us at 20 kHz, not the built-in's 5 us
         (['drive.pwm="switching"'], "allowed: dt <= 1/(20 pwm_hz) = 2.5e-06 s"),
+        # found by a review: accepted, every boundary then scored as missed
+        (["feed.start_mm=100"], "feed.start_mm = 100 with layers 47 mm deep in all"),
     ],
 )
 def test_drilling_settings_that_cannot_work_are_refused(sets, words):
     assert_run_refused("femur-human-robot", sets, words)
+
+
+def test_a_depth_stop_without_a_feed_is_refused():
+    """Found by a review: paper-torque (no feed) took stop.at_depth_mm and ignored it."""
+    assert_run_refused("paper-torque", ["stop.at_depth_mm=2"], 'with feed.mode = "none"')
 
 
 def test_a_stop_after_the_runs_end_is_no_stop_and_the_cortex_left_is_never_negative():

@@ -18,6 +18,9 @@ def check(sc, origin: str) -> None:
         if sc.stop.action != "none":
             _refuse(origin, f'stop.action = "{sc.stop.action}" with feed.mode = "none"',
                     'a feed (robot or hand) for a stop to act on')  # fmt: skip
+        if sc.stop.at_depth_mm > 0:  # a review: ignored silently
+            _refuse(origin, f'stop.at_depth_mm = {sc.stop.at_depth_mm:g} with feed.mode = '
+                    '"none"', "a feed (robot or hand) to reach the depth")  # fmt: skip
         if sc.detector.signal == "thrust":
             _refuse(
                 origin,
@@ -38,6 +41,10 @@ def check(sc, origin: str) -> None:
             "at least one layer along the drill's axis",
         )
     _path(sc, origin)
+    total = sum(layer.thickness_mm for layer in layers)
+    if f.start_mm >= total:  # a review: accepted, and nothing crossed scored as missed
+        _refuse(origin, f"feed.start_mm = {f.start_mm:g} with layers {total:g} mm deep in all",
+                "a start before the last layer's end")  # fmt: skip
     if sc.stop.at_depth_mm > 0 and sc.stop.action == "none":
         _refuse(origin, f'stop.at_depth_mm = {sc.stop.at_depth_mm:g} with stop.action = "none"',
                 'a stop.action ("brake" or "retract") for the depth gauge to act by')  # fmt: skip
