@@ -657,27 +657,33 @@ def tune(
 
     dest = _guard(lambda: None if write is None else check_writable(write, "--write",
                                                                     folder=False))  # fmt: skip
-    kept, whole = False, ""
 
     def job():
-        nonlocal kept, whole
+        """Tune, write --write; returns the result and what the written line adds."""
         if kind not in KINDS:
             raise DrillsenseError(f"tune: unknown observer '{kind}'; allowed: {', '.join(KINDS)}")
         same = scenario is not None and dest and Path(scenario).resolve() == dest.resolve()
         in_place = bool(dest and dest.is_file() and (scenario is None or same))
-        replaced = bool(dest and dest.is_file() and not in_place)
         sc = load_scenario(str(dest) if in_place else scenario or "paper-torque", set_ or [])
         result = run_tune(sc, kind, bandwidth=bandwidth, rise_ms=rise_ms)
-        if dest:
-            # retuned in place: its [observer] anew, the rest of the user's file as it was
-            text = with_section(dest.read_text(), "observer", result.scenario) if in_place \
-                else None  # fmt: skip
-            kept = text is not None
-            whole = "rewritten" if in_place and not kept else "replaced" if replaced else ""
-            write_text(dest, text if kept else to_toml(result.scenario))
-        return result
+        if not dest:
+            return result, ""
+        # retuned in place: its [observer] anew, the rest of the user's file as it was
+        text = with_section(dest.read_text(), "observer", result.scenario) if in_place else None
+        if text is not None:
+            how = " (its [observer] table anew, every line outside it as it was)"
+        elif in_place:
+            how = (" whole, as the tuned scenario, its comments not kept: its [observer] could "
+                   "not be replaced alone (a --set into another section, or the table written "
+                   "as dotted keys or a quoted name)")  # fmt: skip
+        elif dest.is_file():
+            how = f" in place of the file that was there (--scenario {scenario} was tuned, not it)"
+        else:
+            how = ""
+        write_text(dest, to_toml(result.scenario) if text is None else text)
+        return result, how
 
-    result = _guard(job)
+    result, how = _guard(job)
     target = f"{bandwidth:g} Hz" if bandwidth else f"{rise_ms:g} ms rise"
     t = _table(f"{kind} tuned for {target}", ("key", "value"), right=("value",))
     for key, value in result.gains().items():
@@ -689,14 +695,6 @@ def tune(
     t.add_row("poles (rad/s)", poles)
     out_console.print(t)
     if dest:
-        how = {
-            "rewritten": " whole, as the tuned scenario, its comments not kept: its [observer] "
-            "could not be replaced alone (a --set into another section, or the table written "
-            "as dotted keys or a quoted name)",
-            "replaced": f" in place of the file that was there (--scenario {scenario} was "
-            "tuned, not it)",
-        }.get(whole, " (its [observer] table anew, every line outside it as it was)" if kept
-              else "")  # fmt: skip
         out_console.print(escape(f"wrote {dest}{how}"), highlight=False)
 
 
@@ -765,7 +763,8 @@ def compare(
         _say_not_reached(sc)
     from .observers.config import KINDS
 
-    for kind in (k for k in KINDS if k not in runnable(sc)):
+    ran = runnable(sc)
+    for kind in (k for k in KINDS if k not in ran):
         out_console.print(f'{kind}: not run (a discrete filter, with no continuous form for '
                           'drive.control = "continuous")', highlight=False)  # fmt: skip
     _wrote(files)

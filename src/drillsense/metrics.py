@@ -251,9 +251,8 @@ def compute_metrics(res: SimulationResult) -> dict:
         )
     adc = sc.sensors
     if adc.current_adc_bits and not sc.continuous:
-        peak = max(float(np.max(np.abs(res[c]))) for c in ("i_a", "i_b", "i_c"))
-        clipped = np.mean(np.max(np.abs([res[c] for c in ("i_a", "i_b", "i_c")]), axis=0)
-                          > adc.current_range_a)  # fmt: skip
+        largest = np.max(np.abs([res[c] for c in ("i_a", "i_b", "i_c")]), axis=0)  # a row's
+        peak, clipped = float(np.max(largest)), np.mean(largest > adc.current_range_a)
         if clipped > CLIP_WARN:  # a review: all four transitions lost to it, silently
             out["warnings"].append(
                 f"the phase currents reach {peak:.3g} A beyond the current ADC's +-"

@@ -175,11 +175,13 @@ def with_section(text: str, sec: str, sc: Scenario) -> str | None:
     where that would not read back as ``sc`` (the table spread out, spelled as dotted keys or
     a quoted name, another section changed too)."""
 
-    def table(lines: list[str]) -> tuple[int, int] | None:
+    def table(lines: list[str]) -> tuple[int, int] | None | bool:
+        """The table's (header, end) lines; False where it is absent, None where its header
+        is there more than once."""
         heads = [k for k, line in enumerate(lines) if _HEADER.match(line)]
-        at = [k for k in heads if lines[k].strip().startswith(f"[{sec}]")]
-        if len(at) != 1:
-            return None
+        at = [k for k, line in enumerate(lines) if line.strip().startswith(f"[{sec}]")]
+        if len(at) != 1 or at[0] not in heads:
+            return False if not at else None
         end = next((k for k in heads if k > at[0]), len(lines))
         while end > at[0] + 1 and (not lines[end - 1].strip() or lines[end - 1].lstrip()
                                    .startswith("#")):  # fmt: skip
@@ -188,13 +190,11 @@ def with_section(text: str, sec: str, sc: Scenario) -> str | None:
 
     lines, fresh = text.splitlines(), to_toml(sc).splitlines()
     mine, new = table(lines), table(fresh)
-    if new is None:
+    if not new or mine is None:
         return None
     body = fresh[new[0] + 1 : new[1]]
-    if mine is None and not any(line.strip().startswith(f"[{sec}]") for line in lines):
+    if mine is False:  # no such table: the new one at the end
         out_lines = lines + ["", fresh[new[0]], *body]
-    elif mine is None:
-        return None
     else:
         out_lines = lines[: mine[0] + 1] + body + lines[mine[1] :]
     out = "\n".join(out_lines) + "\n"
