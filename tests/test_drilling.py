@@ -315,6 +315,11 @@ def test_the_kernel_detector_matches_the_offline_one_sample_by_sample(name, t_en
         (['drive.pwm="switching"'], "allowed: dt <= 1/(20 pwm_hz) = 2.5e-06 s"),
         # found by a review: accepted, every boundary then scored as missed
         (["feed.start_mm=100"], "feed.start_mm = 100 with layers 47 mm deep in all"),
+        # found by a review: 1e6 mm/s interpolated a stop depth of -99.8 mm
+        (["stop.action=retract", "stop.retract_mm_s=1e6"], "(0, 50] (a robot's retract speed)"),
+        # found by a review: a bit held still or reversed stalled with clean metrics
+        (["drive.speed_ref_rpm=0"], "a speed > 0 (a bit cuts turning forward)"),
+        (["drive.mode=voltage", "drive.v_open=-20"], "drive.v_open = -20 with a feed"),
     ],
 )
 def test_drilling_settings_that_cannot_work_are_refused(sets, words):
@@ -350,3 +355,47 @@ def test_currents_beyond_the_adcs_range_are_said():
     assert any("beyond the current ADC's +-10 A" in w for w in clipped.metrics["warnings"])
     shipped = simulate(load_scenario("femur-human-robot", ["sim.t_end=3"]))
     assert not any("current ADC" in w for w in shipped.metrics["warnings"])
+
+
+def test_a_log_coarser_than_the_run_still_scores_the_boundaries_it_reached():
+    """Found by a review: at sim.log_dt = 2 s the last row fell before the breakthrough,
+    which was scored as never reached though the plunge counted it. The run's end now
+    closes the scored depth, and the coarseness is said. Must-differ: the shipped log."""
+    fine = simulate(load_scenario("femur-human-robot")).metrics
+    coarse = simulate(load_scenario("femur-human-robot", ["sim.log_dt=2"])).metrics
+    f, c = fine["drilling"], coarse["drilling"]
+    assert c["reached"] == f["reached"] == 4 and c["detected"] == f["detected"]
+    assert c["transitions"][-1]["t_true"] is not None
+    assert abs(c["transitions"][-1]["t_true"] - f["transitions"][-1]["t_true"]) < 2.0
+    assert any("between logged rows (sim.log_dt = 2 s)" in w for w in coarse["warnings"])
+    assert not any("between logged rows" in w for w in fine["warnings"])
+
+
+def test_a_start_inside_the_layers_scores_only_the_path_ahead():
+    """Found by a review: feed.start_mm = 26.5 (inside the far cortex, a pilot hole) scored
+    the three boundaries behind the start as reached at t = 0 and missed. Now they are off
+    the path, the cortex the tip starts in is entered at the start, and a detector counting
+    two cortices is told it will call the wrong exit. Must-differ: the shipped start."""
+    hole = simulate(load_scenario("femur-human-robot", ["feed.start_mm=26.5"])).metrics
+    d = hole["drilling"]
+    assert [(r["kind"], round(r["depth_mm"], 6)) for r in d["transitions"]] == [
+        ("enter_cortical", 26.5), ("breakthrough", 27.0)]  # fmt: skip
+    assert d["behind_start"] == 3 and d["reached"] == 2
+    assert any("enters 1 cortex" in w and "detector.cortices = 1" in w for w in hole["warnings"])
+    one = simulate(load_scenario("femur-human-robot", ["feed.start_mm=26.5",
+                                                       "detector.cortices=1"])).metrics  # fmt: skip
+    assert one["drilling"]["detected"] == 2 and one["drilling"]["false_events"] == 0
+    assert not any("detector.cortices" in w for w in one["warnings"])
+    shipped = simulate(load_scenario("femur-human-robot")).metrics
+    assert shipped["drilling"]["behind_start"] == 0 and shipped["drilling"]["reached"] == 4
+
+
+def test_a_drive_that_cannot_hold_its_speed_while_drilling_is_said():
+    """Found by a review: a winding of 1 H (the loop saturated, the bit at a twentieth of its
+    speed) gave clean-looking metrics. Must-differ: the shipped motor, and the spin-up of a
+    start from rest, say nothing."""
+    slow = simulate(load_scenario("femur-human-robot", ["motor.L=1", "sim.t_end=3"])).metrics
+    assert any("below 50% of drive.speed_ref_rpm = 9600" in w for w in slow["warnings"])
+    for sets in ([], ["sim.start=rest"]):
+        ok = simulate(load_scenario("femur-human-robot", [*sets, "sim.t_end=3"])).metrics
+        assert not any("speed_ref_rpm" in w for w in ok["warnings"])

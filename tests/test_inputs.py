@@ -64,6 +64,8 @@ def test_control_characters_in_a_name_are_refused(tmp_path):
         (["drive.mode=voltage", "drive.v_open=500"], ("v_open", "bus")),
         (["load.value=[-50, -50, -50, -50, -50, -50, -50, -50, -50]", "sim.t_end=0.5"],
          ("step's range", "sim.dt")),
+        # checked every step: a log coarser than the run does not hide it
+        (["motor.poles=196", "sim.log_dt=0.5"], ("step's range", "98 pole pairs")),
     ],
 )  # fmt: skip
 def test_settings_no_drive_can_follow_are_refused(sets, words, tmp_path):
@@ -117,6 +119,12 @@ def test_the_inverter_never_applies_more_than_its_bus(sets):
     [
         (["observer.kind=dob", "observer.cutoff_hz=1e9"], ("resolves", "2000 Hz")),
         (["observer.kind=eso", "observer.bandwidth_hz=5e4"], ("resolves",)),
+        # found by a review: the nominal model or the encoder, the cause, went unnamed
+        (["observer.B_nominal=10"], ("resolves", "observer.B_nominal=10", "or observer.B_nominal")),
+        (
+            ["observer.kind=kalman", "sensors.encoder_counts=1073741824"],
+            ("resolves", "sensors.encoder_counts=1073741824"),
+        ),
         (["tissue.t=[3, 1, 2, 4]"], ("tissue.t", "non-decreasing")),
         (["sim.seed=9007199254740993"], ("sim.seed", "2**53")),
         (["sensors.current_adc_bits=1024"], ("current_adc_bits",)),

@@ -48,7 +48,10 @@ control sample holds the previous sample's reading, as the row is written before
 without the sensor has no such column."""
 MAX_EVENTS = 256
 
-STATUS_OK, STATUS_NONFINITE, STATUS_FINISHED = 0, 1, 2  # finished: the stop's run_after passed
+STATUS_OK, STATUS_NONFINITE, STATUS_FINISHED, STATUS_UNRESOLVED = 0, 1, 2, 3
+"""finished: the stop's run_after passed; unresolved: the rotor turned more than
+:data:`MAX_SECTOR_PER_STEP` in one step (the step is no longer valid)."""
+MAX_SECTOR_PER_STEP = math.pi / 6  # electrical rad, half a sector: the split finds one edge
 
 
 @njit(cache=True, inline="always")
@@ -203,6 +206,13 @@ def _watch(detp, det_state, fp, fs, t, t_hat, b_hat, ev, n_ev) -> int:
 
 
 @njit(cache=True, inline="always")
+def _failed(s, status: int, t: float) -> int:
+    """The failure's status, its time kept for the message (see simulation.py)."""
+    s[L.S_RUN + L.S_T_FAIL] = t
+    return status
+
+
+@njit(cache=True, inline="always")
 def _finite(i, w, theta_m, t_hat) -> bool:
     currents = math.isfinite(i[0]) and math.isfinite(i[1]) and math.isfinite(i[2])
     return currents and math.isfinite(w) and math.isfinite(t_hat) and math.isfinite(theta_m)
@@ -282,6 +292,7 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, 
     e_in, e_cu, e_fr, e_ld = energy
     # steps until the next control sample and the next log row
     to_ctrl, to_log = (n_ctrl - k % n_ctrl) % n_ctrl, n_log - k % n_log
+    w_resolved = MAX_SECTOR_PER_STEP / (pole_pairs * h)  # every step, not on logged rows
 
     for _ in range(n_steps):
         t = k * h
@@ -330,16 +341,16 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, 
             n_ev = _watch(detp, det_state, fp, fs, t + h, t_hat, b_hat, ev, n_ev)
             if drilling and feed.finished(fp, fs, t + h):
                 status = STATUS_FINISHED
-        e_in += de_in
-        e_cu += de_cu
+        e_in, e_cu = e_in + de_in, e_cu + de_cu
         e_fr += 0.5 * h * Btot * (w * w + w_new * w_new)
         e_ld += h * (TL + T_cut) * w_avg
         volt_s += dvs
-        w_prev = w
-        w = w_new
-        k += 1
-        to_log -= 1
+        w_prev, w = w, w_new
+        k, to_log = k + 1, to_log - 1
         if status == STATUS_FINISHED:
+            break
+        if abs(w) > w_resolved:
+            status = _failed(s, STATUS_UNRESOLVED, k * h)
             break
         if to_log == 0:
             to_log = n_log
@@ -350,8 +361,7 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, 
                 row += 1
             volt_s = 0.0
             if not _finite(i, w, theta_m, obs_state[estimates.S_T_HAT]):
-                status = STATUS_NONFINITE
-                s[L.S_RUN + L.S_T_FAIL] = k * h
+                status = _failed(s, STATUS_NONFINITE, k * h)
                 break
     _store(s, (k, row, n_ev, status), i, v, (w, theta_m, theta_e, w_prev), (u, integ),
            (sec, vn, volt_s), (TL, bb, idx_l, idx_f), (e_in, e_cu, e_fr, e_ld))  # fmt: skip

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from .drilling.outcome import outcome
+from .drilling.outcome import on_path, outcome
 from .observers import nominal
 from .result import SimulationResult
 from .tissue import Profile
@@ -31,6 +31,8 @@ LAG_MAX_S = 0.5
 
 ENERGY_WARN = 1e-3  # a residual beyond this is reported: 50 us reaches 5e-5
 CLIP_WARN = 0.001
+SLOW_DRIVE, SLOW_SHARE = 0.5, 0.05  # below half the reference in over 5 % of the drilling
+COARSE_LOG_MM = 0.5  # ten times the events' matching tolerance (outcome.EARLY_MM)
 """A share of logged rows with a phase current beyond the ADC's range that is said."""
 
 
@@ -227,7 +229,10 @@ def compute_metrics(res: SimulationResult) -> dict:
         "rms_torque_error": float(np.sqrt(np.mean((res["T_hat"] - t_dist) ** 2))),
     }
     if sc.drilling:
-        out["drilling"] = drill = outcome(sc, t, res["depth"], res.events, res.final["z_max"],
+        t_run, depth = t, res["depth"]
+        if "t" in res.final and res.final["t"] > t[-1]:  # the run's end, past the last row
+            t_run, depth = np.append(t, res.final["t"]), np.append(depth, res.final["depth"])
+        out["drilling"] = drill = outcome(sc, t_run, depth, res.events, res.final["z_max"],
                                           res.final["stop_t"])  # fmt: skip
         lats = [r["latency_ms"] for r in drill["transitions"] if r["latency_ms"] is not None]
         out["detection"] = {
@@ -243,6 +248,8 @@ def compute_metrics(res: SimulationResult) -> dict:
         f"the detector hit its limit of {len(res.events)} events: {lost} later events were "
         "not kept (detector.threshold or drift too small for the signal's noise?)"
     ] if lost else []  # fmt: skip
+    if sc.drilling:
+        out["warnings"] += _coarse_log(sc, depth) + _cortices_ahead(sc) + _slow_drive(res)
     residual = out["energy"]["residual_rel"]
     if abs(residual) > ENERGY_WARN:
         out["warnings"].append(
@@ -256,7 +263,7 @@ def compute_metrics(res: SimulationResult) -> dict:
         if clipped > CLIP_WARN:  # a review: all four transitions lost to it, silently
             out["warnings"].append(
                 f"the phase currents reach {peak:.3g} A beyond the current ADC's +-"
-                f"{adc.current_range_a:g} A in {100 * clipped:.0f} % of the logged rows: the "
+                f"{adc.current_range_a:g} A in {100 * clipped:.3g} % of the logged rows: the "
                 "observers see them clipped (sensors.current_range_a)"
             )
     steps = torque or friction
@@ -281,6 +288,54 @@ def compute_metrics(res: SimulationResult) -> dict:
             "cortex_left_at_stop_mm": d["cortex_left_at_stop_mm"],
         }  # fmt: skip
     return out
+
+
+def _coarse_log(sc, depth: np.ndarray) -> list[str]:
+    """A warning where the tip moves so far between logged rows that the drilling's times and
+    depths, interpolated between them, are coarse (a review: sim.log_dt = 2 s)."""
+    step = 1e3 * float(np.max(np.abs(np.diff(depth)), initial=0.0))
+    if step <= COARSE_LOG_MM:
+        return []
+    return [f"the tip moves up to {step:.3g} mm between logged rows (sim.log_dt = "
+            f"{sc.sim.log_dt:g} s): the transitions' times, latencies and the stop depth are "
+            "interpolated that coarsely (a smaller sim.log_dt scores them finer)"]  # fmt: skip
+
+
+def _slow_drive(res: SimulationResult) -> list[str]:
+    """A warning where the speed loop did not hold its speed while drilling (a motor or a bus
+    too weak for the bit's torque, a winding too slow to follow): a review found such a drill
+    stalled on the bone with clean-looking metrics."""
+    sc = res.scenario
+    if sc.drive.mode != "speed":
+        return []
+    t, w, ref = res["t"], np.abs(res["omega"]), abs(sc.drive.speed_ref_rpm) * math.pi / 30
+    stop_t = res.final.get("stop_t")
+    drilling = t < stop_t if stop_t is not None else np.ones(len(t), bool)
+    slow = drilling & (w < SLOW_DRIVE * ref)
+    if np.count_nonzero(slow) <= SLOW_SHARE * max(1, np.count_nonzero(drilling)):
+        return []
+    share = np.count_nonzero(slow) / np.count_nonzero(drilling)
+    rpm = float(np.mean(w[slow])) * 30 / math.pi
+    return [
+        f"the drill turned below {SLOW_DRIVE:.0%} of drive.speed_ref_rpm = "
+        f"{sc.drive.speed_ref_rpm:g} in {share:.0%} of the drilling (from t = "
+        f"{float(t[np.argmax(slow)]):.3g} s, {rpm:.3g} rpm on average): the drive does not "
+        "deliver the bit's torque (motor.k_e, drive.v_dc, motor.L, the speed loop)"
+    ]
+
+
+def _cortices_ahead(sc) -> list[str]:
+    """A warning where the cortices the tip will enter are not the detector's count, which
+    then calls the wrong exit the breakthrough (a start in a pilot hole, a unicortical bone)."""
+    n = sum(kind == "enter_cortical" for _, kind in on_path(sc)[1])
+    if n in (0, sc.detector.cortices):  # none: soft tissue alone, nothing to call
+        return []
+    return [
+        f"the tip's path enters {n} {'cortex' if n == 1 else 'cortices'} (from "
+        f"feed.start_mm = {sc.feed.start_mm:g}) but detector.cortices = "
+        f"{sc.detector.cortices}: the detector calls the wrong exit the breakthrough "
+        f"(set detector.cortices = {n})"
+    ]
 
 
 def _within(sc, t_end: float) -> tuple[list[float], list[str]]:

@@ -47,6 +47,13 @@ def between(lo: float, hi: float) -> Check:
     return check
 
 
+def positive_at_most(hi: float, why: str) -> Check:
+    def check(v: Any) -> str | None:
+        return None if _is_number(v) and 0 < v <= hi else f"a number in (0, {hi:g}] ({why})"
+
+    return check
+
+
 def positive_even_int(v: Any) -> str | None:
     ok = isinstance(v, int) and not isinstance(v, bool) and v > 0 and v % 2 == 0
     return None if ok else "a positive even integer (2, 4, 6, ...)"

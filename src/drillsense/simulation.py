@@ -21,6 +21,7 @@ from .layout import (
     S_E_LOAD,
     S_EVENTS,
     S_ROWS,
+    S_STEP,
     S_T_FAIL,
     KernelInputs,
     pack,
@@ -94,15 +95,15 @@ def simulate(
     stored0 = _stored(ki.s)
     # chunks stay whole multiples of the log step so chunking never changes the result
     chunk = max(n_log, (CHUNK_STEPS // n_log) * n_log)
-    done, rows_before = 0, 0
+    done = 0
     while done < n_total:
         n = min(chunk, n_total - done)
         status = _advance(ki, n, log, ev)
         done += n
         if status == kernel.STATUS_NONFINITE:
             _raise_nonfinite(ki.s)
-        check_resolved(sc, log, rows_before, int(run[S_ROWS]))
-        rows_before = int(run[S_ROWS])
+        if status == kernel.STATUS_UNRESOLVED:
+            _raise_unresolved(sc, ki.s)
         if status == kernel.STATUS_FINISHED:  # the stop's run_after has passed
             break
         if progress is not None:
@@ -132,6 +133,9 @@ def simulate(
     final = {
         "z_max": float(fs[feed.S_Z_MAX]),
         "stop_t": float(fs[feed.S_STOP_AT]) if fs[feed.S_STOP_AT] < feed.NEVER else None,
+        # the run's last instant and the tip there, which a log coarser than the run misses
+        "t": float(run[S_STEP]) * sc.sim.dt,
+        "depth": float(fs[feed.S_Z]),
     }
     final["events_not_kept"] = max(0, n_events - kernel.MAX_EVENTS)
     res = SimulationResult(scenario=sc, data=data, events=events, energy=energy, final=final)
@@ -140,27 +144,30 @@ def simulate(
     return res
 
 
-MAX_SECTOR_PER_STEP = math.pi / 6  # half a hall sector: the step's split finds one edge
+BLOWN_UP_RAD = 1e3  # electrical rad in one step: the check fires near pi/6 unless it jumps
 
 
-def check_resolved(sc: Scenario, log: np.ndarray, first: int, last: int) -> None:
-    """Stop a run whose rotor turns too far in one step for the step to be valid (a load
+def _raise_unresolved(sc: Scenario, s: np.ndarray) -> None:
+    """Stop a run whose rotor turned too far in one step for the step to be valid (a load
     that drives the motor far beyond its speed), with the time, the speed and the remedy."""
-    if last <= first:
-        return
-    rate = np.abs(log[first:last, kernel.C_OMEGA]) * sc.motor.pole_pairs
-    over = np.nonzero(rate * sc.sim.dt > MAX_SECTOR_PER_STEP)[0]
-    if len(over):
-        k = int(over[0])
-        t, rpm = log[first + k, kernel.C_T], log[first + k, kernel.C_OMEGA] * 30.0 / math.pi
+    t = float(state_block(s, "run")[S_T_FAIL])
+    w = abs(float(state_block(s, "motor")[motor.S_OMEGA]))
+    rate = w * sc.motor.pole_pairs
+    if not rate * sc.sim.dt < BLOWN_UP_RAD:  # not a speed too high for the step: a blow-up
         raise SimulationError(
-            f"the run left the step's range at t = {t:.4g} s: at {rpm:.4g} rpm and "
-            f"{sc.motor.pole_pairs} pole pairs the rotor turns {rate[k] * sc.sim.dt:.3g} "
-            "electrical rad per step, more than pi/6 (a speed the step does not resolve: many "
-            "poles, a high speed reference, or a load driving the motor); allowed: sim.dt < "
-            f"{MAX_SECTOR_PER_STEP / rate[k]:.4g} s at that speed (now {sc.sim.dt:g}), fewer "
-            "poles, or a lower speed"
+            f"the simulation diverged at t = {t:.6g} s: omega = {w:.4g} rad/s in one step "
+            "(a load or a setting out of any drive's scale; try a smaller sim.dt or check the "
+            "load and the gains)"
         )
+    raise SimulationError(
+        f"the run left the step's range at t = {t:.4g} s: at {w * 30.0 / math.pi:.4g} rpm and "
+        f"{sc.motor.pole_pairs} pole pairs the rotor turns {rate * sc.sim.dt:.3g} "
+        "electrical rad per step, more than pi/6 (a speed the step does not resolve: many "
+        "poles, a high speed reference, or a load driving the motor); allowed: sim.dt < "
+        "pi/6 / (pole pairs x the run's top speed in rad/s), e.g. "
+        f"{sc.sim.dt / 2:.3g} s up to {w * 60.0 / math.pi:.4g} rpm (now {sc.sim.dt:g}), "
+        "fewer poles, or a lower speed"
+    )
 
 
 def as_scenario(sc: Any) -> Scenario:

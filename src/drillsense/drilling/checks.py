@@ -41,6 +41,13 @@ def check(sc, origin: str) -> None:
             "at least one layer along the drill's axis",
         )
     _path(sc, origin)
+    d = sc.drive  # a review: a bit held still or turned backwards stalled with clean metrics
+    if d.mode == "speed" and d.speed_ref_rpm <= 0:
+        _refuse(origin, f"drive.speed_ref_rpm = {d.speed_ref_rpm:g} with a feed",
+                "a speed > 0 (a bit cuts turning forward)")  # fmt: skip
+    if d.mode == "voltage" and d.v_open <= 0:
+        _refuse(origin, f"drive.v_open = {d.v_open:g} with a feed",
+                "a voltage > 0 (a bit cuts turning forward)")  # fmt: skip
     total = sum(layer.thickness_mm for layer in layers)
     if f.start_mm >= total:  # a review: accepted, and nothing crossed scored as missed
         _refuse(origin, f"feed.start_mm = {f.start_mm:g} with layers {total:g} mm deep in all",

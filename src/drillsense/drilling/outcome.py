@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .layers import far_cortex, transitions
+from .layers import bounds, far_cortex, transitions
 
 # an event may precede its transition by this much depth and still match it: the tip's depth
 # is logged at sim.log_dt (1 ms: 1 um at 1 mm/s; a hand's lunge moves 50 um in under a ms)
@@ -74,8 +74,24 @@ def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
 
 
 def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
-    """The layer boundaries on the path (m), their kinds and when the tip reached each."""
-    return [(z, kind, _time_at(t, depth, z)) for z, kind in transitions(sc.layers)]
+    """The layer boundaries on the tip's path (m), their kinds and when the tip reached each
+    (see :func:`on_path`)."""
+    return [(z, kind, _time_at(t, depth, z)) for z, kind in on_path(sc)[1]]
+
+
+def on_path(sc) -> tuple[int, list[tuple[float, str]]]:
+    """How many boundaries lie behind the tip's start, and the transitions ahead of it.
+
+    A start inside the layers (``feed.start_mm``, a pilot hole) leaves the boundaries behind
+    it off the path (a review: they were scored as reached at t = 0, then missed); a start
+    inside a cortex is that cortex's entry, at the start, as the bit engages it."""
+    start = 1e-3 * sc.feed.start_mm
+    every = transitions(sc.layers)
+    ahead = [(z, kind) for z, kind in every if z >= start - 1e-12]
+    for (top, bottom), layer in zip(bounds(sc.layers), sc.layers, strict=True):
+        if top < start < bottom and layer.law().kind == "cortical":
+            ahead.insert(0, (start, "enter_cortical"))
+    return len(every) - sum(z >= start - 1e-12 for z, _ in every), ahead
 
 
 def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: float,
@@ -91,6 +107,7 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
         "transitions": rows,
         "detected": sum(r["t_event"] is not None for r in reached),
         "reached": len(reached),
+        "behind_start": on_path(sc)[0],
         "missed": sum(r["t_event"] is None for r in reached),
         "false_events": sum(not u for u in used),
         "false": [ev for ev, u in zip(events, used, strict=True) if not u],

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..params import nonnegative, one_of, param, positive
+from ..params import nonnegative, one_of, param, positive_at_most
 
 ACTIONS = ("none", "brake", "retract")
 ACTION_NONE, ACTION_BRAKE, ACTION_RETRACT = range(3)
+RETRACT_MAX_MM_S = 50.0  # a review: 1e6 mm/s interpolated a stop depth of -99.8 mm
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,10 @@ class StopParams:
         "none", "-", "none, brake (the motor) or retract (a robot)", one_of(*ACTIONS)
     )
     delay_ms: float = param(1.0, "ms", "from the detector's event to the stop", nonnegative)
-    retract_mm_s: float = param(5.0, "mm/s", "retract speed (action retract)", positive)
+    retract_mm_s: float = param(
+        5.0, "mm/s", "retract speed (action retract)",
+        positive_at_most(RETRACT_MAX_MM_S, "a robot's retract speed"),
+    )  # fmt: skip
     at_depth_mm: float = param(
         0.0, "mm",
         "also stop (by the action) when the tip reaches this depth (a depth gauge; 0: none)",

@@ -16,12 +16,11 @@ def check_stable(sc, h: float, origin: str) -> None:
     if rho < 1.0 - 1e-12 and np.all(np.isfinite(z)):
         return
     s = complex(np.log(z)) / h if z != 0 else complex("nan")
-    o = sc.observer
-    knobs = ", ".join(f"{k}={_shown(getattr(o, k))}" for k in kind_of(sc).settings)
+    knobs, hint = _described(sc)
     raise ScenarioError(
-        f"{origin}: observer {o.kind} with {knobs} is unstable at {1 / h:g} Hz: pole at "
-        f"|z| = {rho:.4g} (s = {s.real:.4g}{s.imag:+.4g}j rad/s); allowed: settings whose loop "
-        f"has every pole inside the unit circle (try drillsense tune {o.kind} --bandwidth HZ)"
+        f"{origin}: observer {sc.observer.kind} with {knobs} is unstable at {1 / h:g} Hz: pole "
+        f"at |z| = {rho:.4g} (s = {s.real:.4g}{s.imag:+.4g}j rad/s); allowed: settings whose "
+        f"loop has every pole inside the unit circle ({hint})"
     )
 
 
@@ -38,13 +37,28 @@ def check_resolved(sc, h: float, origin: str) -> None:
     limit = RESOLVED_FRACTION / h
     if fastest <= limit:
         return
-    o = sc.observer
-    knobs = ", ".join(f"{k}={_shown(getattr(o, k))}" for k in kind_of(sc).settings)
+    knobs, hint = _described(sc)
     raise ScenarioError(
-        f"{origin}: observer {o.kind} with {knobs} has a mode at {fastest:.4g} Hz, beyond what "
-        f"the control rate of {1 / h:g} Hz resolves; allowed: every mode below a tenth of it, "
-        f"{limit:g} Hz (try drillsense tune {o.kind} --bandwidth HZ)"
+        f"{origin}: observer {sc.observer.kind} with {knobs} has a mode at {fastest:.4g} Hz, "
+        f"beyond what the control rate of {1 / h:g} Hz resolves; allowed: every mode below a "
+        f"tenth of it, {limit:g} Hz ({hint})"
     )
+
+
+def _described(sc) -> tuple[str, str]:
+    """The settings that shape the observer's loop, as a refusal names them, and the remedy:
+    the kind's gains, and the nominal model or the encoder where the user set them (a review:
+    a refusal caused by observer.B_nominal named the gains alone)."""
+    o = sc.observer
+    shown = [f"{k}={_shown(getattr(o, k))}" for k in kind_of(sc).settings]
+    others = [f"observer.{k}={_shown(getattr(o, k))}" for k in ("J_nominal", "B_nominal")
+              if getattr(o, k) != "motor"]  # fmt: skip
+    if o.kind == "kalman" and sc.sensors.encoder_counts:  # its noise model reads the encoder
+        others.append(f"sensors.encoder_counts={sc.sensors.encoder_counts}")
+    hint = f"try drillsense tune {o.kind} --bandwidth HZ"
+    if others:
+        hint += ", or " + " and ".join(k.split("=")[0] for k in others)
+    return ", ".join(shown + others), hint
 
 
 def _shown(v) -> str:
