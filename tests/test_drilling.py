@@ -10,6 +10,7 @@ the Ornstein-Uhlenbeck field.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -399,3 +400,53 @@ def test_a_drive_that_cannot_hold_its_speed_while_drilling_is_said():
     for sets in ([], ["sim.start=rest"]):
         ok = simulate(load_scenario("femur-human-robot", [*sets, "sim.t_end=3"])).metrics
         assert not any("speed_ref_rpm" in w for w in ok["warnings"])
+
+
+def test_a_retract_behind_a_coarse_log_keeps_its_stop_depth_and_scores():
+    """Found by a review: with the run's last instant put in the scored depth, a retract at
+    50 mm/s behind a 0.5 s log interpolated the stop across the reversal (stop depth 22.1 mm
+    against 27.7, the breakthrough missed and a false event). The kernel now keeps the stop's
+    depth. Oracle: the same run logged every millisecond."""
+    sets = ["stop.action=retract", "stop.retract_mm_s=50"]
+    fine = simulate(load_scenario("femur-human-robot", sets)).metrics["drilling"]
+    coarse = simulate(load_scenario("femur-human-robot", [*sets, "sim.log_dt=0.5"]))
+    c = coarse.metrics["drilling"]
+    assert c["detected"] == fine["detected"] == 4 and c["false_events"] == 0
+    assert abs(c["stop_depth_mm"] - fine["stop_depth_mm"]) < 1e-3
+    # the campaign's trace times the transitions as the metrics do
+    from drillsense.campaign.runs import trace_of
+
+    truth = json.loads(trace_of(coarse)["trace:truth"])
+    assert [round(x[2], 6) for x in truth] == [round(r["t_true"], 6) for r in c["transitions"]]
+
+
+@pytest.mark.parametrize(
+    "sets, kinds",
+    [
+        # on the near cortex's exit, the lip still in it: its entry at the start, then its exit
+        (["feed.start_mm=9"], ["enter_cortical", "enter_cancellous", "enter_cortical",
+                               "breakthrough"]),
+        # two cortical layers, the start on the boundary between them
+        (["layer.3.material=human-cortical", "feed.start_mm=9", "detector.cortices=1"],
+         ["enter_cortical", "breakthrough"]),
+    ],
+)  # fmt: skip
+def test_a_start_the_lip_spans_is_scored_as_the_bit_engages(sets, kinds):
+    """Found by a review: the path ignored the lip, a tip's length behind the tip: a start on
+    the near cortex's exit scored the detector's right entry as false and advised a wrong
+    detector.cortices; a start on the boundary of two cortical layers lost the entry."""
+    m = simulate(load_scenario("femur-human-robot", sets)).metrics
+    d = m["drilling"]
+    assert [r["kind"] for r in d["transitions"]] == kinds
+    assert d["detected"] == len(kinds) and d["false_events"] == 0
+    assert not any("detector.cortices" in w for w in m["warnings"])
+
+
+def test_no_cancellous_entry_is_scored_past_the_last_cortex():
+    """The layer past the far cortex may be cancellous: its top is the breakthrough, not a
+    second transition at the same depth (which emptied the breakthrough's window)."""
+    from drillsense.drilling.layers import transitions
+
+    sc = load_scenario("femur-human-robot", ["layer.5.material=human-cancellous"])
+    kinds = [k for _, k in transitions(sc.layers)]
+    assert kinds == ["enter_cortical", "enter_cancellous", "enter_cortical", "breakthrough"]

@@ -63,7 +63,7 @@ def test_control_characters_in_a_name_are_refused(tmp_path):
         (["drive.speed_ref_rpm=1e6"], ("speed_ref_rpm", "v_dc/k_e")),
         (["drive.mode=voltage", "drive.v_open=500"], ("v_open", "bus")),
         (["load.value=[-50, -50, -50, -50, -50, -50, -50, -50, -50]", "sim.t_end=0.5"],
-         ("step's range", "sim.dt")),
+         ("step's range", "beyond the bus's drive.v_dc")),
         # checked every step: a log coarser than the run does not hide it
         (["motor.poles=196", "sim.log_dt=0.5"], ("step's range", "98 pole pairs")),
     ],
@@ -125,6 +125,7 @@ def test_the_inverter_never_applies_more_than_its_bus(sets):
             ["observer.kind=kalman", "sensors.encoder_counts=1073741824"],
             ("resolves", "sensors.encoder_counts=1073741824"),
         ),
+        (["motor.B=10"], ("resolves", "B_nominal=10 (motor.B)")),
         (["tissue.t=[3, 1, 2, 4]"], ("tissue.t", "non-decreasing")),
         (["sim.seed=9007199254740993"], ("sim.seed", "2**53")),
         (["sensors.current_adc_bits=1024"], ("current_adc_bits",)),
@@ -347,3 +348,12 @@ def test_two_writers_into_one_folder_take_turns(tmp_path):
     other.join()
     # the lock is the folder's own: only the run's files are left, no lock or temporary file
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f.name for f in files)
+
+
+def test_a_kalman_refusal_names_the_encoder_only_where_it_counts():
+    """Found by a review: with observer.measurement_noise set, the encoder plays no part in
+    the filter, yet the refusal named it as the remedy."""
+    r = cli("run", "paper-torque", "--no-figure", "--set", "observer.kind=kalman", "--set",
+            "observer.measurement_noise=1e-30", "--set", "sensors.encoder_counts=1024")  # fmt: skip
+    line = one_line_refusal(r, "measurement_noise=1e-30")
+    assert "encoder_counts" not in line

@@ -359,3 +359,30 @@ def test_hall_position_is_coarser_than_encoder():
     )
     hall = row_of("eso", *run_pair(load_scenario("paper-torque", base + ["sensors.position=hall"])))
     assert hall["noise_std"] > 5 * enc["noise_std"]
+
+
+def test_the_sampled_dob_holds_no_bias_at_a_steady_speed():
+    """Found by a review: with q_order = 2 the DOB passes -J_n w_c^2 theta_m straight to
+    T_hat, while the zero-order hold brings the angle's ramp to its states half a step late;
+    at a steady speed with B_n = B (T_d = 0, so T_hat = Q T_d = 0) the discrete DOB read
+    -J_n w_c^2 omega h / 2. Oracle: that formula for the plain hold (must-differ), zero for
+    the shipped one, in the kernel and in the sampled system's own steady ramp."""
+    from drillsense.observers import dob
+    from drillsense.observers.kind import angle_feedthrough_delayed, sampled
+    from drillsense.observers.statespace import steady_state
+
+    sc = load_scenario("paper-friction", ["observer.kind=dob", "sim.t_end=4"])
+    h, J_n, B_n = sc.control_dt, sc.inertia, sc.motor.B
+    w_c, omega = 2 * math.pi * sc.observer.cutoff_hz, 1000 * math.pi / 30
+    plain = sampled(dob.system(sc), h)
+    for (A, B, C, D), expected in ((plain, -J_n * w_c**2 * omega * h / 2),
+                                   (angle_feedthrough_delayed(*plain), 0.0)):  # fmt: skip
+        k = 1000  # on the steady ramp theta_k = omega h k, T_e = B_n omega
+        x = steady_state(A, B, B_n * omega, 0.0, omega, h) + np.linalg.solve(
+            np.eye(len(A)) - A, B @ [0.0, omega * h]) * k  # fmt: skip
+        t_hat = C[0] @ x + D[0] @ [B_n * omega, omega * h * k]
+        assert t_hat == pytest.approx(expected, abs=1e-3 * abs(plain[3][0, 1]) * omega * h)
+    res = simulate(sc)
+    late = res["t"] > 3.5
+    assert abs(np.mean(res["T_hat"][late])) < 1e-2 * J_n * w_c**2 * omega * h / 2
+    assert np.mean(res["B_hat"][late]) == pytest.approx(sc.motor.B, rel=1e-3)

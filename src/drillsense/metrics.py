@@ -31,9 +31,9 @@ LAG_MAX_S = 0.5
 
 ENERGY_WARN = 1e-3  # a residual beyond this is reported: 50 us reaches 5e-5
 CLIP_WARN = 0.001
+"""A share of logged rows with a phase current beyond the ADC's range that is said."""
 SLOW_DRIVE, SLOW_SHARE = 0.5, 0.05  # below half the reference in over 5 % of the drilling
 COARSE_LOG_MM = 0.5  # ten times the events' matching tolerance (outcome.EARLY_MM)
-"""A share of logged rows with a phase current beyond the ADC's range that is said."""
 
 
 def _crossing(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
@@ -207,6 +207,23 @@ def true_disturbance(res: SimulationResult) -> np.ndarray:
     return res["T_L"] + (res["B"] - b_n) * res["omega"]
 
 
+def scored_series(res: SimulationResult) -> tuple[np.ndarray, np.ndarray]:
+    """The tip's depth over time as a drilling is scored: the logged rows, with the stop's
+    instant and the run's last instant (the kernel's own, ``res.final``) put in where the log
+    has no row (a review: at sim.log_dt = 2 s the breakthrough after the last row was lost,
+    and a stop depth was interpolated across a retract's reversal)."""
+    t, depth, f = res["t"], res["depth"], res.final
+    extra = [(f["t"], f["depth"])] if f.get("t", -math.inf) > t[-1] else []
+    if f.get("stop_depth") is not None and f.get("stop_t") is not None:
+        extra.append((f["stop_t"], f["stop_depth"]))
+    extra = [(a, z) for a, z in extra if not np.any(np.isclose(t, a, rtol=0.0, atol=1e-12))]
+    if not extra:
+        return t, depth
+    tt, zz = np.append(t, [a for a, _ in extra]), np.append(depth, [z for _, z in extra])
+    order = np.argsort(tt, kind="stable")
+    return tt[order], zz[order]
+
+
 def compute_metrics(res: SimulationResult) -> dict:
     """All metrics of a run as a JSON-ready dict."""
     sc = res.scenario
@@ -229,9 +246,7 @@ def compute_metrics(res: SimulationResult) -> dict:
         "rms_torque_error": float(np.sqrt(np.mean((res["T_hat"] - t_dist) ** 2))),
     }
     if sc.drilling:
-        t_run, depth = t, res["depth"]
-        if "t" in res.final and res.final["t"] > t[-1]:  # the run's end, past the last row
-            t_run, depth = np.append(t, res.final["t"]), np.append(depth, res.final["depth"])
+        t_run, depth = scored_series(res)
         out["drilling"] = drill = outcome(sc, t_run, depth, res.events, res.final["z_max"],
                                           res.final["stop_t"])  # fmt: skip
         lats = [r["latency_ms"] for r in drill["transitions"] if r["latency_ms"] is not None]
@@ -249,7 +264,8 @@ def compute_metrics(res: SimulationResult) -> dict:
         "not kept (detector.threshold or drift too small for the signal's noise?)"
     ] if lost else []  # fmt: skip
     if sc.drilling:
-        out["warnings"] += _coarse_log(sc, depth) + _cortices_ahead(sc) + _slow_drive(res)
+        out["warnings"] += _coarse_log(sc, res["depth"]) + _cortices_ahead(sc, depth[0])
+        out["warnings"] += _slow_drive(res)
     residual = out["energy"]["residual_rel"]
     if abs(residual) > ENERGY_WARN:
         out["warnings"].append(
@@ -259,12 +275,16 @@ def compute_metrics(res: SimulationResult) -> dict:
     adc = sc.sensors
     if adc.current_adc_bits and not sc.continuous:
         largest = np.max(np.abs([res[c] for c in ("i_a", "i_b", "i_c")]), axis=0)  # a row's
-        peak, clipped = float(np.max(largest)), np.mean(largest > adc.current_range_a)
+        stop_t = res.final.get("stop_t")  # the braking current after a stop misleads nothing
+        largest = largest[t < stop_t] if stop_t is not None else largest
+        peak = float(np.max(largest, initial=0.0))
+        clipped = np.mean(largest > adc.current_range_a) if len(largest) else 0.0
         if clipped > CLIP_WARN:  # a review: all four transitions lost to it, silently
             out["warnings"].append(
                 f"the phase currents reach {peak:.3g} A beyond the current ADC's +-"
-                f"{adc.current_range_a:g} A in {100 * clipped:.3g} % of the logged rows: the "
-                "observers see them clipped (sensors.current_range_a)"
+                f"{adc.current_range_a:g} A in {100 * clipped:.3g} % of the logged rows"
+                f"{' before the stop' if stop_t is not None else ''}: the observers see them "
+                "clipped (sensors.current_range_a)"
             )
     steps = torque or friction
     out["summary"] = {
@@ -294,11 +314,11 @@ def _coarse_log(sc, depth: np.ndarray) -> list[str]:
     """A warning where the tip moves so far between logged rows that the drilling's times and
     depths, interpolated between them, are coarse (a review: sim.log_dt = 2 s)."""
     step = 1e3 * float(np.max(np.abs(np.diff(depth)), initial=0.0))
-    if step <= COARSE_LOG_MM:
+    if step <= COARSE_LOG_MM * (1 + 1e-6):  # at the limit itself (0.5 s at 1 mm/s): quiet
         return []
     return [f"the tip moves up to {step:.3g} mm between logged rows (sim.log_dt = "
-            f"{sc.sim.log_dt:g} s): the transitions' times, latencies and the stop depth are "
-            "interpolated that coarsely (a smaller sim.log_dt scores them finer)"]  # fmt: skip
+            f"{sc.sim.log_dt:g} s): the transitions' times and latencies are interpolated "
+            "that coarsely (a smaller sim.log_dt scores them finer)"]  # fmt: skip
 
 
 def _slow_drive(res: SimulationResult) -> list[str]:
@@ -308,10 +328,11 @@ def _slow_drive(res: SimulationResult) -> list[str]:
     sc = res.scenario
     if sc.drive.mode != "speed":
         return []
-    t, w, ref = res["t"], np.abs(res["omega"]), abs(sc.drive.speed_ref_rpm) * math.pi / 30
+    t, ref = res["t"], sc.drive.speed_ref_rpm * math.pi / 30
+    w = res["omega"] * np.sign(ref)  # turning the other way is slow, not fast
     stop_t = res.final.get("stop_t")
     drilling = t < stop_t if stop_t is not None else np.ones(len(t), bool)
-    slow = drilling & (w < SLOW_DRIVE * ref)
+    slow = drilling & (w < SLOW_DRIVE * abs(ref))
     if np.count_nonzero(slow) <= SLOW_SHARE * max(1, np.count_nonzero(drilling)):
         return []
     share = np.count_nonzero(slow) / np.count_nonzero(drilling)
@@ -324,10 +345,10 @@ def _slow_drive(res: SimulationResult) -> list[str]:
     ]
 
 
-def _cortices_ahead(sc) -> list[str]:
+def _cortices_ahead(sc, start: float) -> list[str]:
     """A warning where the cortices the tip will enter are not the detector's count, which
     then calls the wrong exit the breakthrough (a start in a pilot hole, a unicortical bone)."""
-    n = sum(kind == "enter_cortical" for _, kind in on_path(sc)[1])
+    n = sum(kind == "enter_cortical" for _, kind in on_path(sc, start)[1])
     if n in (0, sc.detector.cortices):  # none: soft tissue alone, nothing to call
         return []
     return [

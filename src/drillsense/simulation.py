@@ -136,6 +136,7 @@ def simulate(
         # the run's last instant and the tip there, which a log coarser than the run misses
         "t": float(run[S_STEP]) * sc.sim.dt,
         "depth": float(fs[feed.S_Z]),
+        "stop_depth": float(fs[feed.S_Z_STOP]) if fs[feed.S_Z_STOP] < feed.NEVER else None,
     }
     final["events_not_kept"] = max(0, n_events - kernel.MAX_EVENTS)
     res = SimulationResult(scenario=sc, data=data, events=events, energy=energy, final=final)
@@ -158,6 +159,15 @@ def _raise_unresolved(sc: Scenario, s: np.ndarray) -> None:
             f"the simulation diverged at t = {t:.6g} s: omega = {w:.4g} rad/s in one step "
             "(a load or a setting out of any drive's scale; try a smaller sim.dt or check the "
             "load and the gains)"
+        )
+    emf, v_dc = sc.motor.k_e * w, sc.drive.v_dc
+    if emf > v_dc:  # a review: halving the step only moved the failure to twice the speed
+        raise SimulationError(
+            f"the run left the step's range at t = {t:.4g} s: a load drives the motor to "
+            f"{w * 30.0 / math.pi:.4g} rpm, where its EMF k_e omega = {emf:.4g} V is beyond the "
+            f"bus's drive.v_dc = {v_dc:g} V (the drive cannot hold it, and a smaller sim.dt "
+            "only moves the failure to a higher speed); allowed: a load the drive holds "
+            "(load.value, the bone's), a stronger drive, or a shorter sim.t_end"
         )
     raise SimulationError(
         f"the run left the step's range at t = {t:.4g} s: at {w * 30.0 / math.pi:.4g} rpm and "

@@ -16,6 +16,7 @@ import numpy as np
 from ..detection import gauged
 from ..drilling.outcome import true_transitions
 from ..kernel import SENSOR_COLUMNS
+from ..metrics import scored_series
 from ..result import SimulationResult
 from ..simulation import at_their_samples, simulate
 from .spec import KINDS, SpecError, candidates, draw_values, scenario_of
@@ -140,8 +141,9 @@ def trace_of(res: SimulationResult) -> dict:
     column = SIGNAL_COLUMNS.get(sc.detector.signal)
     if column is None or sc.feed.mode == "none":
         return {}
-    t, depth = res["t"], res["depth"]
-    truth = [(z, kind, t_true) for z, kind, t_true in true_transitions(sc, t, depth)]
+    depth = res["depth"]
+    # timed as the run's metrics are (a review: at a coarse log the two disagreed)
+    truth = [(z, kind, t_true) for z, kind, t_true in true_transitions(sc, *scored_series(res))]
     detector = {f: getattr(sc.detector, f) for f in sc.detector.__dataclass_fields__}
     gauge = None
     if gauged(sc):

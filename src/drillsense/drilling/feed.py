@@ -77,10 +77,11 @@ class FeedParams:
  P_RUN_AFTER, P_STOP_DEPTH) = range(27)  # fmt: skip
 P_SIZE = 27
 # S_THRUST_MEAS, S_DEPTH_MEAS: the force sensor's and the depth gauge's last readings (held
-# between their samples)
+# between their samples); S_Z_STOP: the tip's depth at the stop's first sample (the stop depth
+# a log coarser than the stop cannot give)
 (S_Z, S_V, S_XS, S_VS, S_T_BIT, S_THRUST, S_T_MOTOR, S_STOP_AT, S_PERCEIVED_AT, S_PEAK,
- S_Z_MAX, S_THRUST_MEAS, S_DEPTH_MEAS) = range(13)  # fmt: skip
-S_SIZE = 13
+ S_Z_MAX, S_THRUST_MEAS, S_DEPTH_MEAS, S_Z_STOP) = range(14)  # fmt: skip
+S_SIZE = 14
 NEVER = 1e300
 
 
@@ -112,6 +113,8 @@ def step(fp, fs, layers, field, t: float, n_bit: float, theta_bit: float, h: flo
     stopped = t >= fs[S_STOP_AT]
     action = fp[P_STOP_ACTION]
     z, v = fs[S_Z], fs[S_V]
+    if stopped and fs[S_Z_STOP] >= NEVER:
+        fs[S_Z_STOP] = z
     tq, th, on_bone = at_unit_feed(layers, field, fp[P_FIELD_Z0], fp[P_FIELD_DZ], z, n_bit,
                                    fp[P_RADIUS], fp[P_TAN_HALF], fp[P_TIP])  # fmt: skip
     stall = on_bone and n_bit < STALL_RAD_S
@@ -215,7 +218,7 @@ def pack(block, state, sc) -> None:
     # at the start, no thrust in the air
     state[S_DEPTH_MEAS] = 1e-3 * f.start_mm
     state[S_V] = block[P_RATE] if f.mode == "robot" else 0.0
-    state[S_STOP_AT] = state[S_PERCEIVED_AT] = NEVER
+    state[S_STOP_AT] = state[S_PERCEIVED_AT] = state[S_Z_STOP] = NEVER
 
 
 def field_start(sc) -> float:

@@ -101,8 +101,8 @@ def transitions(layers: tuple[LayerParams, ...]) -> list[tuple[float, str]]:
     for i, ((top, bottom), kind) in enumerate(zip(bounds(layers), kinds, strict=True)):
         if kind == "cortical" and (i == 0 or kinds[i - 1] != "cortical"):
             out.append((top, "enter_cortical"))
-        elif kind == "cancellous" and i > 0 and kinds[i - 1] == "cortical":
-            out.append((top, "enter_cancellous"))
+        elif kind == "cancellous" and 0 < i != last_cortex + 1 and kinds[i - 1] == "cortical":
+            out.append((top, "enter_cancellous"))  # past the last cortex: the breakthrough
         if i == last_cortex:
             out.append((bottom, "breakthrough"))
     return out

@@ -54,7 +54,9 @@ def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
     used = [False] * len(events)
     rows = []
     for n, (z, kind, t_true) in enumerate(true):
-        z_next = true[n + 1][0] if n + 1 < len(true) else math.inf
+        # the next transition deeper than this one replaces it (a start inside the layers
+        # puts the cortex it starts in first, at the start, before boundaries it spans)
+        z_next = min((later[0] for later in true[n + 1 :] if later[0] > z), default=math.inf)
         row: dict[str, Any] = {"kind": kind, "depth_mm": 1e3 * z, "t_true": t_true,
                                "t_event": None, "latency_ms": None, "latency_mm": None,
                                "path_mm": None}  # fmt: skip
@@ -75,23 +77,25 @@ def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
 
 def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
     """The layer boundaries on the tip's path (m), their kinds and when the tip reached each
-    (see :func:`on_path`)."""
-    return [(z, kind, _time_at(t, depth, z)) for z, kind in on_path(sc)[1]]
+    (see :func:`on_path`; the path starts where the depth does)."""
+    return [(z, kind, _time_at(t, depth, z)) for z, kind in on_path(sc, float(depth[0]))[1]]
 
 
-def on_path(sc) -> tuple[int, list[tuple[float, str]]]:
-    """How many boundaries lie behind the tip's start, and the transitions ahead of it.
+def on_path(sc, start: float) -> tuple[int, list[tuple[float, str]]]:
+    """How many boundaries lie behind the bit at its start (m), and the transitions ahead.
 
-    A start inside the layers (``feed.start_mm``, a pilot hole) leaves the boundaries behind
-    it off the path (a review: they were scored as reached at t = 0, then missed); a start
-    inside a cortex is that cortex's entry, at the start, as the bit engages it."""
-    start = 1e-3 * sc.feed.start_mm
+    A start inside the layers (a pilot hole; a recorded log that begins mid-bone) leaves off
+    the path the boundaries the whole lip has passed, those more than a tip's length behind
+    the tip (a review: they were scored as reached at t = 0, then missed); one the lip still
+    spans is reached at the start. A cortex the lip is in whose entry is off the path is
+    entered at the start, where the bit engages it, and comes first."""
+    back = start - sc.bit.tip_length  # the lip's outer corner
     every = transitions(sc.layers)
-    ahead = [(z, kind) for z, kind in every if z >= start - 1e-12]
-    for (top, bottom), layer in zip(bounds(sc.layers), sc.layers, strict=True):
-        if top < start < bottom and layer.law().kind == "cortical":
-            ahead.insert(0, (start, "enter_cortical"))
-    return len(every) - sum(z >= start - 1e-12 for z, _ in every), ahead
+    ahead = [(z, kind) for z, kind in every if z > back + 1e-12]
+    if any(top <= back + 1e-12 < bottom and layer.law().kind == "cortical"
+           for (top, bottom), layer in zip(bounds(sc.layers), sc.layers, strict=True)):  # fmt: skip
+        ahead.insert(0, (start, "enter_cortical"))
+    return len(every) - sum(z > back + 1e-12 for z, _ in every), ahead
 
 
 def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: float,
@@ -107,7 +111,7 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
         "transitions": rows,
         "detected": sum(r["t_event"] is not None for r in reached),
         "reached": len(reached),
-        "behind_start": on_path(sc)[0],
+        "behind_start": on_path(sc, float(depth[0]))[0],
         "missed": sum(r["t_event"] is None for r in reached),
         "false_events": sum(not u for u in used),
         "false": [ev for ev, u in zip(events, used, strict=True) if not u],

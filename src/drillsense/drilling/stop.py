@@ -2,11 +2,12 @@
 
 ``brake``: the drive shorts the motor's windings (it applies zero line voltage): the motor's
 own EMF drives a braking current, and the drive and bit stop with the time constant
-J 2R / k_e^2 (about 2 ms for the default drill; the current peaks at the EMF over 2R), while a
-robot holds its position. ``retract``: a robot backs the bit out at ``retract_mm_s``, the
-motor still turning. ``none``: nothing (a hand-held drill without the feature). The stop takes
-effect ``delay_ms`` after the detector's breakthrough event, or after the tip reaches
-``at_depth_mm`` (a depth stop, as a drill's depth gauge; also the way to test the stop itself).
+J 2R / k_e^2 (1.6 ms for the default drill, 1.5 ms with its inductance; the current peaks
+below the EMF over 2R, which bounds it), while a robot holds its position. ``retract``: a
+robot backs the bit out at ``retract_mm_s``, the motor still turning. ``none``: nothing (a
+hand-held drill without the feature). The stop takes effect ``delay_ms`` after the
+detector's breakthrough event, or after the tip reaches ``at_depth_mm`` (a depth stop, as a
+drill's depth gauge; also the way to test the stop itself).
 """
 
 from __future__ import annotations

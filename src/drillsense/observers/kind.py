@@ -65,7 +65,10 @@ def state_space_kind(
     def system(sc, h: float) -> tuple:
         if discrete is not None:
             return discrete(sc, h)
-        return sampled(continuous(sc), h)
+        return angle_feedthrough_delayed(*sampled(continuous(sc), h))
+
+    def own(sc, h: float) -> np.ndarray:  # the filter's own modes, not the angle's delay
+        return (discrete(sc, h) if discrete is not None else sampled(continuous(sc), h))[0]
 
     def pack(sc, params: np.ndarray, state: np.ndarray, h: float, omega0: float) -> None:
         A, B, C, D = system(sc, h)
@@ -82,7 +85,7 @@ def state_space_kind(
         knob_range=knob_range,
         with_knob=lambda sc, x: {knob: x},
         pack=pack,
-        own_dynamics=lambda sc, h: system(sc, h)[0],
+        own_dynamics=own,
         loop_tf=loop_tf,
         continuous=continuous,
     )
@@ -93,3 +96,23 @@ def sampled(system: tuple, h: float) -> tuple:
     A, B, C, D = system
     Ad, Bd = statespace.zoh(A, B, h)
     return Ad, Bd, C, D
+
+
+def angle_feedthrough_delayed(A, B, C, D) -> tuple:
+    """A zero-order-hold sampled system whose angle also passes straight to its outputs (the
+    DOB with n = 2: -J_n w_c^2 theta_m), that feedthrough taken at the mean of this sample's
+    angle and the last. Held over the step, the angle's ramp reaches the states half a step
+    late, and the feedthrough must lag alike: taken at the sample itself, the two disagree by
+    D omega h / 2 at a steady speed (a review: T_hat = -J_n w_c^2 omega h / 2 = -3.2 mN*m
+    at 1000 rpm, B_hat -30 % of the motor's friction). A state keeps the last angle."""
+    A, B, C, D = (np.atleast_2d(np.asarray(m, float)) for m in (A, B, C, D))
+    d_theta = D[:, 1]
+    if not np.any(d_theta):
+        return A, B, C, D
+    n = A.shape[0]
+    A2 = np.zeros((n + 1, n + 1))
+    A2[:n, :n] = A
+    B2 = np.vstack([B, [0.0, 1.0]])  # the new state takes this sample's angle for the next
+    C2 = np.hstack([C, 0.5 * d_theta[:, None]])
+    D2 = np.column_stack([D[:, 0], 0.5 * d_theta])
+    return A2, B2, C2, D2

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ScenarioError
+from .estimates import nominal
 from .registry import kind_of, own_dynamics
 from .statespace import spectral_radius
 
@@ -51,15 +52,25 @@ def _described(sc) -> tuple[str, str]:
     a refusal caused by observer.B_nominal named the gains alone)."""
     o = sc.observer
     shown = [f"{k}={_shown(getattr(o, k))}" for k in kind_of(sc).settings]
-    others = [f"observer.{k}={_shown(getattr(o, k))}" for k in ("J_nominal", "B_nominal")
-              if getattr(o, k) != "motor"]  # fmt: skip
-    if o.kind == "kalman" and sc.sensors.encoder_counts:  # its noise model reads the encoder
-        others.append(f"sensors.encoder_counts={sc.sensors.encoder_counts}")
+    others = []  # the nominal model: the user's values, or the drill's that it follows
+    for k, value, source in zip(("J_nominal", "B_nominal"), nominal(sc),
+                                ("the drill's inertia", "motor.B"), strict=True):  # fmt: skip
+        mine = getattr(o, k) != "motor"
+        others.append(f"observer.{k}={_shown(getattr(o, k))}" if mine else
+                      f"{k}={_shown(value)} ({source})")  # fmt: skip
+    if o.kind == "kalman":  # its noise model reads the sensors where its own settings are 0
+        s = sc.sensors
+        if not o.measurement_noise and s.counts(sc.motor.pole_pairs):
+            key = "sensors.position" if s.position == "hall" else "sensors.encoder_counts"
+            others.append(f"{key}={_shown(getattr(s, key.split('.')[1]))}")
+        if not o.current_noise and s.current_noise_std:
+            others.append(f"sensors.current_noise_std={_shown(s.current_noise_std)}")
+    named = [k.split("=")[0] for k in others if "." in k.split("=")[0]]
     hint = f"try drillsense tune {o.kind} --bandwidth HZ"
-    if others:
-        hint += ", or " + " and ".join(k.split("=")[0] for k in others)
+    if named:
+        hint += ", or " + " and ".join(named)
     return ", ".join(shown + others), hint
 
 
 def _shown(v) -> str:
-    return f"{v:g}" if isinstance(v, float | int) and not isinstance(v, bool) else str(v)
+    return f"{v:g}" if isinstance(v, float) else str(v)  # a count in full
