@@ -228,3 +228,45 @@ def test_a_kind_on_an_engine_the_c_has_no_step_for_is_refused(monkeypatch, tmp_p
     with pytest.raises(ScenarioError, match="runs an engine \\(7\\) the C export has no step"):
         exporting.export_c(sc, tmp_path / "no")
     assert not (tmp_path / "no").exists()
+
+
+def test_an_encoder_zero_anywhere_and_a_wrapped_angle_read_as_the_rotor_turned(tmp_path):
+    """Found by a review: the C and the StreamingObserver read a first angle of 2.5 rad as a
+    turn in one sample (a false entry, no breakthrough); the StreamingObserver took an angle
+    wrapped to a turn as turns backwards, and ignored log.offset_deg, which the C bakes in.
+    Now the first sample is the origin, the angle is unwrapped sample to sample and the
+    offset is the scenario's. Oracle: the same log with the angle as the kernel logged it.
+    Must-differ: the origin forced to 0, as before."""
+    base = ["sim.log_dt=5e-5", "sim.t_end=12", "stop.action=none"]
+    res = simulate(load_scenario("femur-human-robot", base), metrics=False)
+    cols = [res[k] for k in ("t", "i_a", "i_b", "i_c")]
+    theta = res["theta_m"]
+    # the encoder's zero 2.5 rad on: its electrical zero -2.5 pole pairs, in log.offset_deg
+    pp = res.scenario.motor.pole_pairs
+    sc = load_scenario(
+        "femur-human-robot", [*base, f"log.offset_deg={float(np.degrees(-2.5 * pp)) % 360 - 360!r}"]
+    )
+
+    def events(scenario, obs_theta, **kw):
+        _, ev, _ = StreamingObserver(scenario, **kw).run(*cols[:3], obs_theta, cols[3])
+        return [(e["kind"], round(e["t"], 6)) for e in ev]
+
+    truth = events(res.scenario, theta)
+    assert len(truth) == 2
+    assert events(sc, theta + 2.5) == truth
+    assert events(sc, np.mod(theta + 2.5, 2 * np.pi)) == truth
+    assert events(sc, theta + 2.5, theta0=0.0) != truth  # must differ
+    # sample by sample, wrapped: the same estimates as the whole run
+    ref, _, _ = StreamingObserver(res.scenario).run(*cols[:3], theta, cols[3])
+    obs = StreamingObserver(res.scenario)
+    wrapped = np.mod(theta, 2 * np.pi)
+    one = [obs.update(cols[0][k], cols[1][k], cols[2][k], wrapped[k], cols[3][k])[0]
+           for k in range(4000)]  # fmt: skip
+    assert np.allclose(one, ref["T_hat"][:4000], rtol=0, atol=1e-9 * np.max(np.abs(ref["T_hat"])))
+    lib = _build(sc, tmp_path, False)
+    kinds = {1: "enter_cortical", 2: "enter_cancellous", 3: "breakthrough"}
+    for shifted in (theta + 2.5, np.mod(theta + 2.5, 2 * np.pi)):
+        state = ctypes.create_string_buffer(8 * 64)
+        lib.ds_init(state)
+        got = c_events(lib, [*cols, shifted], state=state)
+        assert [(kinds[c], round(t, 6)) for c, t in got] == truth

@@ -244,6 +244,28 @@ def test_short_gaps_and_long_gaps_of_a_counter_are_gaps(robot_run, tmp_path):
         assert [e["kind"] for e in obs.events] == [e["kind"] for e in full.events], name
 
 
+def test_a_wrapping_encoder_counter_is_read_as_the_rotor_turned(robot_run, tmp_path):
+    """Found by a review: counts modulo a turn, or a 16-bit timer's register, were read as
+    turns backwards in one sample (false events from the first 0.2 s). Oracle: the counts
+    that never wrap; wraps that disagree on the counter's period are refused."""
+    out, _ = robot_run
+    sc = load_scenario(str(out / "scenario.toml"), ["log.position=counts",
+                                                     "log.counts_per_rev=4096"])  # fmt: skip
+    cols = log_columns(out, counts=4096)
+    want = [e["kind"] for e in observe_log(write_log(cols, tmp_path / "m.parquet", "parquet"),
+                                           sc).events]  # fmt: skip
+    assert want
+    for period in (4096, 65536, 3000):  # a turn, a 16-bit register, an odd one
+        wrapped = dict(cols, counts=np.mod(cols["counts"], period))
+        got = observe_log(write_log(wrapped, tmp_path / f"w{period}.parquet", "parquet"), sc)
+        assert [e["kind"] for e in got.events] == want, period
+    half = len(cols["counts"]) // 2  # wraps that disagree: no one counter's
+    odd = np.concatenate([np.mod(cols["counts"][:half], 3000), np.mod(cols["counts"][half:], 4096)])
+    broken = dict(cols, counts=odd)
+    with pytest.raises(LogError, match="the counts jump by"):
+        observe_log(write_log(broken, tmp_path / "b.parquet", "parquet"), sc)
+
+
 def test_a_log_that_starts_in_a_spin_up_arms_the_detector_once_at_speed(
     robot_run, tmp_path, monkeypatch
 ):

@@ -100,13 +100,18 @@ class StreamingObserver:
     ----------
     scenario : Scenario
         Its motor (k_e, P), observer, detector and control period ``drive.control_hz``.
-    offset : float
+    offset : float or None
         Electrical angle (rad) added to (P/2) theta_m: the encoder's zero against the model's
-        electrical zero (0 for drillsense's own logs).
+        electrical zero (default: the scenario's ``log.offset_deg``, as ``export-c`` bakes it
+        in; 0 for drillsense's own logs).
     omega0 : float or None
         The speed (rad/s) the loop starts from (default: the scenario's start).
-    theta0 : float
-        The rotor angle (rad) the loop starts from (default 0).
+    theta0 : float or None
+        The rotor angle (rad) the loop starts from (default: the first sample's, so that an
+        encoder's zero anywhere is no jump; a review found the C and this class reading a
+        first angle of 2.5 rad as a turn in one sample, and the breakthrough missed). The
+        angle is unwrapped sample to sample: a wrapped angle or a wrapping counter is read
+        as the rotor turned (less than half a turn a sample).
     h : float or None
         The sample period (s); default the scenario's control period. Another period is
         checked as the scenario's is (stable, resolved) before the observer is built at it.
@@ -119,8 +124,9 @@ class StreamingObserver:
         gauge, where it reads the exit).
     """
 
-    def __init__(self, scenario: Scenario, offset: float = 0.0, omega0: float | None = None,
-                 theta0: float = 0.0, h: float | None = None) -> None:  # fmt: skip
+    def __init__(self, scenario: Scenario, offset: float | None = None,
+                 omega0: float | None = None, theta0: float | None = None,
+                 h: float | None = None) -> None:  # fmt: skip
         sc = scenario
         if omega0 is None:
             omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
@@ -132,10 +138,7 @@ class StreamingObserver:
         self.scenario, self.h = sc, h
         self._op, self._os = np.zeros(dispatch.P_SIZE), np.zeros(dispatch.S_SIZE)
         pack_observer(sc, self._op, self._os, self.h, omega0)
-        # a log that starts mid-run: the speed filter's previous angle one period back, so its
-        # first speed is omega0 (drillsense's own runs start at 0 and keep the kernel's start)
-        if theta0 != 0.0:
-            self._os[estimates.S_THETA_PREV] = -omega0 * self.h
+        self._omega0 = omega0
         self._dp, self._ds = np.zeros(detection.P_SIZE), np.zeros(detection.S_SIZE)
         detection.pack(self._dp, sc.detector, self.h, sc.feed.mode == "hand",
                        sc.sensors.depth_hz > 0)  # fmt: skip
@@ -146,12 +149,38 @@ class StreamingObserver:
             )
         self.needs = detection.sensors_read(sc)
         detection.init_state(self._ds)
-        self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), float(theta0))
+        if offset is None:
+            offset = math.radians(sc.log.offset_deg)
+        self._motor = (sc.motor.k_e, float(sc.motor.pole_pairs), float(offset), math.nan)
+        self._unwrap: tuple[float, float] | None = None  # the last angle: as given, unwrapped
+        if theta0 is not None:
+            self._start_at(float(theta0))
         self._hall = {"count": None, "edges": []}  # the hall tracker: sector count, edge times
         self._ev = np.zeros((1, 3))  # the one event a sample can give, as the kernel writes it
         self._shift: np.ndarray | None = None  # the state's change a radian makes (bridge)
         self._t_last = -math.inf  # the last sample's time: time must go forward
         self._position: str | None = None  # theta_m, counts or hall: one source a stream
+
+    def _start_at(self, theta0: float) -> None:
+        """The angle the observer's state starts from. A log that starts mid-run: the speed
+        filter's previous angle one period back, so its first speed is omega0 (drillsense's
+        own runs start at 0 and keep the kernel's start)."""
+        self._motor = (*self._motor[:3], theta0)
+        if theta0 != 0.0:
+            self._os[estimates.S_THETA_PREV] = -self._omega0 * self.h
+
+    def _unwrapped(self, theta: float) -> float:
+        """The angle carried on from the last sample's by the nearer way round: the angle as
+        given plus the turns its wraps took away (exactly the angle where it never wraps)."""
+        if self._unwrap is None:
+            if math.isnan(self._motor[3]):
+                self._start_at(theta)
+            self._unwrap = (theta, 0.0)
+            return theta
+        raw, turns = self._unwrap
+        turns -= 2.0 * math.pi * round((theta - raw) / (2.0 * math.pi))
+        self._unwrap = (theta, turns)
+        return theta + turns
 
     def _angle(self, t: float | None, theta_m: float | None, counts: float | None,
                hall: tuple | None) -> tuple[float | None, str | None]:  # fmt: skip
@@ -243,6 +272,7 @@ class StreamingObserver:
                 "(the state is unchanged)"
             )
         self._t_last, self._position = t, source
+        theta_m = self._unwrapped(theta_m)
         t_hat, b_hat, code = _one(self._op, self._os, self._dp, self._ds, *self._motor, self.h,
                                   t, i_a, i_b, i_c, theta_m, *sensed, self._ev)  # fmt: skip
         event = detection.events_from_array(self._ev)[0] if code else None
@@ -267,10 +297,21 @@ class StreamingObserver:
             )
         if self._shift is None:
             self._shift = angle_shift(self._op, self.h)
+        if math.isnan(self._motor[3]):  # a bridge before any sample: the angle starts here
+            self._start_at(theta_m)
+        # the angle after a gap is taken as given (a turn or more may have passed unseen)
+        self._unwrap = (theta_m, 0.0)
         os = self._os
         foretold = os[estimates.S_THETA_PREV] + os[estimates.S_OMEGA_F] * self.h
         os += ((theta_m - self._motor[3]) - foretold) * self._shift
         detection.after_gap(self._ds, max(0.0, gap_s))
+
+    def _unwrapped_run(self, theta: np.ndarray) -> np.ndarray:
+        """A run's angles carried on from the last sample's, as :meth:`_unwrapped` does."""
+        self._unwrapped(float(theta[0]))
+        out = np.unwrap(theta) + self._unwrap[1]
+        self._unwrap = (float(theta[-1]), float(out[-1] - theta[-1]))
+        return out
 
     @property
     def omega(self) -> float:
@@ -340,6 +381,8 @@ class StreamingObserver:
                     f"run: {name} = {float(x[k])!r} at sample {k}; expected finite readings "
                     "(hold a sensor's last reading between its samples)"
                 )
+        if len(t):
+            theta_m = self._unwrapped_run(theta_m)
         out = np.empty((len(t), 4))
         ev = np.zeros((max_events, 3))
         n = _run(self._op, self._os, self._dp, self._ds, *self._motor, self.h, t, i_a, i_b,

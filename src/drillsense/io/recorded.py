@@ -428,6 +428,37 @@ def _position(cols: dict, log: LogParams, pole_pairs: int, keep: np.ndarray, t: 
         if log.counts_per_rev <= 0:
             raise LogError('log: position = "counts" needs log.counts_per_rev > 0')
         counts = _column(cols, "counts", log.counts)[keep]
-        return counts * (2.0 * math.pi / log.counts_per_rev)
+        turns = _unwrapped_counts(counts, log.counts_per_rev, segments)
+        return turns * (2.0 * math.pi / log.counts_per_rev)
     theta = _column(cols, "theta_m", log.theta_m)[keep] * log.angle_scale
     return np.unwrap(theta)  # an angle that wraps at 2 pi is one that turns on
+
+
+def _unwrapped_counts(counts: np.ndarray, per_rev: int, segments: np.ndarray) -> np.ndarray:
+    """An encoder's counts carried over the wraps of its counter (a review: counts modulo a
+    turn, or a 16-bit timer's register, read as turns backwards in one sample, and every
+    event false). A step of more than half a turn in one sample within a stretch between
+    gaps is a wrap; the counter's period is read from the wraps themselves (a wrap forward
+    steps by the usual step less the period), and wraps that disagree on it are refused."""
+    c = np.asarray(counts, float)
+    d = np.diff(c)
+    inside = np.ones(len(d), bool)
+    inside[np.asarray(segments[1:-1], int) - 1] = False  # across a gap the rotor turned unseen
+    big = inside & (np.abs(d) > per_rev / 2)
+    if not big.any():
+        return c
+    usual = float(np.median(d[inside & ~big])) if np.any(inside & ~big) else 0.0
+    periods = np.abs(d[big] - usual)
+    period = float(np.median(periods))
+    k = int(np.argmax(np.abs(periods - period)))
+    if abs(periods[k] - period) > max(2.0, 0.01 * period):
+        row = int(np.nonzero(big)[0][k]) + 1
+        raise LogError(
+            f"log: the counts jump by {d[big][k]:g} at row {row} (from {c[row - 1]:g} to "
+            f"{c[row]:g}), more than half of log.counts_per_rev = {per_rev} in one sample, and "
+            f"unlike the counter's other wraps (by {period:g}); allowed: counts that wrap at "
+            'one period, or an angle column (log.position = "angle")'
+        )
+    step = np.where(big, d - np.sign(d) * period, d)  # each wrap's step as the rotor turned
+    step[~inside] = d[~inside]
+    return np.concatenate([c[:1], c[0] + np.cumsum(step)])
