@@ -492,3 +492,67 @@ def test_the_truth_of_a_logged_load_scores_the_events(run_dir):
         "breakthrough",
     ]
     assert _events_within(observe_log(path, sc).metrics)
+
+
+def test_a_labs_own_file_is_read_as_written(run_dir, tmp_path):
+    """Found by a review, a lab's own files: notes above the header and quoted names, a
+    clock's absolute seconds (the rate read 0.14 % off, estimates.csv's t lost at nine
+    digits), timestamps that jitter (the advice named a setting that is refused), Parquet
+    booleans for the halls (refused as text), a depth in mm (scored as 27 m). Oracle: the
+    plain log's estimates."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from drillsense.io.output import write_estimates
+
+    sc = load_scenario(str(run_dir / "scenario.toml"))
+    cols = log_columns(run_dir)
+    plain = observe_log(write_log(cols, tmp_path / "plain.csv", "csv"), sc)
+    text = (tmp_path / "plain.csv").read_text().splitlines()
+    header = ",".join(f'"{n}"' for n in text[0].split(","))
+    body = "\n".join([header, *text[1:]])
+    (tmp_path / "notes.csv").write_text("# bench drill 3\n# 24 Dec\n" + body)
+    notes = observe_log(tmp_path / "notes.csv", sc)
+    assert np.array_equal(notes.columns["T_hat"], plain.columns["T_hat"])
+    clock = observe_log(write_log(dict(cols, t=cols["t"] + 1.7e9), tmp_path / "c.csv", "csv"), sc)
+    assert clock.metrics["log"]["rate_hz"] == pytest.approx(plain.metrics["log"]["rate_hz"],
+                                                            rel=1e-6)  # fmt: skip
+    write_estimates(tmp_path / "est", clock, sc, figure=False)
+    t = np.loadtxt(tmp_path / "est" / "estimates.csv", delimiter=",", skiprows=1, usecols=0)
+    assert np.all(np.diff(t) > 0)  # every sample's own time
+    jitter = dict(cols, t=cols["t"] + 0.1 * 5e-5 * (np.arange(len(cols["t"])) % 2))
+    with pytest.raises(LogError, match=r"write the time as t0 \+ k h"):
+        observe_log(write_log(jitter, tmp_path / "j.csv", "csv"), sc)
+    from drillsense.io.recorded import read_log
+
+    mm = dict(cols, depth=1e3 * cols["depth"] + 2.0)  # paper-torque's nominal path, in mm
+    with pytest.raises(LogError, match="column 'depth'.*in mm"):
+        read_log(write_log(mm, tmp_path / "mm.csv", "csv"), sc.log, 2, 1e4)
+    hall = log_columns(run_dir, hall=True)
+    table = {k: (v.astype(bool) if k.startswith("hall_") else v) for k, v in hall.items()}
+    pq.write_table(pa.table(table), tmp_path / "halls.parquet")
+    as_bools = observe_log(tmp_path / "halls.parquet", load_scenario(
+        str(run_dir / "scenario.toml"), ["log.position=hall"]))  # fmt: skip
+    as_ints = observe_log(write_log(hall, tmp_path / "halls.csv", "csv"), load_scenario(
+        str(run_dir / "scenario.toml"), ["log.position=hall"]))  # fmt: skip
+    assert np.array_equal(as_bools.columns["T_hat"], as_ints.columns["T_hat"])
+
+
+def test_a_log_that_turns_the_other_way_or_brakes_is_said(run_dir, tmp_path):
+    """Found by a review: a negated angle or two phases swapped gave no event and no word.
+    Must-differ: the log as drillsense wrote it says nothing; a log without its truth says
+    what the events were scored against."""
+    sc = load_scenario(str(run_dir / "scenario.toml"))
+    cols = log_columns(run_dir)
+
+    def warned(c, name):
+        return observe_log(write_log(c, tmp_path / f"{name}.csv", "csv"), sc).metrics["warnings"]
+
+    assert warned(cols, "plain") == []
+    (back,) = warned(dict(cols, theta_m=-cols["theta_m"]), "back")
+    assert "the other way round" in back
+    (brakes,) = warned(dict(cols, i_a=cols["i_b"], i_b=cols["i_a"]), "swap")
+    assert "phases swapped" in brakes
+    lab = {k: v for k, v in cols.items() if k not in ("T_L", "depth", "T_hat")}
+    (note,) = warned(lab, "lab")
+    assert "scored against the scenario's tissue.t" in note

@@ -333,6 +333,8 @@ def observe(
         text = (f"the last {_n(tail['rows'], 'row')}, from t = {tail['t']:g} s, not read: "
                 f"after a gap {sensors} read nothing again")  # fmt: skip
         out_console.print(escape(text), highlight=False)
+    for warning in obs.metrics["warnings"]:
+        err_console.print(f"warning: {escape(warning)}", highlight=False, soft_wrap=True)
     _wrote(files)
 
 

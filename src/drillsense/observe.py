@@ -131,6 +131,8 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         "events_not_kept": max(0, n_events - len(events)),
     }  # fmt: skip
     metrics["detection"] = _scored(sc, log, events)
+    metrics["truth"] = _truth_source(sc, log)
+    metrics["warnings"] = _warnings(sc, log, columns, metrics["truth"])
     return Observed(log.t, columns, events, metrics, dict(log.sensed))
 
 
@@ -166,6 +168,46 @@ def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float) -> str | No
         return (f"the rotor turns at {omega:.4g} rad/s after the gap against {obs.omega:.4g} "
                 f"before it (more than {SPEED_CHANGE:.0%} apart)")  # fmt: skip
     return None
+
+
+SPEED_OFF = 1.5  # a log turning this many times faster or slower than the drive's reference
+
+
+def _truth_source(sc: Scenario, log: RecordedLog) -> str | None:
+    """What the events are scored against (as :func:`_scored` chooses), or None."""
+    if "depth" in log.truth and sc.layers:
+        return "the log's depth column and the scenario's layers"
+    if sc.tissue.t:
+        return "the scenario's tissue.t (a simulation's times, not the log's)"
+    return "the log's T_L column" if "T_L" in log.truth else None
+
+
+def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) -> list[str]:
+    """What a lab's log may have wrong that reads without an error (a review: a negated angle,
+    swapped phases or an encoder's quadrature missed gave no event and no word)."""
+    out = []
+    omega, T_e = columns["omega"], columns["T_e"]
+    speed = float(np.median(omega))
+    ref = sc.drive.speed_ref_rpm * math.pi / 30.0
+    if sc.drive.mode == "speed" and ref and not 1 / SPEED_OFF <= speed / ref <= SPEED_OFF:
+        out.append(
+            f"the log's rotor turns at {speed * 30 / math.pi:.4g} rpm (median) against "
+            f"drive.speed_ref_rpm = {sc.drive.speed_ref_rpm:g}: the other way round (negate the "
+            "angle: log.angle_scale < 0), an encoder's counts per turn (log.counts_per_rev), or "
+            "another drive (set drive.speed_ref_rpm to the bench's)"
+        )
+    if float(np.mean(T_e * omega)) < 0.0:
+        out.append(
+            "the electrical torque the currents give brakes the rotor on average (mean T_e "
+            "omega < 0), where a drill drives it: the phases swapped or out of order "
+            "(log.i_a, log.i_b, log.i_c), or the electrical zero wrong (log.offset_deg, "
+            "log.estimate_offset)"
+        )
+    lab = "T_L" not in log.truth  # a log of drillsense's own carries its truth
+    if lab and truth is not None and truth.startswith("the scenario's tissue.t"):
+        out.append(f"the events are scored against {truth}: the latencies mean nothing for "
+                   "a lab's log unless its transitions fell at those times")  # fmt: skip
+    return out
 
 
 def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> dict | None:

@@ -43,11 +43,11 @@ def write_json(path: Path, obj: Any) -> None:
     write_text(path, json.dumps(_clean(obj), indent=2) + "\n")
 
 
-def csv_text(cols, names, fmt: str = "%.9g") -> str:
+def csv_text(cols, names, fmt: str = "%.9g", first: str | None = None) -> str:
     """A header row of names, then one row per sample (np.savetxt's format, a quarter
-    faster); ``cols`` maps each name to its array."""
+    faster); ``cols`` maps each name to its array; ``first``: the first column's format."""
     table = np.column_stack([cols[n] for n in names])
-    row = ",".join([fmt] * len(names)) + "\n"
+    row = ",".join([first or fmt] + [fmt] * (len(names) - 1)) + "\n"
     return ",".join(names) + "\n" + "".join(row % tuple(r) for r in table.tolist())
 
 
@@ -117,7 +117,9 @@ def write_estimates(out: Path, obs, sc, figure: bool = True) -> list[Path]:
         out / "metrics.json",
         out / "scenario.toml",
     ]
-    write_text(files[0], csv_text({"t": obs.t, **obs.columns}, names))
+    # the time in full: a lab's log may keep a clock's absolute seconds (a review: 1.7e9 s
+    # at nine digits lost every sample's time)
+    write_text(files[0], csv_text({"t": obs.t, **obs.columns}, names, first="%.17g"))
     write_json(files[1], obs.events)
     write_json(files[2], obs.metrics)
     write_text(files[3], to_toml(sc))

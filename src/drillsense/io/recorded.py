@@ -91,8 +91,15 @@ def read_table(path: Path) -> Table:
         for name in table.column_names:
             values = table.column(name).to_numpy(zero_copy_only=False)
             kind = table.column(name).type
-            # no current nor angle in 0/1, nor in a list or a record (a note's column)
-            if pa.types.is_boolean(kind) or pa.types.is_nested(kind):
+            if pa.types.is_boolean(kind):  # a hall sensor's state (a review: refused as text),
+                # and no current nor angle in 0/1 (an earlier review: read so): the values for
+                # the hall columns, the text for any other
+                columns[name] = np.array([math.nan if v is None else float(v) for v in values])
+                first = next((k for k, v in enumerate(values) if v is not None), 0)
+                text[name] = (first, str(values[first]) if len(values) else "")
+                continue
+            # no number in a list or a record (a note's column)
+            if pa.types.is_nested(kind):
                 first = next((k for k, v in enumerate(values) if v is not None), 0)
                 columns[name] = np.full(len(values), math.nan)
                 text[name] = (first, str(values[first]) if len(values) else "")
@@ -106,7 +113,10 @@ def read_table(path: Path) -> Table:
         return Table(columns, blank, text)
     try:
         with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
-            header = [h.strip() for h in fh.readline().strip().split(",")]
+            line = fh.readline()
+            while line.lstrip().startswith("#"):  # a lab's notes above the header
+                line = fh.readline()
+            header = [h.strip().strip('"').strip() for h in line.strip().split(",")]
             text = fh.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log: cannot read '{path}': {exc}") from None
@@ -175,6 +185,8 @@ def _column(cols: dict, key: str, name: str) -> np.ndarray:
 
 def _numeric(cols: dict, key: str, name: str) -> None:
     text = getattr(cols, "text", {}).get(name)
+    if key.startswith("hall_") and text is not None and text[1] in ("True", "False"):
+        return  # a Parquet boolean column: a hall state, read as 0 or 1
     if text is not None:
         raise LogError(
             f"log: column '{name}' (log.{key}) holds text, '{text[1]}' at data row "
@@ -254,6 +266,7 @@ def hall_angle(
     return theta
 
 
+MAX_PATH_M = 1.0  # a truth depth spanning more is not in metres (drilling.checks' path)
 GAP_PERIODS = 1.5  # a step longer than this many sample periods is a gap (log.max_gap_s = 0)
 
 
@@ -283,11 +296,16 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     steady = dt[dt <= gap_limit]
     if np.max(np.abs(steady - h)) > RATE_TOLERANCE * h:
         k = int(np.argmax(np.abs(dt - h) * (dt <= gap_limit)))
+        remedy = (f"set log.max_gap_s below {dt[k]:g} s to treat it as a gap" if dt[k] > h
+                  else "timestamps that jitter: write the time as t0 + k h")  # fmt: skip
         raise LogError(
             f"log: the sample period wanders: {dt[k]:g} s at data row {k + 2} against a "
             f"median of {h:g} s; allowed: within {RATE_TOLERANCE:.0%} (resample the "
-            f"log, or set log.max_gap_s below {dt[k]:g} s to treat it as a gap)"
+            f"log, or {remedy})"
         )
+    # the period as the steady steps' mean, not their median: a clock's absolute seconds
+    # (1.7e9 s) step in quanta of 0.24 us, whose median was 0.14 % off (a review)
+    h = float(np.mean(steady))
     cur = [_column(cols, k, getattr(log, k)) * log.current_scale for k in ("i_a", "i_b")]
     # no i_c column under the default name: the star sum, as for log.i_c = ""
     star = not log.i_c or (log.i_c == "i_c" and "i_c" not in cols)
@@ -298,21 +316,7 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
             f"log: phase currents up to {peak:g} A, more than any drill carries: "
             "in mA? allowed: set log.current_scale = 0.001"
         )
-    truth = {k: cols[k] for k in ("T_L", "depth", "T_hat") if k in cols}
-    for name, x in truth.items():
-        text = getattr(cols, "text", {}).get(name)
-        if text is not None:
-            raise LogError(
-                f"log: column '{name}' (the truth the events are scored against) holds text, "
-                f"'{text[1]}' at data row {text[0] + 1}; allowed: numbers, or no such column"
-            )
-        if not np.isfinite(x).all():
-            k = int(np.argmax(~np.isfinite(x)))
-            raise LogError(
-                f"log: column '{name}' (the truth the events are scored against) has "
-                f"{int((~np.isfinite(x)).sum())} non-finite or blank samples, the first at data "
-                f"row {k + 1}; allowed: finite numbers, or no such column"
-            )
+    truth = _truth(cols)
     blank: dict[str, np.ndarray] = {}
     sensed = _sensed(cols, log, needs, blank)
     # after a gap a sensor's reading is not known again until its next sample: the rows
@@ -347,6 +351,33 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
             'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
         )
     return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, sensed, held, tail)
+
+
+def _truth(cols: Table) -> dict[str, np.ndarray]:
+    """The columns of truth a log may carry (a simulation's exported T_L, depth, T_hat),
+    checked: numbers, finite, a depth in metres."""
+    truth = {k: cols[k] for k in ("T_L", "depth", "T_hat") if k in cols}
+    for name, x in truth.items():
+        text = getattr(cols, "text", {}).get(name)
+        if text is not None:
+            raise LogError(
+                f"log: column '{name}' (the truth the events are scored against) holds text, "
+                f"'{text[1]}' at data row {text[0] + 1}; allowed: numbers, or no such column"
+            )
+        if not np.isfinite(x).all():
+            k = int(np.argmax(~np.isfinite(x)))
+            raise LogError(
+                f"log: column '{name}' (the truth the events are scored against) has "
+                f"{int((~np.isfinite(x)).sum())} non-finite or blank samples, the first at data "
+                f"row {k + 1}; allowed: finite numbers, or no such column"
+            )
+    if "depth" in truth and np.ptp(truth["depth"]) > MAX_PATH_M:  # a review: mm read as m
+        raise LogError(
+            f"log: column 'depth' (the tip's depth the events are scored against, m) spans "
+            f"{np.ptp(truth['depth']):g}, beyond any drilling: in mm? allowed: the depth in m "
+            "(divide the column by 1000), or no such column"
+        )
+    return truth
 
 
 def _kept_after_gaps(t: np.ndarray, gap: np.ndarray, blank: dict[str, np.ndarray]
