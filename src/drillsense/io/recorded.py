@@ -284,7 +284,8 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
         k = int(np.argmax(dt <= 0))
         raise LogError(
             f"log: time does not increase at data row {k + 2} ({t[k]:g} then {t[k + 1]:g} "
-            "s); allowed: strictly increasing time (a repeated or reordered row?)"
+            "s); allowed: strictly increasing time (a repeated or reordered row, or times printed "
+            "with too few digits?)"
         )
     h = float(np.median(dt))
     if log.max_gap_s and log.max_gap_s < h:
