@@ -270,3 +270,31 @@ def test_an_encoder_zero_anywhere_and_a_wrapped_angle_read_as_the_rotor_turned(t
         lib.ds_init(state)
         got = c_events(lib, [*cols, shifted], state=state)
         assert [(kinds[c], round(t, 6)) for c, t in got] == truth
+
+
+def test_a_bridge_before_any_sample_starts_the_angle_as_a_plain_start_does(tmp_path):
+    """Found by a second review: a bridge as the first call left the speed filter's last
+    angle at the kernel's start, 4.7 mN*m off in the C (17 for the Kalman filter) and in
+    Python at an angle of 0. Oracle: the same samples from a plain start."""
+    sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", "sim.t_end=0.5"])
+    res = simulate(sc, metrics=False)
+    k0 = 4000
+    cols = [res[k][k0:] for k in ("t", "i_a", "i_b", "i_c")]
+    theta = np.mod(res["theta_m"][k0:], 2 * np.pi)
+    plain, _, _ = StreamingObserver(sc).run(*cols[:3], theta, cols[3])
+    scale = np.max(np.abs(plain["T_hat"]))
+    bridged = StreamingObserver(sc)
+    bridged.bridge(0.0, float(theta[0]))
+    got, _, _ = bridged.run(*cols[:3], theta, cols[3])
+    assert np.max(np.abs(got["T_hat"] - plain["T_hat"])) <= 1e-9 * scale
+    lib = _build(sc, tmp_path, False)
+    lib.ds_bridge.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    state = ctypes.create_string_buffer(8 * 64)
+    lib.ds_init(state)
+    lib.ds_bridge(state, 0.0, float(theta[0]))
+    ptr = [np.ascontiguousarray(c, float) for c in (*cols, theta)]
+    out = np.zeros(len(theta))
+    lib.ds_run(state, ctypes.c_int(len(theta)), *[c.ctypes.data_as(ctypes.c_void_p) for c in ptr],
+               out.ctypes.data_as(ctypes.c_void_p))  # fmt: skip
+    # the C keeps its angle within a turn: rounding apart, where the fault was 4.7e-3 N*m
+    assert np.max(np.abs(out - plain["T_hat"])) <= 1e-10

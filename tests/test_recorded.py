@@ -556,3 +556,21 @@ def test_a_log_that_turns_the_other_way_or_brakes_is_said(run_dir, tmp_path):
     lab = {k: v for k, v in cols.items() if k not in ("T_L", "depth", "T_hat")}
     (note,) = warned(lab, "lab")
     assert "scored against the scenario's tissue.t" in note
+
+
+def test_counter_wraps_are_read_against_the_steps_beside_them():
+    """Found by a second review: one step for the whole log read a spin-up from rest and a
+    reversal as wraps of another period (refused), and a slowing drill's wraps as 4058
+    counts (0.32 turn off at the end). Oracle: the counts before they wrapped."""
+    from drillsense.io.recorded import _unwrapped_counts
+
+    steps = {
+        "spin-up": np.minimum(np.arange(3000), 68.0),
+        "reversal": np.where(np.arange(4000) < 2000, 68.0, -68.0),
+        "slowing": np.linspace(68.0, 30.0, 4000),
+    }
+    for name, d in steps.items():
+        true = 50_000 + np.concatenate([[0.0], np.cumsum(np.round(d))])
+        for period in (4096, 65536):
+            got = _unwrapped_counts(np.mod(true, period), 4096, np.array([0, len(true)]))
+            assert np.array_equal(got - got[0], true - true[0]), (name, period)

@@ -347,6 +347,7 @@ static ds_real unwrap(ds_observer *o, ds_real theta_in) {{
 void ds_bridge(ds_observer *o, ds_real gap_s, ds_real theta_m) {{
     /* the next sample's angle is the one foretold (streaming.StreamingObserver.bridge
      * shifts the state instead: the same by the shift's invariance) */
+    if (!o->started) o->os[E_S_THETA_PREV] = -o->os[E_S_OMEGA_F] * H; /* before any sample */
     o->rel = o->os[E_S_THETA_PREV] + o->os[E_S_OMEGA_F] * H;
     o->prev_in = theta_m;
     o->started = 1;

@@ -103,15 +103,16 @@ class StreamingObserver:
     offset : float or None
         Electrical angle (rad) added to (P/2) theta_m: the encoder's zero against the model's
         electrical zero (default: the scenario's ``log.offset_deg``, as ``export-c`` bakes it
-        in; 0 for drillsense's own logs).
+        in; 0 for drillsense's own logs; ``log.estimate_offset`` is ``observe``'s alone).
     omega0 : float or None
         The speed (rad/s) the loop starts from (default: the scenario's start).
     theta0 : float or None
         The rotor angle (rad) the loop starts from (default: the first sample's, so that an
         encoder's zero anywhere is no jump; a review found the C and this class reading a
         first angle of 2.5 rad as a turn in one sample, and the breakthrough missed). The
-        angle is unwrapped sample to sample: a wrapped angle or a wrapping counter is read
-        as the rotor turned (less than half a turn a sample).
+        angle is unwrapped sample to sample by whole turns: an angle within a turn, or a
+        counter wrapping at a whole number of turns, is read as the rotor turned (less than
+        half a turn a sample; a counter of another period: unwrap its counts first).
     h : float or None
         The sample period (s); default the scenario's control period. Another period is
         checked as the scenario's is (stable, resolved) before the observer is built at it.
@@ -161,12 +162,12 @@ class StreamingObserver:
         self._t_last = -math.inf  # the last sample's time: time must go forward
         self._position: str | None = None  # theta_m, counts or hall: one source a stream
 
-    def _start_at(self, theta0: float) -> None:
-        """The angle the observer's state starts from. A log that starts mid-run: the speed
-        filter's previous angle one period back, so its first speed is omega0 (drillsense's
-        own runs start at 0 and keep the kernel's start)."""
+    def _start_at(self, theta0: float, mid_run: bool = False) -> None:
+        """The angle the observer's state starts from. A log that starts mid-run (or a
+        bridge before any sample): the speed filter's previous angle one period back, so its
+        first speed is omega0 (drillsense's own runs start at 0 and keep the kernel's start)."""
         self._motor = (*self._motor[:3], theta0)
-        if theta0 != 0.0:
+        if theta0 != 0.0 or mid_run:
             self._os[estimates.S_THETA_PREV] = -self._omega0 * self.h
 
     def _unwrapped(self, theta: float) -> float:
@@ -298,7 +299,7 @@ class StreamingObserver:
         if self._shift is None:
             self._shift = angle_shift(self._op, self.h)
         if math.isnan(self._motor[3]):  # a bridge before any sample: the angle starts here
-            self._start_at(theta_m)
+            self._start_at(theta_m, mid_run=True)
         # the angle after a gap is taken as given (a turn or more may have passed unseen)
         self._unwrap = (theta_m, 0.0)
         os = self._os

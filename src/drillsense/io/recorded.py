@@ -61,8 +61,11 @@ class Table(dict):
     held text."""
 
     def __init__(self, columns: dict[str, np.ndarray], blank: dict[str, np.ndarray],
-                 text: dict[str, tuple[int, str]] | None = None) -> None:  # fmt: skip
+                 text: dict[str, tuple[int, str]] | None = None,
+                 booleans: set[str] | None = None) -> None:  # fmt: skip
         super().__init__(columns)
+        self.booleans = booleans or set()
+        """The Parquet columns of booleans (their values 0 or 1, read as hall states only)."""
         self.blank = blank
         """Per column, the rows whose cell was empty (CSV) or null (Parquet), where any was."""
         self.text = text or {}
@@ -87,7 +90,7 @@ def read_table(path: Path) -> Table:
             table = pq.read_table(path)
         except Exception as exc:  # pyarrow raises its own kinds for a damaged file
             raise LogError(f"log: '{path}' is not a readable Parquet file ({exc})") from None
-        columns, text = {}, {}
+        columns, text, booleans = {}, {}, set()
         for name in table.column_names:
             values = table.column(name).to_numpy(zero_copy_only=False)
             kind = table.column(name).type
@@ -97,6 +100,7 @@ def read_table(path: Path) -> Table:
                 columns[name] = np.array([math.nan if v is None else float(v) for v in values])
                 first = next((k for k, v in enumerate(values) if v is not None), 0)
                 text[name] = (first, str(values[first]) if len(values) else "")
+                booleans.add(name)
                 continue
             # no number in a list or a record (a note's column)
             if pa.types.is_nested(kind):
@@ -110,7 +114,7 @@ def read_table(path: Path) -> Table:
                 columns[name], text[name] = np.full(len(values), math.nan), _first_text(values)
         blank = {name: np.asarray(table.column(name).is_null(), bool)
                  for name in table.column_names if table.column(name).null_count}  # fmt: skip
-        return Table(columns, blank, text)
+        return Table(columns, blank, text, booleans)
     try:
         with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
             line = fh.readline()
@@ -185,7 +189,7 @@ def _column(cols: dict, key: str, name: str) -> np.ndarray:
 
 def _numeric(cols: dict, key: str, name: str) -> None:
     text = getattr(cols, "text", {}).get(name)
-    if key.startswith("hall_") and text is not None and text[1] in ("True", "False"):
+    if key.startswith("hall_") and name in getattr(cols, "booleans", ()):
         return  # a Parquet boolean column: a hall state, read as 0 or 1
     if text is not None:
         raise LogError(
@@ -470,8 +474,9 @@ def _unwrapped_counts(counts: np.ndarray, per_rev: int, segments: np.ndarray) ->
     """An encoder's counts carried over the wraps of its counter (a review: counts modulo a
     turn, or a 16-bit timer's register, read as turns backwards in one sample, and every
     event false). A step of more than half a turn in one sample within a stretch between
-    gaps is a wrap; the counter's period is read from the wraps themselves (a wrap forward
-    steps by the usual step less the period), and wraps that disagree on it are refused."""
+    gaps is a wrap; each wrap's period is its step less the steps beside it (a second review:
+    one step for the whole log misread a spin-up, a reversal and a slowing drill), taken as a
+    turn or a register's 2^k where it is that to 1 %, and wraps that disagree are refused."""
     c = np.asarray(counts, float)
     d = np.diff(c)
     inside = np.ones(len(d), bool)
@@ -479,18 +484,33 @@ def _unwrapped_counts(counts: np.ndarray, per_rev: int, segments: np.ndarray) ->
     big = inside & (np.abs(d) > per_rev / 2)
     if not big.any():
         return c
-    usual = float(np.median(d[inside & ~big])) if np.any(inside & ~big) else 0.0
-    periods = np.abs(d[big] - usual)
-    period = float(np.median(periods))
+    where = np.nonzero(big)[0]
+    periods = np.array([abs(d[i] - _beside(d, big, i)) for i in where])
+    period = _snapped(float(np.median(periods)), per_rev)
     k = int(np.argmax(np.abs(periods - period)))
     if abs(periods[k] - period) > max(2.0, 0.01 * period):
-        row = int(np.nonzero(big)[0][k]) + 1
+        row = int(where[k]) + 1
         raise LogError(
-            f"log: the counts jump by {d[big][k]:g} at row {row} (from {c[row - 1]:g} to "
+            f"log: the counts jump by {d[where[k]]:g} at row {row} (from {c[row - 1]:g} to "
             f"{c[row]:g}), more than half of log.counts_per_rev = {per_rev} in one sample, and "
             f"unlike the counter's other wraps (by {period:g}); allowed: counts that wrap at "
             'one period, or an angle column (log.position = "angle")'
         )
     step = np.where(big, d - np.sign(d) * period, d)  # each wrap's step as the rotor turned
-    step[~inside] = d[~inside]
     return np.concatenate([c[:1], c[0] + np.cumsum(step)])
+
+
+def _beside(d: np.ndarray, big: np.ndarray, i: int) -> float:
+    """The mean of the nearest ordinary steps before and after step i (the rotor's own)."""
+    before = next((d[j] for j in range(i - 1, -1, -1) if not big[j]), None)
+    after = next((d[j] for j in range(i + 1, len(d)) if not big[j]), None)
+    near = [x for x in (before, after) if x is not None]
+    return float(np.mean(near)) if near else 0.0
+
+
+def _snapped(period: float, per_rev: int) -> float:
+    """A counter's period taken as a turn or the nearest 2^k where it is that to 1 %."""
+    for exact in (float(per_rev), float(2 ** round(math.log2(max(period, 1.0))))):
+        if abs(period - exact) <= 0.01 * exact:
+            return exact
+    return float(round(period))
