@@ -574,3 +574,25 @@ def test_counter_wraps_are_read_against_the_steps_beside_them():
         for period in (4096, 65536):
             got = _unwrapped_counts(np.mod(true, period), 4096, np.array([0, len(true)]))
             assert np.array_equal(got - got[0], true - true[0]), (name, period)
+
+
+def test_a_plain_csv_is_read_in_c_to_the_same_numbers(run_dir, tmp_path, monkeypatch):
+    """A table of numbers alone is read by numpy's C reader (a review: a 37 MB log took
+    789 MB as Python lists; measured 1e6 rows x 8: 3.9 s and 1029 MB before, 0.66 s and 223
+    MB after). Oracle: the cell-by-cell reader on the same file, value for value; a blank
+    cell goes to that reader, which says where it was."""
+    from drillsense.io import recorded
+
+    cols = log_columns(run_dir)
+    path = write_log(cols, tmp_path / "plain.csv", "csv")
+    fast = recorded.read_table(path)
+    monkeypatch.setattr(recorded, "_numbers_only", lambda *a: None)
+    slow = recorded.read_table(path)
+    assert list(fast) == list(slow)
+    assert all(np.array_equal(fast[k], slow[k]) for k in fast)
+    monkeypatch.undo()
+    lines = path.read_text().splitlines()
+    lines[5] = ",".join(["" if j == 1 else c for j, c in enumerate(lines[5].split(","))])
+    (tmp_path / "blank.csv").write_text("\n".join(lines) + "\n")
+    holed = recorded.read_table(tmp_path / "blank.csv")
+    assert np.isnan(holed[lines[0].split(",")[1]][4]) and holed.blank

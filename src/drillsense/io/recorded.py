@@ -12,6 +12,7 @@ be written only on its own rows: a blank cell holds the reading above.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -117,11 +118,10 @@ def read_table(path: Path) -> Table:
         return Table(columns, blank, text, booleans)
     try:
         with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
-            line = fh.readline()
+            line, above = fh.readline(), 1
             while line.lstrip().startswith("#"):  # a lab's notes above the header
-                line = fh.readline()
+                line, above = fh.readline(), above + 1
             header = [h.strip().strip('"').strip() for h in line.strip().split(",")]
-            text = fh.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log: cannot read '{path}': {exc}") from None
     if not header or header == [""]:
@@ -129,6 +129,16 @@ def read_table(path: Path) -> Table:
     twice = sorted({h for h in header if header.count(h) > 1})
     if twice:
         raise LogError(f"log: '{path}': column names {', '.join(twice)} appear twice")
+    whole = _numbers_only(path, above, len(header))
+    if whole is not None:  # a plain table of numbers: read in C, a float per cell
+        return Table({name: whole[:, j].copy() for j, name in enumerate(header)}, {}, {})
+    try:
+        with open(path, encoding="utf-8-sig") as fh:
+            for _ in range(above):
+                fh.readline()
+            text = fh.read()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LogError(f"log: cannot read '{path}': {exc}") from None
     rows = [r for r in text.splitlines() if r.strip()]
     if not rows:
         raise LogError(f"log: '{path}' has a header and no samples")
@@ -150,6 +160,21 @@ def read_table(path: Path) -> Table:
         if empty.any():
             blank[name] = empty
     return Table(columns, blank, text)
+
+
+def _numbers_only(path: Path, above: int, width: int) -> np.ndarray | None:
+    """The rows below the header as one float array where every cell is a number and every
+    row has ``width`` of them (numpy's C reader: a review found a 37 MB log taking 789 MB as
+    Python lists); None otherwise (a blank, a text, a short row), for the reader that finds
+    and names them."""
+    try:
+        with warnings.catch_warnings():  # an empty table: the reader below names it
+            warnings.simplefilter("ignore", UserWarning)
+            data = np.loadtxt(path, delimiter=",", skiprows=above, ndmin=2,
+                              encoding="utf-8-sig", comments=None, dtype=float)  # fmt: skip
+    except (ValueError, OSError, UnicodeDecodeError):
+        return None
+    return data if data.shape[0] > 0 and data.shape[1] == width else None
 
 
 def _first_text(cells) -> tuple[int, str]:
