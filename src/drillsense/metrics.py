@@ -276,7 +276,7 @@ def compute_metrics(res: SimulationResult) -> dict:
     if adc.current_adc_bits and not sc.continuous:
         largest = np.max(np.abs([res[c] for c in ("i_a", "i_b", "i_c")]), axis=0)  # a row's
         stop_t = res.final.get("stop_t")  # the braking current after a stop misleads nothing
-        largest = largest[t < stop_t] if stop_t is not None else largest
+        largest = largest[_before_stop(res)]
         peak = float(np.max(largest, initial=0.0))
         clipped = np.mean(largest > adc.current_range_a) if len(largest) else 0.0
         if clipped > CLIP_WARN:  # a review: all four transitions lost to it, silently
@@ -321,6 +321,12 @@ def _coarse_log(sc, depth: np.ndarray) -> list[str]:
             "that coarsely (a smaller sim.log_dt scores them finer)"]  # fmt: skip
 
 
+def _before_stop(res: SimulationResult) -> np.ndarray:
+    """The logged rows before the stop (all of them without one)."""
+    stop_t = res.final.get("stop_t")
+    return res["t"] < stop_t if stop_t is not None else np.ones(len(res["t"]), bool)
+
+
 def _slow_drive(res: SimulationResult) -> list[str]:
     """A warning where the speed loop did not hold its speed while drilling (a motor or a bus
     too weak for the bit's torque, a winding too slow to follow): a review found such a drill
@@ -330,8 +336,7 @@ def _slow_drive(res: SimulationResult) -> list[str]:
         return []
     t, ref = res["t"], sc.drive.speed_ref_rpm * math.pi / 30
     w = res["omega"] * np.sign(ref)  # turning the other way is slow, not fast
-    stop_t = res.final.get("stop_t")
-    drilling = t < stop_t if stop_t is not None else np.ones(len(t), bool)
+    drilling = _before_stop(res)
     slow = drilling & (w < SLOW_DRIVE * abs(ref))
     if np.count_nonzero(slow) <= SLOW_SHARE * max(1, np.count_nonzero(drilling)):
         return []

@@ -130,8 +130,7 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         "events": len(events),
         "events_not_kept": max(0, n_events - len(events)),
     }  # fmt: skip
-    metrics["detection"] = _scored(sc, log, events)
-    metrics["truth"] = _truth_source(sc, log)
+    metrics["detection"], metrics["truth"] = _scored(sc, log, events)
     metrics["warnings"] = _warnings(sc, log, columns, metrics["truth"])
     return Observed(log.t, columns, events, metrics, dict(log.sensed))
 
@@ -173,15 +172,6 @@ def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float) -> str | No
 SPEED_OFF = 1.5  # a log turning this many times faster or slower than the drive's reference
 
 
-def _truth_source(sc: Scenario, log: RecordedLog) -> str | None:
-    """What the events are scored against (as :func:`_scored` chooses), or None."""
-    if "depth" in log.truth and sc.layers:
-        return "the log's depth column and the scenario's layers"
-    if sc.tissue.t:
-        return "the scenario's tissue.t (a simulation's times, not the log's)"
-    return "the log's T_L column" if "T_L" in log.truth else None
-
-
 def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) -> list[str]:
     """What a lab's log may have wrong that reads without an error (a review: a negated angle,
     swapped phases or an encoder's quadrature missed gave no event and no word)."""
@@ -210,20 +200,24 @@ def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) 
     return out
 
 
-def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> dict | None:
-    """Latency against the truth the log carries, as in a simulation; None without truth."""
+def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> tuple[dict | None, str | None]:
+    """Latency against the truth the log carries, as in a simulation, and what that truth
+    is (``metrics["truth"]``); (None, None) without truth."""
     if "depth" in log.truth and sc.layers:
         depth = log.truth["depth"]
-        return outcome(sc, log.t, depth, events, float(np.max(depth)), None)
+        return outcome(sc, log.t, depth, events, float(np.max(depth)), None), \
+            "the log's depth column and the scenario's layers"  # fmt: skip
     t_end = float(log.t[-1])
     if sc.tissue.t:
         pairs = [(t, k) for t, k in zip(sc.tissue.t, sc.tissue.kind, strict=True) if t < t_end]
+        source = "the scenario's tissue.t (a simulation's times, not the log's)"
     elif "T_L" in log.truth:
         pairs = transitions_of_load(log.t, log.truth["T_L"], sc.detector.cortices)
+        source = "the log's T_L column"
     else:
-        return None
+        return None, None
     return detection_metrics(events, [p[0] for p in pairs], [p[1] for p in pairs],
-                             sc.sim.feed_mm_s, t_end)  # fmt: skip
+                             sc.sim.feed_mm_s, t_end), source  # fmt: skip
 
 
 STEP_SHARE = 0.25  # a load step: a change of this share of the load's range within a sample

@@ -143,7 +143,7 @@ def trace_of(res: SimulationResult) -> dict:
         return {}
     depth = res["depth"]
     # timed as the run's metrics are (a review: at a coarse log the two disagreed)
-    truth = [(z, kind, t_true) for z, kind, t_true in true_transitions(sc, *scored_series(res))]
+    truth = true_transitions(sc, *scored_series(res))
     detector = {f: getattr(sc.detector, f) for f in sc.detector.__dataclass_fields__}
     gauge = None
     if gauged(sc):

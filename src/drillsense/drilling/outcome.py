@@ -78,7 +78,11 @@ def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
 def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
     """The layer boundaries on the tip's path (m), their kinds and when the tip reached each
     (see :func:`on_path`; the path starts where the depth does)."""
-    return [(z, kind, _time_at(t, depth, z)) for z, kind in on_path(sc, float(depth[0]))[1]]
+    return _timed(on_path(sc, float(depth[0]))[1], t, depth)
+
+
+def _timed(path: list[tuple[float, str]], t: np.ndarray, depth: np.ndarray) -> Truth:
+    return [(z, kind, _time_at(t, depth, z)) for z, kind in path]
 
 
 def on_path(sc, start: float) -> tuple[int, list[tuple[float, str]]]:
@@ -89,13 +93,14 @@ def on_path(sc, start: float) -> tuple[int, list[tuple[float, str]]]:
     the tip (a review: they were scored as reached at t = 0, then missed); one the lip still
     spans is reached at the start. A cortex the lip is in whose entry is off the path is
     entered at the start, where the bit engages it, and comes first."""
-    back = start - sc.bit.tip_length  # the lip's outer corner
+    back = start - sc.bit.tip_length + 1e-12  # the lip's outer corner
     every = transitions(sc.layers)
-    ahead = [(z, kind) for z, kind in every if z > back + 1e-12]
-    if any(top <= back + 1e-12 < bottom and layer.law().kind == "cortical"
+    ahead = [(z, kind) for z, kind in every if z > back]
+    behind = len(every) - len(ahead)
+    if any(top <= back < bottom and layer.law().kind == "cortical"
            for (top, bottom), layer in zip(bounds(sc.layers), sc.layers, strict=True)):  # fmt: skip
         ahead.insert(0, (start, "enter_cortical"))
-    return len(every) - sum(z > back + 1e-12 for z, _ in every), ahead
+    return behind, ahead
 
 
 def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: float,
@@ -103,7 +108,8 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
     """The drilling figures of a run (see the module's docstring); depths in mm."""
     if stop_t is not None and stop_t > sc.sim.t_end:  # scheduled after the run's end: no stop
         stop_t = None
-    rows, used = match_events(true_transitions(sc, t, depth), t, depth, events)
+    behind, path = on_path(sc, float(depth[0]))
+    rows, used = match_events(_timed(path, t, depth), t, depth, events)
     reached = [r for r in rows if r["t_true"] is not None]
     far = far_cortex(sc.layers)
     tip = sc.bit.tip_length
@@ -111,7 +117,7 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
         "transitions": rows,
         "detected": sum(r["t_event"] is not None for r in reached),
         "reached": len(reached),
-        "behind_start": on_path(sc, float(depth[0]))[0],
+        "behind_start": behind,
         "missed": sum(r["t_event"] is None for r in reached),
         "false_events": sum(not u for u in used),
         "false": [ev for ev, u in zip(events, used, strict=True) if not u],

@@ -52,20 +52,23 @@ def _described(sc) -> tuple[str, str]:
     a refusal caused by observer.B_nominal named the gains alone)."""
     o = sc.observer
     shown = [f"{k}={_shown(getattr(o, k))}" for k in kind_of(sc).settings]
-    others = []  # the nominal model: the user's values, or the drill's that it follows
+    others, named = [], []  # the nominal model: the user's values, or the drill's it follows
     for k, value, source in zip(("J_nominal", "B_nominal"), nominal(sc),
                                 ("the drill's inertia", "motor.B"), strict=True):  # fmt: skip
-        mine = getattr(o, k) != "motor"
-        others.append(f"observer.{k}={_shown(getattr(o, k))}" if mine else
-                      f"{k}={_shown(value)} ({source})")  # fmt: skip
+        if getattr(o, k) != "motor":
+            others.append(f"observer.{k}={_shown(getattr(o, k))}")
+            named.append(f"observer.{k}")
+        else:
+            others.append(f"{k}={_shown(value)} ({source})")
     if o.kind == "kalman":  # its noise model reads the sensors where its own settings are 0
         s = sc.sensors
-        if not o.measurement_noise and s.counts(sc.motor.pole_pairs):
-            key = "sensors.position" if s.position == "hall" else "sensors.encoder_counts"
-            others.append(f"{key}={_shown(getattr(s, key.split('.')[1]))}")
-        if not o.current_noise and s.current_noise_std:
-            others.append(f"sensors.current_noise_std={_shown(s.current_noise_std)}")
-    named = [k.split("=")[0] for k in others if "." in k.split("=")[0]]
+        angle = "position" if s.position == "hall" else "encoder_counts"
+        read = {angle: not o.measurement_noise and s.counts(sc.motor.pole_pairs),
+                "current_noise_std": not o.current_noise and s.current_noise_std}  # fmt: skip
+        for key, used in read.items():
+            if used:
+                others.append(f"sensors.{key}={_shown(getattr(s, key))}")
+                named.append(f"sensors.{key}")
     hint = f"try drillsense tune {o.kind} --bandwidth HZ"
     if named:
         hint += ", or " + " and ".join(named)
