@@ -353,8 +353,9 @@ def _bad_logs(run_dir, tmp_path):
     yield "text in the truth", tmp_path / "truth.csv", words + " 42"
     hall = {k: v[:4000] for k, v in log_columns(run_dir, hall=True).items()}
     yield "hall read as an angle", csv("hall.csv", hall), 'set log.position = "hall"'
-    (tmp_path / "semi.csv").write_text(text.replace(",", ";"))
-    yield "semicolons", tmp_path / "semi.csv", "not separated by commas"
+    european = text.replace(",", ";").replace(".", ",")  # a spreadsheet's in many locales
+    (tmp_path / "semi.csv").write_text(european)
+    yield "decimal commas unsaid", tmp_path / "semi.csv", "a decimal comma: set log.decimal = ','"
 
 
 def test_a_column_nobody_reads_may_hold_text_or_blanks(run_dir, tmp_path):
@@ -471,6 +472,23 @@ def test_update_takes_counts_and_hall_states(run_dir):
         )
         first += [(x["kind"], round(x["t"], 1)) for x in (e, f) if x]
     assert sorted(first) == sorted(2 * [("enter_cortical", 1.0), ("enter_cancellous", 2.0)])
+    # a counter counting down, said by log.angle_scale < 0 as observe reads it
+    down = StreamingObserver(
+        load_scenario(
+            str(run_dir / "scenario.toml"), ["log.counts_per_rev=4096", "log.angle_scale=-1"]
+        )
+    )
+    m = 20000
+    fwd = StreamingObserver(sc)
+    up = [fwd.update(cols["t"][k], cols["i_a"][k], cols["i_b"][k], counts=cols["counts"][k])[0]
+          for k in range(m)]  # fmt: skip
+    got = [
+        down.update(
+            cols["t"][k], cols["i_a"][k], cols["i_b"][k], counts=4096 * 300 - cols["counts"][k]
+        )[0]
+        for k in range(m)
+    ]
+    assert np.allclose(got, up, rtol=0, atol=1e-12)
     # found by a review: two states for three ended in a TypeError
     t = hall["t"][n]
     for states, words in (((1, 0), "expected three, \\(a, b, c\\)"), ((1, 1, 1), "no sector")):
@@ -581,7 +599,7 @@ def test_a_plain_csv_is_read_in_c_to_the_same_numbers(run_dir, tmp_path, monkeyp
     789 MB as Python lists; measured 1e6 rows x 8: 3.9 s and 1029 MB before, 0.66 s and 223
     MB after). Oracle: the cell-by-cell reader on the same file, value for value; a blank
     cell goes to that reader, which says where it was."""
-    from drillsense.io import recorded
+    from drillsense.io import table as recorded
 
     cols = log_columns(run_dir)
     path = write_log(cols, tmp_path / "plain.csv", "csv")
@@ -596,3 +614,48 @@ def test_a_plain_csv_is_read_in_c_to_the_same_numbers(run_dir, tmp_path, monkeyp
     (tmp_path / "blank.csv").write_text("\n".join(lines) + "\n")
     holed = recorded.read_table(tmp_path / "blank.csv")
     assert np.isnan(holed[lines[0].split(",")[1]][4]) and holed.blank
+
+
+def test_a_labs_separators_decimal_commas_and_a_backward_encoder(run_dir, robot_run, tmp_path):
+    """A lab's CSV as its locale's software writes it (semicolons and decimal commas, tabs,
+    blanks), and an encoder mounted to count backward, which the speed warning told to negate
+    by a log.angle_scale < 0 that was refused. Oracle: the plain log's estimates, value for
+    value; a decimal comma beside comma separators is refused in one line."""
+    sc = load_scenario(str(run_dir / "scenario.toml"))
+    cols = log_columns(run_dir)
+    plain_csv = write_log(cols, tmp_path / "plain.csv", "csv")
+    plain = observe_log(plain_csv, sc).columns["T_hat"]
+    text = plain_csv.read_text()
+    european = text.replace(",", ";").replace(".", ",")
+    files = {"semi.csv": (european, ["log.decimal=,"]), "tab.tsv": (text.replace(",", "\t"), []),
+             "blank.txt": (text.replace(",", "   "), []),
+             "forced.csv": (text.replace(",", "\t"), ["log.delimiter=tab"])}  # fmt: skip
+    lines = european.splitlines()
+    noted = ["note;" + lines[0]] + [("err;" if k == 3 else ";") + r for k, r in
+                                    enumerate(lines[1:])]  # fmt: skip
+    files["noted.csv"] = ("\n".join(noted) + "\n", ["log.decimal=,"])  # the cell-by-cell reader
+    for name, (body, sets) in files.items():
+        (tmp_path / name).write_text(body)
+        got = observe_log(tmp_path / name, load_scenario(str(run_dir / "scenario.toml"), sets))
+        assert np.array_equal(got.columns["T_hat"], plain), name
+    with pytest.raises(LogError, match="log.decimal = ',' with cells separated by commas"):
+        observe_log(plain_csv, load_scenario(str(run_dir / "scenario.toml"), ["log.decimal=,"]))
+    with pytest.raises(LogError, match="set log.delimiter"):
+        observe_log(tmp_path / "tab.tsv", load_scenario(str(run_dir / "scenario.toml"),
+                                                         ["log.delimiter=;"]))  # fmt: skip
+    back = write_log(dict(cols, theta_m=-cols["theta_m"]), tmp_path / "back.csv", "csv")
+    flipped = observe_log(back, load_scenario(str(run_dir / "scenario.toml"),
+                                              ["log.angle_scale=-1"]))  # fmt: skip
+    assert np.array_equal(flipped.columns["T_hat"], plain) and flipped.metrics["warnings"] == []
+    out, _ = robot_run
+    counted = ["log.position=counts", "log.counts_per_rev=4096"]
+    cols = log_columns(out, counts=4096)
+    up = observe_log(write_log(cols, tmp_path / "up.parquet", "parquet"),
+                     load_scenario(str(out / "scenario.toml"), counted))  # fmt: skip
+    down = dict(cols, counts=4096 * 300 - cols["counts"])  # the same zero, counted down
+    got = observe_log(
+        write_log(down, tmp_path / "down.parquet", "parquet"),
+        load_scenario(str(out / "scenario.toml"), counted + ["log.angle_scale=-1"]),
+    )
+    assert np.allclose(got.columns["T_hat"], up.columns["T_hat"], rtol=0, atol=1e-12)
+    assert [e["kind"] for e in got.events] == [e["kind"] for e in up.events]

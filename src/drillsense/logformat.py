@@ -18,6 +18,9 @@ from .motor import trapezoidal
 from .params import between, nonnegative, nonnegative_int, one_of, param, positive
 
 POSITIONS = ("angle", "counts", "hall")
+DELIMITERS = {",": ",", ";": ";", "tab": "\t", "space": None}
+"""``delimiter``'s values and the separator each is (None: runs of blanks)."""
+DECIMALS = (".", ",")
 HALL_READ_AT = 0.25  # where in its sector a hall code is defined (its centre has a zero)
 
 
@@ -53,8 +56,10 @@ class LogParams:
     time_scale: float = param(1.0, "s/unit", "the time column's unit in s (1e-3: ms)", positive)
     current_scale: float = param(1.0, "A/unit", "the currents' unit in A (1e-3: mA)", positive)
     angle_scale: float = param(
-        1.0, "rad/unit", "the angle column's unit in rad (0.0174533: degrees)", positive
-    )
+        1.0, "rad/unit", "the angle column's unit in rad (0.0174533: degrees; negative: an angle "
+        "or an encoder counter that counts backward as the rotor turns forward, the sign "
+        "applied to the counts too)", nonzero,
+    )  # fmt: skip
     offset_deg: float = param(
         0.0, "deg", "electrical angle of the log's angle zero in the model's frame",
         between(-360.0, 360.0),
@@ -84,6 +89,15 @@ class LogParams:
     gauge: str = param(
         "depth_gauge", "-", "column of the depth gauge's reading (where it reads the exit: "
         "sensors.depth_hz > 0 under a hand)", _name,
+    )  # fmt: skip
+    delimiter: str = param(
+        "auto", "-", "CSV: the cells' separator: ',', ';', 'tab', 'space' (runs of blanks) or "
+        "auto (the header's: the one of , ; and tab it holds most of)",
+        one_of("auto", *DELIMITERS),
+    )  # fmt: skip
+    decimal: str = param(
+        ".", "-", "CSV: the decimal mark, '.' or ',' (a spreadsheet's in many locales; a comma "
+        "needs another delimiter)", one_of(*DECIMALS),
     )  # fmt: skip
     gauge_scale: float = param(
         1.0, "m/unit", "the depth gauge's unit in m (1e-3: mm; negative: a gauge that counts "

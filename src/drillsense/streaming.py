@@ -197,7 +197,9 @@ class StreamingObserver:
         if counts is not None:
             if self.scenario.log.counts_per_rev <= 0:
                 raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
-            return counts * 2.0 * math.pi / self.scenario.log.counts_per_rev, source
+            # a counter that counts down as the rotor turns forward: log.angle_scale's sign
+            turn = math.copysign(2.0 * math.pi, self.scenario.log.angle_scale)
+            return counts * turn / self.scenario.log.counts_per_rev, source
         if hall is not None:
             return self._hall_angle(t, hall), source
         return theta_m, source
@@ -235,10 +237,11 @@ class StreamingObserver:
                depth: float | None = None) -> tuple[float, float, dict | None]:  # fmt: skip
         """One control sample: returns (T_hat, B_hat, event or None). i_c defaults to
         -(i_a + i_b). The position is ``theta_m`` (rad), or an encoder's ``counts``
-        (``log.counts_per_rev`` per turn), or ``hall`` = (a, b, c), interpolated from the
-        last two edges as :func:`.io.recorded.hall_angle` does. ``thrust`` (N, the force
-        sensor's reading) and ``depth`` (m, the depth gauge's) are needed where the detector
-        reads them (``needs``) and refused elsewhere. A non-finite sample, a time not after the
+        (``log.counts_per_rev`` per turn, counting down where ``log.angle_scale`` < 0), or
+        ``hall`` = (a, b, c), interpolated from the last two edges as
+        :func:`.io.recorded.hall_angle` does. ``thrust`` (N, the force sensor's reading)
+        and ``depth`` (m, the depth gauge's) are needed where the detector reads them
+        (``needs``) and refused elsewhere. A non-finite sample, a time not after the
         last sample's, or a position given another way than before (one source a stream)
         raises :class:`SampleError` and changes nothing."""
         if i_c is None:

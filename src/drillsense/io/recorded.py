@@ -12,24 +12,20 @@ be written only on its own rows: a blank cell holds the reading above.
 from __future__ import annotations
 
 import math
-import warnings
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import DrillsenseError
 from ..logformat import LogParams, hall_code, hall_table
+from .table import LogError, Table, read_table
 
 MAX_CURRENT_A = 1000.0  # no drill motor's phase carries more: a bigger number is mA
 MAX_THRUST_N = 5000.0  # no drill is pushed harder (a hand: 100-200 N): a bigger number is mN
 MAX_SPAN_M = 1.0  # the drilling path's limit: a gauge moving further is in mm or um
 RATE_TOLERANCE = 0.01  # the sample period may wander by this fraction of its median
 SPEED_LAG = 200  # samples over which the angle's speed is read for the unit check
-
-
-class LogError(DrillsenseError):
-    """A recorded log that cannot be read as it is; the message names the column and the fix."""
 
 
 LOG_KEYS = {"thrust": "thrust", "depth": "gauge"}  # each sensor by its log.KEY, for metrics
@@ -57,138 +53,6 @@ class RecordedLog:
     (``t`` of the first such row, ``rows``, the ``sensors`` without a reading)."""
 
 
-class Table(dict):
-    """A log's columns as float arrays (a blank cell as NaN), where each was blank, and which
-    held text."""
-
-    def __init__(self, columns: dict[str, np.ndarray], blank: dict[str, np.ndarray],
-                 text: dict[str, tuple[int, str]] | None = None,
-                 booleans: set[str] | None = None) -> None:  # fmt: skip
-        super().__init__(columns)
-        self.booleans = booleans or set()
-        """The Parquet columns of booleans (their values 0 or 1, read as hall states only)."""
-        self.blank = blank
-        """Per column, the rows whose cell was empty (CSV) or null (Parquet), where any was."""
-        self.text = text or {}
-        """Per column that is not numbers, its first such cell: (data row from 0, text)."""
-
-
-def read_table(path: Path) -> Table:
-    """Every column of a CSV (header row) or Parquet file, as float arrays; an empty (CSV) or
-    null (Parquet) cell is NaN, and :attr:`Table.blank` says where."""
-    path = Path(path)
-    if not path.is_file():
-        raise LogError(f"log: '{path}' is not a file")
-    if path.suffix.lower() in (".parquet", ".pq"):
-        try:
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-        except ImportError:
-            raise LogError(
-                "log: reading Parquet needs pyarrow: pip install 'drillsense[parquet]'"
-            ) from None
-        try:
-            table = pq.read_table(path)
-        except Exception as exc:  # pyarrow raises its own kinds for a damaged file
-            raise LogError(f"log: '{path}' is not a readable Parquet file ({exc})") from None
-        columns, text, booleans = {}, {}, set()
-        for name in table.column_names:
-            values = table.column(name).to_numpy(zero_copy_only=False)
-            kind = table.column(name).type
-            if pa.types.is_boolean(kind):  # a hall sensor's state (a review: refused as text),
-                # and no current nor angle in 0/1 (an earlier review: read so): the values for
-                # the hall columns, the text for any other
-                columns[name] = np.array([math.nan if v is None else float(v) for v in values])
-                first = next((k for k, v in enumerate(values) if v is not None), 0)
-                text[name] = (first, str(values[first]) if len(values) else "")
-                booleans.add(name)
-                continue
-            # no number in a list or a record (a note's column)
-            if pa.types.is_nested(kind):
-                first = next((k for k, v in enumerate(values) if v is not None), 0)
-                columns[name] = np.full(len(values), math.nan)
-                text[name] = (first, str(values[first]) if len(values) else "")
-                continue
-            try:
-                columns[name] = np.asarray(values, float)
-            except (TypeError, ValueError):  # text (a note, a label): refused where it is read
-                columns[name], text[name] = np.full(len(values), math.nan), _first_text(values)
-        blank = {name: np.asarray(table.column(name).is_null(), bool)
-                 for name in table.column_names if table.column(name).null_count}  # fmt: skip
-        return Table(columns, blank, text, booleans)
-    try:
-        with open(path, encoding="utf-8-sig") as fh:  # a spreadsheet's BOM is no name
-            line, above = fh.readline(), 1
-            while line.lstrip().startswith("#"):  # a lab's notes above the header
-                line, above = fh.readline(), above + 1
-            header = [h.strip().strip('"').strip() for h in line.strip().split(",")]
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LogError(f"log: cannot read '{path}': {exc}") from None
-    if not header or header == [""]:
-        raise LogError(f"log: '{path}' is empty; expected a header row and samples")
-    twice = sorted({h for h in header if header.count(h) > 1})
-    if twice:
-        raise LogError(f"log: '{path}': column names {', '.join(twice)} appear twice")
-    whole = _numbers_only(path, above, len(header))
-    if whole is not None:  # a plain table of numbers: read in C, a float per cell
-        return Table({name: whole[:, j].copy() for j, name in enumerate(header)}, {}, {})
-    try:
-        with open(path, encoding="utf-8-sig") as fh:
-            for _ in range(above):
-                fh.readline()
-            text = fh.read()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LogError(f"log: cannot read '{path}': {exc}") from None
-    rows = [r for r in text.splitlines() if r.strip()]
-    if not rows:
-        raise LogError(f"log: '{path}' has a header and no samples")
-    fields = [r.split(",") for r in rows]
-    for k, f in enumerate(fields):
-        if len(f) != len(header):
-            raise LogError(
-                f"log: '{path}': data row {k + 1} has {len(f)} values under a header of "
-                f"{len(header)} columns (a truncated file?)"
-            )
-    columns, blank, text = {}, {}, {}
-    for j, name in enumerate(header):
-        cells = [f[j].strip() for f in fields]
-        empty = np.array([not c for c in cells])
-        try:
-            columns[name] = np.array([float(c) if c else math.nan for c in cells])
-        except ValueError:  # text (a note, a label): refused only where it is read
-            columns[name], text[name] = np.full(len(cells), math.nan), _first_text(cells)
-        if empty.any():
-            blank[name] = empty
-    return Table(columns, blank, text)
-
-
-def _numbers_only(path: Path, above: int, width: int) -> np.ndarray | None:
-    """The rows below the header as one float array where every cell is a number and every
-    row has ``width`` of them (numpy's C reader: a review found a 37 MB log taking 789 MB as
-    Python lists); None otherwise (a blank, a text, a short row), for the reader that finds
-    and names them."""
-    try:
-        with warnings.catch_warnings():  # an empty table: the reader below names it
-            warnings.simplefilter("ignore", UserWarning)
-            data = np.loadtxt(path, delimiter=",", skiprows=above, ndmin=2,
-                              encoding="utf-8-sig", comments=None, dtype=float)  # fmt: skip
-    except (ValueError, OSError, UnicodeDecodeError):
-        return None
-    return data if data.shape[0] > 0 and data.shape[1] == width else None
-
-
-def _first_text(cells) -> tuple[int, str]:
-    """The first cell that is neither blank (empty, null) nor a number: (its row from 0, it)."""
-    for k, cell in enumerate(cells):
-        if cell is None or cell == "":
-            continue
-        try:
-            float(cell)
-        except (TypeError, ValueError):
-            return k, str(cell)
-    raise AssertionError("a column that failed as numbers holds text")
-
-
 def _column(cols: dict, key: str, name: str) -> np.ndarray:
     if name not in cols:
         hint = f"set log.{key} to the column that holds it"
@@ -196,8 +60,12 @@ def _column(cols: dict, key: str, name: str) -> np.ndarray:
             hint = 'the log has hall states: set log.position = "hall"'
         elif key == "theta_m" and "counts" in cols:
             hint = 'the log has encoder counts: set log.position = "counts"'
-        elif len(cols) == 1 and any(sep in next(iter(cols)) for sep in ";\t"):
-            hint = "its columns are not separated by commas: allowed: a comma-separated CSV"
+        elif len(cols) == 1 and any(sep in next(iter(cols)) for sep in ",;\t "):
+            hint = (
+                "its columns are separated by another mark than log.delimiter = "
+                f"'{getattr(cols, 'delimiter', ',')}': set log.delimiter (auto reads it "
+                "from the header)"
+            )
         raise LogError(f"log: no column '{name}' (log.{key}); the log has: {', '.join(cols)}; "
                        f"{hint}")  # fmt: skip
     _numeric(cols, key, name)
@@ -217,9 +85,11 @@ def _numeric(cols: dict, key: str, name: str) -> None:
     if key.startswith("hall_") and name in getattr(cols, "booleans", ()):
         return  # a Parquet boolean column: a hall state, read as 0 or 1
     if text is not None:
+        comma = re.fullmatch(r"[+-]?\d*,\d+([eE][+-]?\d+)?", text[1].strip())
+        hint = " (a decimal comma: set log.decimal = ',')" if comma else ""
         raise LogError(
             f"log: column '{name}' (log.{key}) holds text, '{text[1]}' at data row "
-            f"{text[0] + 1}; allowed: numbers"
+            f"{text[0] + 1}; allowed: numbers{hint}"
         )
 
 
@@ -304,7 +174,7 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     """Read and check a log (see the module's docstring); ``top_speed`` (rad/s) is the fastest
     the scenario's drive turns the rotor, to tell an angle in degrees or counts from radians;
     ``needs``: the sensors beside the motor the detector reads (``"thrust"``, ``"depth"``)."""
-    cols = read_table(path)
+    cols = read_table(path, log.delimiter, log.decimal)
     t = _column(cols, "t", log.t) * log.time_scale
     if len(t) < 3:
         raise LogError(f"log: {len(t)} samples; expected at least 3")
@@ -490,7 +360,8 @@ def _position(cols: dict, log: LogParams, pole_pairs: int, keep: np.ndarray, t: 
             raise LogError('log: position = "counts" needs log.counts_per_rev > 0')
         counts = _column(cols, "counts", log.counts)[keep]
         turns = _unwrapped_counts(counts, log.counts_per_rev, segments)
-        return turns * (2.0 * math.pi / log.counts_per_rev)
+        # a counter that counts down as the rotor turns forward: angle_scale's sign
+        return turns * (math.copysign(2.0 * math.pi, log.angle_scale) / log.counts_per_rev)
     theta = _column(cols, "theta_m", log.theta_m)[keep] * log.angle_scale
     return np.unwrap(theta)  # an angle that wraps at 2 pi is one that turns on
 
