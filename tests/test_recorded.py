@@ -634,6 +634,10 @@ def test_a_labs_separators_decimal_commas_and_a_backward_encoder(run_dir, robot_
     noted = ["note;" + lines[0]] + [("err;" if k == 3 else ";") + r for k, r in
                                     enumerate(lines[1:])]  # fmt: skip
     files["noted.csv"] = ("\n".join(noted) + "\n", ["log.decimal=,"])  # the cell-by-cell reader
+    # found by a review: a tab at each row's end was read as a short header; quoted numbers
+    files["trail.tsv"] = (text.replace(",", "\t").replace("\n", "\t\n"), [])
+    quoted = "\n".join([lines[0]] + [";".join(f'"{c}"' for c in r.split(";")) for r in lines[1:]])
+    files["quoted.csv"] = (quoted + "\n", ["log.decimal=,"])
     for name, (body, sets) in files.items():
         (tmp_path / name).write_text(body)
         got = observe_log(tmp_path / name, load_scenario(str(run_dir / "scenario.toml"), sets))
@@ -643,6 +647,19 @@ def test_a_labs_separators_decimal_commas_and_a_backward_encoder(run_dir, robot_
     with pytest.raises(LogError, match="set log.delimiter"):
         observe_log(tmp_path / "tab.tsv", load_scenario(str(run_dir / "scenario.toml"),
                                                          ["log.delimiter=;"]))  # fmt: skip
+    # a thousands separator (a review: 1.002 under decimal commas read as 1.002, exit 0),
+    # named with the cell as written; a units row under the header
+    k = lines[0].split(";").index("t")
+    rows = [r.split(";") for r in lines[1:]]
+    rows[7][k] = "1.000,5"
+    (tmp_path / "thousands.csv").write_text("\n".join([lines[0]] + [";".join(r) for r in rows]))
+    comma = load_scenario(str(run_dir / "scenario.toml"), ["log.decimal=,"])
+    with pytest.raises(LogError, match=r"'1\.000,5' at data row 8.*thousands separator"):
+        observe_log(tmp_path / "thousands.csv", comma)
+    units = [lines[0], ";".join("s" if c == "t" else "A" for c in lines[0].split(";")), *lines[1:]]
+    (tmp_path / "units.csv").write_text("\n".join(units))
+    with pytest.raises(LogError, match="a units row under the header"):
+        observe_log(tmp_path / "units.csv", comma)
     back = write_log(dict(cols, theta_m=-cols["theta_m"]), tmp_path / "back.csv", "csv")
     flipped = observe_log(back, load_scenario(str(run_dir / "scenario.toml"),
                                               ["log.angle_scale=-1"]))  # fmt: skip

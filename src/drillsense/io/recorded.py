@@ -85,12 +85,29 @@ def _numeric(cols: dict, key: str, name: str) -> None:
     if key.startswith("hall_") and name in getattr(cols, "booleans", ()):
         return  # a Parquet boolean column: a hall state, read as 0 or 1
     if text is not None:
-        comma = re.fullmatch(r"[+-]?\d*,\d+([eE][+-]?\d+)?", text[1].strip())
-        hint = " (a decimal comma: set log.decimal = ',')" if comma else ""
         raise LogError(
             f"log: column '{name}' (log.{key}) holds text, '{text[1]}' at data row "
-            f"{text[0] + 1}; allowed: numbers{hint}"
+            f"{text[0] + 1}; allowed: numbers{_text_hint(cols, text)}"
         )
+
+
+def _text_hint(cols: Table, text: tuple[int, str]) -> str:
+    """What a number written as text most likely is: a decimal comma or a thousands
+    separator, a point under decimal commas, a units row under the header."""
+    cell = text[1].strip()
+    if getattr(cols, "decimal", ".") == "," and re.fullmatch(
+        r"[+-]?[\d.,]*\d[\d.,]*"
+        r"([eE][+-]?\d+)?",
+        cell,
+    ):
+        return (" (under log.decimal = ',' a point is no decimal mark: a thousands separator? "
+                "write the numbers without one)")  # fmt: skip
+    if re.fullmatch(r"[+-]?\d*,\d+([eE][+-]?\d+)?", cell):
+        return (" (a decimal comma: set log.decimal = ','; or a thousands separator: write the "
+                "numbers without one)")  # fmt: skip
+    if text[0] == 0:
+        return " (a units row under the header? delete it: the log.*_scale keys give the units)"
+    return ""
 
 
 def _held(cols: Table, key: str, name: str) -> tuple[np.ndarray, np.ndarray]:

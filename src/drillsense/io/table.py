@@ -40,8 +40,8 @@ class Table(dict):
         """Per column, the rows whose cell was empty (CSV) or null (Parquet), where any was."""
         self.text = text or {}
         """Per column that is not numbers, its first such cell: (data row from 0, text)."""
-        self.delimiter = ","
-        """The CSV's separator as read (``log.delimiter``'s name of it)."""
+        self.delimiter, self.decimal = ",", "."
+        """The CSV's separator as read (``log.delimiter``'s name of it) and decimal mark."""
 
 
 def read_table(path: Path, delimiter: str = "auto", decimal: str = ".") -> Table:
@@ -121,7 +121,9 @@ def _read_csv(path: Path, delimiter: str, decimal: str) -> Table:
             f"log: log.decimal = ',' with cells separated by commas ({said}); allowed: a "
             "decimal comma with log.delimiter = ';', 'tab' or 'space'"
         )
-    header = [h.strip().strip('"').strip() for h in line.strip().split(sep)]
+    # the header's own end only (a tab at the end of every row is a last, empty column)
+    names = line.rstrip("\r\n").split(sep) if sep else line.split()
+    header = [h.strip().strip('"').strip() for h in names]
     if not header or header == [""]:
         raise LogError(f"log: '{path}' is empty; expected a header row and samples")
     twice = sorted({h for h in header if header.count(h) > 1})
@@ -132,7 +134,7 @@ def _read_csv(path: Path, delimiter: str, decimal: str) -> Table:
         table = Table({h: whole[:, j].copy() for j, h in enumerate(header)}, {}, {})
     else:
         table = _cell_by_cell(path, above, header, sep, decimal)
-    table.delimiter = name
+    table.delimiter, table.decimal = name, decimal
     return table
 
 
@@ -146,26 +148,28 @@ def _cell_by_cell(path: Path, above: int, header: list[str], sep: str | None,
             body = fh.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log: cannot read '{path}': {exc}") from None
-    if decimal == ",":  # the separator is not a comma (checked): every comma is a mark
-        body = body.replace(",", ".")
     rows = [r for r in body.splitlines() if r.strip()]
     if not rows:
         raise LogError(f"log: '{path}' has a header and no samples")
     fields = [r.split(sep) for r in rows]
     for k, f in enumerate(fields):
         if len(f) != len(header):
+            why = ("a note inside the table: allowed: notes (#) above the header only"
+                   if rows[k].lstrip().startswith("#")
+                   else "a truncated file, or another separator: log.delimiter")  # fmt: skip
             raise LogError(
                 f"log: '{path}': data row {k + 1} has {len(f)} values under a header of "
-                f"{len(header)} columns (a truncated file, or another separator: log.delimiter)"
+                f"{len(header)} columns ({why})"
             )
     columns, blank, text = {}, {}, {}
     for j, name in enumerate(header):
-        cells = [f[j].strip() for f in fields]
+        cells = [f[j].strip().strip('"').strip() for f in fields]  # a quoted cell's number
         empty = np.array([not c for c in cells])
         try:
-            columns[name] = np.array([float(c) if c else math.nan for c in cells])
+            columns[name] = np.array([_number(c, decimal) if c else math.nan for c in cells])
         except ValueError:  # text (a note, a label): refused only where it is read
-            columns[name], text[name] = np.full(len(cells), math.nan), _first_text(cells)
+            columns[name] = np.full(len(cells), math.nan)
+            text[name] = _first_text(cells, decimal)
         if empty.any():
             blank[name] = empty
     return Table(columns, blank, text)
@@ -183,20 +187,39 @@ def _numbers_only(path: Path, above: int, width: int, sep: str | None = ",",
             warnings.simplefilter("ignore", UserWarning)  # an empty table: named below
             for _ in range(above):
                 fh.readline()
-            rows = fh if decimal == "." else (r.replace(",", ".") for r in fh)
-            data = np.loadtxt(rows, delimiter=sep, ndmin=2, comments=None, dtype=float)
+            rows = fh if decimal == "." else _decimal_commas(fh)
+            data = np.loadtxt(rows, delimiter=sep, ndmin=2, comments=None, dtype=float,
+                              quotechar='"')  # fmt: skip
     except (ValueError, OSError, UnicodeDecodeError):
         return None
     return data if data.shape[0] > 0 and data.shape[1] == width else None
 
 
-def _first_text(cells) -> tuple[int, str]:
+def _decimal_commas(rows):
+    """The rows with their decimal commas as points; a row with a point in it goes to the
+    cell-by-cell reader (a thousands separator, 1.002 for 1002, read as 1.002 in a review)."""
+    for r in rows:
+        if "." in r:
+            raise ValueError("a point beside decimal commas")
+        yield r.replace(",", ".")
+
+
+def _number(cell: str, decimal: str) -> float:
+    """A cell's number with its decimal mark; under a decimal comma, a point is no number."""
+    if decimal == ".":
+        return float(cell)
+    if "." in cell:
+        raise ValueError(cell)
+    return float(cell.replace(",", "."))
+
+
+def _first_text(cells, decimal: str = ".") -> tuple[int, str]:
     """The first cell that is neither blank (empty, null) nor a number: (its row from 0, it)."""
     for k, cell in enumerate(cells):
         if cell is None or cell == "":
             continue
         try:
-            float(cell)
+            _number(cell, decimal) if isinstance(cell, str) else float(cell)
         except (TypeError, ValueError):
             return k, str(cell)
     raise AssertionError("a column that failed as numbers holds text")
