@@ -722,3 +722,52 @@ def test_the_code_hash_follows_the_sources_contents_not_their_times(tmp_path):
     assert code_digest(copy) == code_digest(src)
     detection.write_text(detection.read_text() + "\n# a default changed\n")
     assert code_digest(copy) != code_digest(src)
+
+
+def test_runs_short_of_the_exit_are_said_and_left_out_of_the_stops_and_breakthroughs():
+    """Found by a review: 9 of 20 runs that ended (sim.t_end) with the tip still in bone were
+    scored as passes ("false stops 0/20 met"), and their 0 mm moved the plunge's rank
+    correlation; a negative drilled_mm (a tip that never reached the bone) counted too."""
+    base = {"error": "", "feed_mode": "robot", "false_events": 0, "reached:enter_cortical": 1,
+            "detected:enter_cortical": 1, "breakthrough_complete": False}  # fmt: skip
+    done = [dict(base, run=k, **{"reached:breakthrough": 1, "detected:breakthrough": 1,
+                                 "plunge_mm": 0.5 + 0.01 * k, "false_stop": False,
+                                 "drilled_mm": 20.0, "draw:feed.rate_mm_s": 1.0 + 0.1 * k})
+            for k in range(6)]  # fmt: skip
+    short = [dict(base, run=10 + k, **{"reached:breakthrough": 0, "detected:breakthrough": 0,
+                                       "plunge_mm": 0.0, "false_stop": False,
+                                       "drilled_mm": -1.0 if k == 0 else 10.0,
+                                       "draw:feed.rate_mm_s": 0.1 * k})
+             for k in range(4)]  # fmt: skip
+    s = summary(done + short)
+    assert s["short_of_exit"] == 4 and s["false_stop_rate"]["of"] == 6
+    first = s["acceptance"][0]
+    assert "short of the exit" in first["name"] and first["met"] is False
+    assert first["value"].startswith("4 of 10")
+    assert s["drivers"]["feed.rate_mm_s"]["plunge"] == pytest.approx(1.0)  # the 6 that exited
+    assert s["false_events_per_10mm"] == 0.0
+    assert summary(done)["short_of_exit"] == 0  # must-differ: none said where none is
+    assert "short of the exit" not in summary(done)["acceptance"][0]["name"]
+
+
+def test_bounds_that_hold_none_of_a_draw_are_refused_and_show_prints_a_campaign(tmp_path):
+    """Found by a review: normal(1, 0.01) within [5, 6] drew 5.0000 in every run, said
+    nowhere; `drillsense show femur-variability` was refused as no built-in."""
+    path = tmp_path / "far.toml"
+    draw = '{ dist = "normal", mean = 1.0, std = 0.01, low = 5.0, high = 6.0 }'
+    path.write_text(f'base = "femur-human-robot"\nruns = 4\n[draw]\n"feed.rate_mm_s" = {draw}\n')
+    r = cli("campaign", str(path), "--dry-run")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+    assert "hold 0 of the normal distribution" in r.stderr
+    r = cli("show", "femur-variability")
+    assert r.returncode == 0 and 'base = "femur-human-robot"' in r.stdout
+
+
+def test_a_sweep_whose_parameter_moves_nothing_says_so():
+    """Found by a review: `threshold` (the level detector's) swept over cusum runs gave a
+    flat curve and no word. Must-differ: the drift, which moves it, has no note."""
+    from drillsense.campaign import sweep
+
+    flat = sweep([_trace(0.35)], "threshold", [0.1, 0.4, 1.0])
+    assert "may not act" in flat["note"]
+    assert "note" not in sweep([_trace(0.35)], "drift", [0.2, 0.3, 0.36, 0.5])

@@ -279,7 +279,9 @@ def test_report_reads_in_headless_chromium(tmp_path, campaign):
     assert errors == []
     assert len(images) == shown == captions == FIGURES
     assert all(done and width > 0 and alt for done, width, alt in images), images
-    assert rows_of == {"detection": 4, "plunge": 4, "sweep": 6, "worst": 12}
+    # the worst runs: a header, the ten deepest plunges, the three runs with a miss (runs 4,
+    # 15 and 26, none among those ten), the failed run
+    assert rows_of == {"detection": 4, "plunge": 4, "sweep": 6, "worst": 15}
 
 
 def test_the_latency_is_given_per_feed_beside_every_run(tmp_path, campaign):

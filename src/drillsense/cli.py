@@ -450,6 +450,8 @@ def campaign(
         with _campaign_bar(sp["name"], runs or sp["runs"]) as tick:
             rows = run_campaign(sp, out_dir, runs, resume, workers=workers, scheduler=scheduler,
                                 done=tick)  # fmt: skip
+        if runs is not None and runs != sp["runs"]:  # the summary's runs, the report's spec
+            sp = dict(sp, runs=runs, text=sp.get("text", "") + f"\n# run with --runs {runs}\n")
         return sp, rows, write_outputs(sp, out_dir, rows)
 
     sp, rows, result = _guard(lambda: _locked(out_dir, job) if not dry_run else job())
@@ -542,6 +544,8 @@ def _campaign_table(sp: dict, result: dict):
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}{times}",
                   f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
                   f"({_n(p['unscorable'], 'run')} unscorable){at_exit}")  # fmt: skip
+    if sw.get("note"):
+        t.add_row("sweep", sw["note"])
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
         over = f"{sw['runs']} of {result['runs']} runs"
         t.add_row("sweep over", f"{over} (the others stored no trace: {NO_TRACE})")
@@ -855,12 +859,16 @@ def scenarios() -> None:
 
 @app.command()
 def show(
-    name: Annotated[str, typer.Argument(metavar="NAME", help="A built-in scenario name.")],
-) -> None:
-    """Print a built-in scenario as TOML, to copy and edit."""
+    name: Annotated[str, typer.Argument(
+        metavar="NAME", help="A built-in scenario or campaign spec name.")],
+) -> None:  # fmt: skip
+    """Print a built-in scenario, or a built-in campaign's spec, as TOML, to copy and edit."""
+    from importlib import resources
+
     from .io.toml_text import builtin_text
 
-    text = _guard(lambda: builtin_text(name))
+    spec = resources.files("drillsense") / "campaigns" / f"{name}.toml"
+    text = spec.read_text() if spec.is_file() else _guard(lambda: builtin_text(name))
     sys.stdout.write(text)
 
 

@@ -131,8 +131,12 @@ def local_cluster(workers: int) -> Any:
     ``dask.config.set`` block would be undone, for a restart, when the block closed."""
     from dask.distributed import LocalCluster
 
+    # the scheduler serves /health and /metrics even without a dashboard, on port 8787 unless
+    # told otherwise (a review: a second campaign warned that it was taken): any free port of
+    # this machine's own interface
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                         dashboard_address=None,
+                        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
                         config={"distributed.worker.profile.enabled": False})  # fmt: skip
 
 

@@ -243,6 +243,34 @@ def _check_draw(key: str, d: Any) -> None:
     if lo > hi or (d["dist"] == "uniform" and lo == hi):
         raise SpecError(f"campaign: draw {key!r}: low = {lo!r}, high = {hi!r}; expected "
                         "low < high")  # fmt: skip
+    inside = _mass_inside(d, lo, hi)
+    if inside is not None and inside < MIN_MASS:
+        raise SpecError(f"campaign: draw {key!r}: low = {lo!r}, high = {hi!r} hold "
+                        f"{inside:.2g} of the {d['dist']} distribution (a bound on the wrong "
+                        f"side of its centre?); expected bounds that hold at least {MIN_MASS:g} "
+                        "of it, or a uniform draw")  # fmt: skip
+
+
+MIN_MASS = 1e-6
+"""The least of a bounded normal or lognormal's mass its bounds may hold: below it every
+draw piles on a bound (a review: normal(1, 0.01) within [5, 6] drew 5.0000 every run)."""
+
+
+def _mass_inside(d: dict, lo: float, hi: float) -> float | None:
+    """The share of a normal or lognormal draw's mass within [lo, hi] (None: other kinds)."""
+    if d["dist"] == "normal":
+        mean, std = d["mean"], d["std"]
+    elif d["dist"] == "lognormal":
+        mean, std = math.log(d["median"]), d["sigma"]
+        lo = math.log(lo) if lo > 0 else -math.inf
+        hi = math.log(hi) if hi > 0 else -math.inf
+    else:
+        return None
+
+    def cdf(x: float) -> float:
+        return 0.5 * math.erfc(-(x - mean) / (std * math.sqrt(2.0)))
+
+    return cdf(hi) - cdf(lo)
 
 
 def draw_values(spec: dict, k: int) -> dict[str, Any]:
@@ -306,6 +334,7 @@ def scenario_of(spec: dict, values: dict) -> Scenario:
         return scenario_from_text(spec["base_text"], str(spec["base"]), sets)
     except ScenarioError as exc:
         text = str(exc)
-        for key in values:  # a drawn key is the spec's [draw], not a --set the user gave
+        for key, v in values.items():  # a drawn key is the spec's [draw], not a --set
             text = text.replace(f"--set {key}:", f"[draw] {key}:")
+            text = text.replace(f"--set '{key}={toml_value(v)}'", f"[draw] {key!r}")
         raise SpecError(f"campaign: {text}") from None

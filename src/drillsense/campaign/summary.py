@@ -68,6 +68,14 @@ def _plunges(rows: list[dict]) -> list[float]:
     return [r["plunge_mm"] for r in rows if int(r.get("reached:breakthrough") or 0) > 0]
 
 
+def short_of_exit(r: dict) -> bool:
+    """A drilling run that ended (``sim.t_end``) with no stop and its tip short of the far
+    cortex's exit: whether it would stop falsely, in time or through is not known (a review:
+    9 of 20 such runs were scored as passes)."""
+    return (r.get("plunge_mm") is not None and not r.get("false_stop")
+            and int(r.get("reached:breakthrough") or 0) == 0)  # fmt: skip
+
+
 def summary(rows: list[dict], name: str = "") -> dict:
     """Detection rate per kind with its 95 % interval, false events and stops, plunge and
     latency percentiles (overall and per feed), drivers and the acceptance figures."""
@@ -89,9 +97,11 @@ def summary(rows: list[dict], name: str = "") -> dict:
     false = [int(r.get("false_events") or 0) for r in ok]
     out["false_events_per_run"] = float(np.mean(false)) if false else None
     out["runs_with_false_events"] = sum(f > 0 for f in false)
-    drilled = sum(float(r.get("drilled_mm") or 0.0) for r in ok)
+    drilled = sum(max(0.0, float(r.get("drilled_mm") or 0.0)) for r in ok)
     out["false_events_per_10mm"] = 10.0 * sum(false) / drilled if drilled else None
-    drilling = [r for r in ok if r.get("plunge_mm") is not None]
+    # the stops, breakthroughs and plunge are scored over the runs that decided them
+    out["short_of_exit"] = sum(short_of_exit(r) for r in ok)
+    drilling = [r for r in ok if r.get("plunge_mm") is not None and not short_of_exit(r)]
     out["false_stops"] = sum(bool(r.get("false_stop")) for r in drilling)
     out["false_stop_rate"] = _rate(out["false_stops"], len(drilling))
     if drilling:
@@ -165,6 +175,10 @@ def acceptance(s: dict) -> list[dict]:
             rows.append(_target(f"{mode} plunge p99, of the runs that reached the exit",
                                 f"<= {limit} mm", f"{p99:.2f} mm ({feed['plunge_runs']} runs)",
                                 p99 <= limit))  # fmt: skip
+    if s.get("short_of_exit"):
+        rows.insert(0, _target(
+            "runs that ended short of the exit (no stop; the figures below leave them out)",
+            "= 0", f"{s['short_of_exit']} of {s['runs']}: lengthen sim.t_end", False))  # fmt: skip
     if s.get("errors"):
         # a failed run drilled nothing: the figures above are of the others, and not the spec's
         left_out = " (the failed run left out)" if s["errors"] == 1 else \
@@ -184,10 +198,19 @@ def drivers(rows: list[dict]) -> dict[str, dict]:
     keys = sorted({k for r in rows for k in r if k.startswith("draw:") and k != "draw:sim.seed"})
     missed = np.array([sum(int(r.get(f"reached:{x}") or 0) - int(r.get(f"detected:{x}") or 0)
                            for x in KINDS) for r in rows], float)  # fmt: skip
-    plunge = np.array([r.get("plunge_mm") if r.get("plunge_mm") is not None else np.nan
-                       for r in rows], float)  # fmt: skip
+    # the plunge of the runs that reached the exit, as the plunge's percentiles take it (a
+    # review: the 0 mm of runs stopped before it moved a correlation from 0.39 to 0.43)
+    plunge = np.array(
+        [
+            r["plunge_mm"]
+            if int(r.get("reached:breakthrough") or 0) > 0 and r.get("plunge_mm") is not None
+            else np.nan
+            for r in rows
+        ],
+        float,
+    )
     false_stop = np.array([float(r["false_stop"]) if r.get("false_stop") is not None
-                           else np.nan for r in rows])  # fmt: skip
+                           and not short_of_exit(r) else np.nan for r in rows])  # fmt: skip
     out = {}
     for key in keys:
         x = np.array([r.get(key) if isinstance(r.get(key), int | float) else np.nan

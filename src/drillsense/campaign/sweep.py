@@ -202,7 +202,18 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
         out["own_values"] = own
     if relative:
         out["relative"] = True
+    scored = [{k: v for k, v in p.items() if k != "value"} for p in points]
+    if len(points) > 1 and all(p == scored[0] for p in scored):
+        # a review: threshold over a cusum detector gave a flat curve and no word
+        out["note"] = (f"every value scored alike: detector.{parameter} may not act on these "
+                       f"runs' detector ({FLAT_HINT})")  # fmt: skip
     return out
+
+
+FLAT_HINT = (
+    "threshold: kind = level only; lunge and lunge_window_s: a depth gauge under a "
+    "hand; surge: a hand's feed; canal_drift: above drift"
+)
 
 
 def _scores(traces: list[dict], params: list[DetectorParams], parameter: str,

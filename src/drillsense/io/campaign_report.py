@@ -382,6 +382,8 @@ def _sweep(summary: dict) -> str:
         ],
         "sweep",
     )
+    if sw.get("note"):
+        table += f"<p>{html.escape(str(sw['note']))}</p>"
     swept, total = _float(sw.get("runs")), _float(summary.get("runs"))
     if swept is not None and total is not None and swept < total:
         table += (
@@ -495,12 +497,19 @@ def _worst(rows: list[dict]) -> str:
         key=lambda r: -_float(r["plunge_mm"]),
     )[:10]
     shown = {id(r) for r in by_plunge}
+    # and the first ten false stops and runs with a miss (a review: a false stop was nowhere
+    # in the report), then every failed run
+    for worse in (lambda r: bool(r.get("false_stop")), lambda r: _missed(r) not in (DASH, "0")):
+        more = [r for r in rows if worse(r) and id(r) not in shown][:10]
+        by_plunge += more
+        shown |= {id(r) for r in more}
     chosen = by_plunge + [r for r in rows if r.get("error") and id(r) not in shown]
     keys = sorted({k for r in rows for k in r if k.startswith("draw:")})
     headers = [
         "run",
         *[_unit(k[len("draw:") :]) for k in keys],
         "plunge (mm)",
+        "false stop",
         "false events (count)",
         "missed transitions (count)",
         "error",
@@ -510,6 +519,7 @@ def _worst(rows: list[dict]) -> str:
             (_value(r.get("run")), "num"),
             *[(_value(r.get(k)), "num") for k in keys],
             (_num(r.get("plunge_mm")), "num"),
+            "yes" if r.get("false_stop") else "",
             (_value(r.get("false_events")), "num"),
             (_missed(r), "num"),
             r.get("error") or "",
