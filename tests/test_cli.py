@@ -348,6 +348,10 @@ def test_tune_and_stability_refusals(tmp_path):
             "--set", "observer.ki=1", "--set", "observer.kd=0.0001")  # fmt: skip
     assert r.returncode == 2 and "unstable" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+    # found by a review: a Kalman filter tuned under continuous control ended in a TypeError
+    r = cli("tune", "kalman", "--bandwidth", "4", "--set", "drive.control=continuous")
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "no continuous form" in lines[0], r.stderr
 
 
 def test_bench_refuses_a_json_file_it_cannot_write_before_measuring(tmp_path):

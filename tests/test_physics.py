@@ -285,3 +285,26 @@ def test_switching_pwm_ripples_the_current_as_two_phases_in_series(dt):
 def test_averaged_pwm_applies_the_command():
     res = simulate(load_scenario("paper-torque", ["drive.mode=voltage", "sim.t_end=0.2"]))
     assert np.allclose(res["u_applied"][1:], 90.0, rtol=1e-12)  # row 0: before the first sample
+
+
+def test_switching_pwm_is_sampled_where_the_ripple_crosses_its_mean():
+    """Found by a review: bipolar PWM high for the first part of each carrier period put the
+    drive's sample, at the period's start, on the ripple's bottom (paper-torque's T_hat 13 %
+    low, femur-human-robot's -21 mN*m in soft tissue); centre-aligned, the sample is in the
+    middle of the low part. Oracle: averaged PWM's estimate on the same run, within 0.2 %."""
+    est = {}
+    for pwm in ("averaged", "switching"):
+        res = simulate(load_scenario("paper-torque", [f'drive.pwm="{pwm}"', "sim.dt=1e-6"]))
+        loaded = (res["t"] > 1.5) & (res["t"] < 1.9)  # the paper's 2 N*m step
+        est[pwm] = res["T_hat"][loaded].mean()
+    assert est["switching"] == pytest.approx(est["averaged"], rel=2e-3)
+
+
+def test_a_hall_edge_at_a_steps_very_start_splits_off_a_piece_of_no_length():
+    """Found by a review: switching PWM on femur-human-robot at 2.5 us stopped with a
+    ZeroDivisionError at 6-8 s, where the clamped angle sat on its sector's edge and the
+    split's first piece had no length."""
+    from drillsense.inverter import bipolar_mean
+
+    assert bipolar_mean(36.0, 20000.0, 12.0, 1e-3, 0.0) == 12.0
+    assert bipolar_mean(36.0, 20000.0, 12.0, 0.0, 5e-5) == pytest.approx(12.0, rel=1e-12)

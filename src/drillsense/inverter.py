@@ -14,10 +14,11 @@ over the piece. A step is split at two kinds of edge, each found in closed form:
 * a hall edge (commutation), from the angle the step reaches at its starting speed;
 * a diode turn-off, where the open phase's current reaches zero.
 
-With switching PWM (bipolar: +v_dc for the fraction (1 + u/v_dc)/2 of each carrier period,
--v_dc for the rest) every piece applies the exact mean of that square wave over the piece, its
-on-time integrated in closed form: the applied line voltage has the asked mean at any step,
-and the ripple is resolved at the step (at most a twentieth of a carrier period).
+With switching PWM (bipolar, centre-aligned: +v_dc for the middle (1 + u/v_dc)/2 of each
+carrier period, -v_dc for the rest) every piece applies the exact mean of that square wave
+over the piece, its on-time integrated in closed form: the applied line voltage has the asked
+mean at any step, and the ripple is resolved at the step (at most a twentieth of a carrier
+period).
 """
 
 from __future__ import annotations
@@ -192,16 +193,22 @@ def constants(ip) -> tuple[float, float]:
 
 @njit(cache=True, inline="always")
 def _on_cycles(x: float, duty: float) -> float:
-    """Carrier periods spent at +v_dc from cycle 0 to cycle count x (high for the first
-    ``duty`` of each period)."""
+    """Carrier periods spent at +v_dc from cycle 0 to cycle count x: centre-aligned, high for
+    the middle ``duty`` of each period, so that a sample at the period's start (where a
+    digital drive samples its currents) falls in the middle of the low part, where the
+    current's ripple crosses its mean (a review: edge-aligned, the observer sampled the
+    ripple's bottom and read -21 mN*m for a load of 0.2)."""
     n = math.floor(x)
-    return n * duty + min(x - n, duty)
+    return n * duty + min(max(x - n - 0.5 * (1.0 - duty), 0.0), duty)
 
 
 @njit(cache=True, inline="always")
 def bipolar_mean(vdc: float, f_pwm: float, u: float, t: float, d: float) -> float:
     """The exact mean over [t, t + d] of bipolar PWM for command u: +v_dc for the fraction
-    (1 + u/v_dc)/2 of each carrier period, -v_dc for the rest."""
+    (1 + u/v_dc)/2 of each carrier period, centred in it, -v_dc for the rest (a piece of no
+    length: the command, which it applies for no time)."""
+    if d <= 0.0:  # a hall edge at the step's very start (a review: a division by zero)
+        return u
     duty = 0.5 * (1.0 + u / vdc)
     x0 = t * f_pwm
     on = _on_cycles(x0 + d * f_pwm, duty) - _on_cycles(x0, duty)
