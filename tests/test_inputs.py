@@ -357,3 +357,12 @@ def test_a_kalman_refusal_names_the_encoder_only_where_it_counts():
             "observer.measurement_noise=1e-30", "--set", "sensors.encoder_counts=1024")  # fmt: skip
     line = one_line_refusal(r, "measurement_noise=1e-30")
     assert "encoder_counts" not in line
+
+
+def test_an_unknown_column_of_a_result_names_the_columns():
+    """Found by a review: res["nope"] raised a bare KeyError: 'nope'."""
+    from drillsense import load_scenario, simulate
+
+    res = simulate(load_scenario("paper-torque", ["sim.t_end=0.01"]), metrics=False)
+    with pytest.raises(KeyError, match="no column 'nope'; the columns: t, omega"):
+        res["nope"]

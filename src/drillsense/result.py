@@ -29,7 +29,10 @@ class SimulationResult:
     (``z_max``, m) and when the stop took effect (``stop_t``, s, None if never)."""
 
     def __getitem__(self, name: str) -> np.ndarray:
-        return self.data[name]
+        try:
+            return self.data[name]
+        except KeyError:  # a review: a bare KeyError: 'nope', the columns left to guess
+            raise KeyError(f"no column {name!r}; the columns: {', '.join(self.data)}") from None
 
     def __repr__(self) -> str:  # not every array, as the dataclass's would print
         t = self.data.get("t")
