@@ -724,30 +724,38 @@ def test_the_code_hash_follows_the_sources_contents_not_their_times(tmp_path):
     assert code_digest(copy) != code_digest(src)
 
 
-def test_runs_short_of_the_exit_are_said_and_left_out_of_the_stops_and_breakthroughs():
-    """Found by a review: 9 of 20 runs that ended (sim.t_end) with the tip still in bone were
-    scored as passes ("false stops 0/20 met"), and their 0 mm moved the plunge's rank
-    correlation; a negative drilled_mm (a tip that never reached the bone) counted too."""
-    base = {"error": "", "feed_mode": "robot", "false_events": 0, "reached:enter_cortical": 1,
+def test_runs_that_end_undecided_are_said_and_left_out_of_every_figure():
+    """Found by two reviews: 9 of 20 runs that ended (sim.t_end) with the tip still in bone
+    were scored as passes ("false stops 0/20 met"), one cut off 0.17 mm past the exit as a
+    missed breakthrough, and their 0 mm moved the plunge's rank correlation; a negative
+    drilled_mm (a tip that never reached the bone) counted too. Must-differ: a run whose
+    full diameter went through unseen is a miss, decided, and a stopped run is decided."""
+    base = {"error": "", "feed_mode": "robot", "reached:enter_cortical": 1,
             "detected:enter_cortical": 1, "breakthrough_complete": False}  # fmt: skip
     done = [dict(base, run=k, **{"reached:breakthrough": 1, "detected:breakthrough": 1,
                                  "plunge_mm": 0.5 + 0.01 * k, "false_stop": False,
-                                 "drilled_mm": 20.0, "draw:feed.rate_mm_s": 1.0 + 0.1 * k})
+                                 "stopped": True, "false_events": 1, "drilled_mm": 20.0,
+                                 "draw:feed.rate_mm_s": 1.0 + 0.1 * k})
             for k in range(6)]  # fmt: skip
     short = [dict(base, run=10 + k, **{"reached:breakthrough": 0, "detected:breakthrough": 0,
-                                       "plunge_mm": 0.0, "false_stop": False,
-                                       "drilled_mm": -1.0 if k == 0 else 10.0,
+                                       "plunge_mm": 0.0, "false_stop": False, "stopped": False,
+                                       "false_events": 0, "drilled_mm": 10.0,
                                        "draw:feed.rate_mm_s": 0.1 * k})
-             for k in range(4)]  # fmt: skip
-    s = summary(done + short)
-    assert s["short_of_exit"] == 4 and s["false_stop_rate"]["of"] == 6
+             for k in range(3)]  # fmt: skip
+    cut = dict(short[0], run=20, **{"reached:breakthrough": 1, "plunge_mm": 0.17})
+    s = summary(done + short + [cut])
+    assert s["undecided"] == 4 and s["false_stop_rate"]["of"] == 6
+    assert s["detection"]["breakthrough"]["reached"] == 6  # the cut-off run's exit left out
     first = s["acceptance"][0]
-    assert "short of the exit" in first["name"] and first["met"] is False
+    assert "ended undecided" in first["name"] and first["met"] is False
     assert first["value"].startswith("4 of 10")
     assert s["drivers"]["feed.rate_mm_s"]["plunge"] == pytest.approx(1.0)  # the 6 that exited
-    assert s["false_events_per_10mm"] == 0.0
-    assert summary(done)["short_of_exit"] == 0  # must-differ: none said where none is
-    assert "short of the exit" not in summary(done)["acceptance"][0]["name"]
+    unseen = dict(cut, run=21, breakthrough_complete=True, plunge_mm=5.0)  # through: a miss
+    stopped = dict(short[0], run=22, stopped=True)  # a gauge's stop, say: decided
+    assert summary(done + [unseen, stopped])["undecided"] == 0
+    assert "ended undecided" not in summary(done)["acceptance"][0]["name"]
+    never = dict(done[0], run=30, drilled_mm=-6.0)  # a tip that never reached the bone
+    assert summary(done + [never])["false_events_per_10mm"] == pytest.approx(7 / 12)
 
 
 def test_bounds_that_hold_none_of_a_draw_are_refused_and_show_prints_a_campaign(tmp_path):
@@ -771,3 +779,15 @@ def test_a_sweep_whose_parameter_moves_nothing_says_so():
     flat = sweep([_trace(0.35)], "threshold", [0.1, 0.4, 1.0])
     assert "may not act" in flat["note"]
     assert "note" not in sweep([_trace(0.35)], "drift", [0.2, 0.3, 0.36, 0.5])
+
+
+def test_a_record_that_ends_undecided_is_unscorable_in_the_sweep():
+    """Found by a review: the sweep scored a run that ended with no stop and the bit not
+    through as decided, no false stop, where the summary left it out. Must-differ: the same
+    record with the bit through is a missed exit, decided."""
+    from drillsense.campaign import sweep
+
+    shallow = _trace(0.1)  # a drop within the drift: no breakthrough event at 0.2
+    out = sweep([dict(shallow, complete=False)], "drift", [0.2])
+    assert out["points"][0]["unscorable"] == 1
+    assert sweep([dict(shallow, complete=True)], "drift", [0.2])["points"][0]["unscorable"] == 0

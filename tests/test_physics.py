@@ -297,7 +297,7 @@ def test_switching_pwm_is_sampled_where_the_ripple_crosses_its_mean():
         res = simulate(load_scenario("paper-torque", [f'drive.pwm="{pwm}"', "sim.dt=1e-6"]))
         loaded = (res["t"] > 1.5) & (res["t"] < 1.9)  # the paper's 2 N*m step
         est[pwm] = res["T_hat"][loaded].mean()
-    assert est["switching"] == pytest.approx(est["averaged"], rel=2e-3)
+    assert est["switching"] == pytest.approx(est["averaged"], rel=2e-4)  # measured 5e-5
 
 
 def test_a_hall_edge_at_a_steps_very_start_splits_off_a_piece_of_no_length():
@@ -307,4 +307,6 @@ def test_a_hall_edge_at_a_steps_very_start_splits_off_a_piece_of_no_length():
     from drillsense.inverter import bipolar_mean
 
     assert bipolar_mean(36.0, 20000.0, 12.0, 1e-3, 0.0) == 12.0
-    assert bipolar_mean(36.0, 20000.0, 12.0, 0.0, 5e-5) == pytest.approx(12.0, rel=1e-12)
+    # centre-aligned: the first half period holds half the on-time (edge-aligned: all of it,
+    # the mean then 36 V)
+    assert bipolar_mean(36.0, 20000.0, 12.0, 0.0, 2.5e-5) == pytest.approx(12.0, rel=1e-12)

@@ -548,7 +548,7 @@ def _campaign_table(sp: dict, result: dict):
         t.add_row("sweep", sw["note"])
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):
         over = f"{sw['runs']} of {result['runs']} runs"
-        t.add_row("sweep over", f"{over} (the others stored no trace: {NO_TRACE})")
+        t.add_row("sweep over", f"{over} (the others: {NO_TRACE})")
     agree = sw.get("check", {})
     if agree.get("runs"):
         t.add_row("sweep at the nominal value, runs as their own detector",
@@ -867,8 +867,17 @@ def show(
 
     from .io.toml_text import builtin_text
 
-    spec = resources.files("drillsense") / "campaigns" / f"{name}.toml"
-    text = spec.read_text() if spec.is_file() else _guard(lambda: builtin_text(name))
+    folder = resources.files("drillsense") / "campaigns"
+    spec = folder / f"{name}.toml"
+
+    def scenario() -> str:
+        try:
+            return builtin_text(name)
+        except DrillsenseError as exc:  # the campaigns' names beside the scenarios' (a review)
+            specs = sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".toml"))
+            raise DrillsenseError(f"{exc}; built-in campaigns: {', '.join(specs)}") from None
+
+    text = spec.read_text() if spec.is_file() else _guard(scenario)
     sys.stdout.write(text)
 
 

@@ -17,8 +17,11 @@ def write_outputs(spec: dict, out: Path, rows: list[dict]) -> dict:
     returns the summary."""
     result = summary(rows, spec["name"])
     options = spec.get("sweep", {})
-    ran = {r["run"] for r in rows}  # a resume with fewer --runs than stored: those runs only
-    traces = [tr for tr in read_traces(out) if tr["run"] in ran]
+    ran = {r["run"]: r for r in rows}  # a resume with fewer --runs than stored: those only
+    # whether a record's bit went through: one that did not, with no stop, is undecided where
+    # a setting sees no breakthrough (a review: the sweep scored those as no false stop)
+    traces = [dict(tr, complete=bool(ran[tr["run"]].get("breakthrough_complete")))
+              for tr in read_traces(out) if tr["run"] in ran]  # fmt: skip
     result["threshold_sweep"] = sweep(traces, options.get("parameter", "drift"),
                                       options.get("values"))  # fmt: skip
     result["threshold_sweep"]["check"] = check(traces, rows)

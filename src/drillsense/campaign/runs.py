@@ -32,7 +32,7 @@ ROW_TYPES = {
     **{f"{what}:{kind}": t for kind in KINDS
        for what, t in (("reached", "int64"), ("detected", "int64"), ("latency_mm", "float64"))},
     "false_events": "int64", "plunge_mm": "float64", "breakthrough_complete": "bool",
-    "drilled_mm": "float64", "false_stop": "bool",
+    "drilled_mm": "float64", "false_stop": "bool", "stopped": "bool",
     "trace:dt": "float64", "trace:x": "binary", "trace:depth": "binary", "trace:truth": "string",
     "trace:detector": "string", "trace:hand": "bool", "trace:stop_t": "float64",
     "trace:gauge": "binary",
@@ -112,6 +112,7 @@ def row_of(k: int, values: dict, res: SimulationResult | None, error: str) -> di
         row["breakthrough_complete"] = bool(d["breakthrough_complete"])
         row["drilled_mm"] = 1e3 * float(np.max(res["depth"]))
         row["false_stop"] = _false_stop(d)
+        row["stopped"] = d.get("stop_t") is not None  # the stop took effect within the run
     return row
 
 

@@ -68,12 +68,30 @@ def _plunges(rows: list[dict]) -> list[float]:
     return [r["plunge_mm"] for r in rows if int(r.get("reached:breakthrough") or 0) > 0]
 
 
-def short_of_exit(r: dict) -> bool:
-    """A drilling run that ended (``sim.t_end``) with no stop and its tip short of the far
-    cortex's exit: whether it would stop falsely, in time or through is not known (a review:
-    9 of 20 such runs were scored as passes)."""
-    return (r.get("plunge_mm") is not None and not r.get("false_stop")
-            and int(r.get("reached:breakthrough") or 0) == 0)  # fmt: skip
+def undecided(r: dict) -> bool:
+    """A drilling run that ended (``sim.t_end``) before its outcome: no stop, no breakthrough
+    detected and the bit's full diameter not through, so whether it would stop falsely, in
+    time or too late is not known (a review: 9 of 20 runs short of the exit were scored as
+    passes, and one cut off 0.17 mm past it as a miss). Rows stored before ``stopped`` was
+    kept read it from ``false_stop``."""
+    if r.get("plunge_mm") is None or r.get("error"):
+        return False
+    stopped = r.get("stopped")
+    if stopped is None:
+        stopped = bool(r.get("false_stop"))
+    return (not stopped and not r.get("breakthrough_complete")
+            and int(r.get("detected:breakthrough") or 0) == 0)  # fmt: skip
+
+
+UNDECIDED = {
+    "reached:breakthrough": 0,
+    "detected:breakthrough": 0,
+    "latency_mm:breakthrough": None,
+    "plunge_mm": None,
+    "false_stop": None,
+    "breakthrough_complete": None,
+}
+"""What an undecided run's row cannot say (:func:`undecided`)."""
 
 
 def summary(rows: list[dict], name: str = "") -> dict:
@@ -82,6 +100,10 @@ def summary(rows: list[dict], name: str = "") -> dict:
     ok = [r for r in rows if not r.get("error")]
     out: dict[str, Any] = {"name": name, "runs": len(rows), "errors": len(rows) - len(ok),
                            "detection": {}}  # fmt: skip
+    # a run that ended undecided scores its transitions before the exit, not its exit, stop,
+    # breakthrough or plunge
+    out["undecided"] = sum(undecided(r) for r in ok)
+    ok = [dict(r, **UNDECIDED) if undecided(r) else r for r in ok]
     # per run: the transitions of each kind its tip reached, and those detected
     ns = {kind: [int(r.get(f"reached:{kind}") or 0) for r in ok] for kind in KINDS}
     ks = {kind: [int(r.get(f"detected:{kind}") or 0) for r in ok] for kind in KINDS}
@@ -99,9 +121,7 @@ def summary(rows: list[dict], name: str = "") -> dict:
     out["runs_with_false_events"] = sum(f > 0 for f in false)
     drilled = sum(max(0.0, float(r.get("drilled_mm") or 0.0)) for r in ok)
     out["false_events_per_10mm"] = 10.0 * sum(false) / drilled if drilled else None
-    # the stops, breakthroughs and plunge are scored over the runs that decided them
-    out["short_of_exit"] = sum(short_of_exit(r) for r in ok)
-    drilling = [r for r in ok if r.get("plunge_mm") is not None and not short_of_exit(r)]
+    drilling = [r for r in ok if r.get("plunge_mm") is not None]
     out["false_stops"] = sum(bool(r.get("false_stop")) for r in drilling)
     out["false_stop_rate"] = _rate(out["false_stops"], len(drilling))
     if drilling:
@@ -175,10 +195,12 @@ def acceptance(s: dict) -> list[dict]:
             rows.append(_target(f"{mode} plunge p99, of the runs that reached the exit",
                                 f"<= {limit} mm", f"{p99:.2f} mm ({feed['plunge_runs']} runs)",
                                 p99 <= limit))  # fmt: skip
-    if s.get("short_of_exit"):
+    if s.get("undecided"):
         rows.insert(0, _target(
-            "runs that ended short of the exit (no stop; the figures below leave them out)",
-            "= 0", f"{s['short_of_exit']} of {s['runs']}: lengthen sim.t_end", False))  # fmt: skip
+            "runs that ended undecided (no stop, no breakthrough seen, the bit not through; "
+            "their exit, stop and plunge are left out)", "= 0",
+            f"{s['undecided']} of {s['runs'] - s.get('errors', 0)}: lengthen sim.t_end",
+            False))  # fmt: skip
     if s.get("errors"):
         # a failed run drilled nothing: the figures above are of the others, and not the spec's
         left_out = " (the failed run left out)" if s["errors"] == 1 else \
@@ -210,7 +232,7 @@ def drivers(rows: list[dict]) -> dict[str, dict]:
         float,
     )
     false_stop = np.array([float(r["false_stop"]) if r.get("false_stop") is not None
-                           and not short_of_exit(r) else np.nan for r in rows])  # fmt: skip
+                           else np.nan for r in rows])  # fmt: skip
     out = {}
     for key in keys:
         x = np.array([r.get(key) if isinstance(r.get(key), int | float) else np.nan

@@ -130,6 +130,8 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     # the record ended (the run's own detector stopped the drill) before this setting
     # decided: its exit counts as reached and missed, so the rates are lower bounds
     unscorable = stop_t is not None and first_stop is None
+    # or the record ran to its end, the bit not through, with no breakthrough at this setting
+    unscorable |= stop_t is None and first_stop is None and not trace.get("complete", True)
     if unscorable and exit_row is not None and exit_row["t_true"] is None:
         n, k = kinds.get("breakthrough", (0, 0))
         kinds["breakthrough"] = (n + 1, k)

@@ -42,7 +42,7 @@ pre{background:#f6f6f6;padding:0.6em;overflow-x:auto} .none{color:#666;font-styl
 """
 
 
-NO_TRACE = "a failed run, or one with no feed, has none"
+NO_TRACE = "a failed run, or one with no feed, has none; a run that ended undecided is left out"
 """Why a sweep covers fewer runs than its campaign (the report and the printed table)."""
 
 
@@ -184,7 +184,10 @@ def _detection(summary: dict) -> str:
 
 
 def _false_events(summary: dict) -> str:
+    # over the runs scored: not the failed nor the undecided (a review: a third count)
     runs = summary.get("runs")
+    if runs is not None:
+        runs = int(runs) - int(summary.get("errors") or 0) - int(summary.get("undecided") or 0)
     of = f" (of {runs} runs)" if runs is not None else " (runs)"
     figures = [
         ("false events per run (mean count)", _num(summary.get("false_events_per_run"))),
@@ -387,8 +390,8 @@ def _sweep(summary: dict) -> str:
     swept, total = _float(sw.get("runs")), _float(summary.get("runs"))
     if swept is not None and total is not None and swept < total:
         table += (
-            f"<p>Over {_value(sw.get('runs'))} of the {_value(summary.get('runs'))} runs: the "
-            f"others stored no trace ({NO_TRACE}).</p>"
+            f"<p>Over {_value(sw.get('runs'))} of the {_value(summary.get('runs'))} runs; the "
+            f"others: {NO_TRACE}.</p>"
         )
     agree = _dict(sw.get("check"))
     if agree.get("runs"):

@@ -84,7 +84,7 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
         raise ScenarioError(f"tune: target {target!r} is not allowed; expected a number > 0")
     if sc.continuous and kind not in CONTINUOUS:  # a review: a TypeError deep in the loop
         raise ScenarioError(
-            f'tune {kind}: a discrete filter, with no continuous form for drive.control = '
+            f"tune {kind}: a discrete filter, with no continuous form for drive.control = "
             f'"continuous"; allowed: {", ".join(CONTINUOUS)} (or drive.control = "discrete")'
         )
     sign = 1.0 if bandwidth is not None else -1.0  # the rise time falls as the knob rises
