@@ -865,20 +865,18 @@ def show(
     """Print a built-in scenario, or a built-in campaign's spec, as TOML, to copy and edit."""
     from importlib import resources
 
-    from .io.toml_text import builtin_text
+    from .io.toml_text import builtin_names, builtin_text
 
-    folder = resources.files("drillsense") / "campaigns"
-    spec = folder / f"{name}.toml"
-
-    def scenario() -> str:
+    def text() -> str:
+        specs = builtin_names("campaigns")
+        if name in specs:
+            return (resources.files("drillsense") / "campaigns" / f"{name}.toml").read_text()
         try:
             return builtin_text(name)
         except DrillsenseError as exc:  # the campaigns' names beside the scenarios' (a review)
-            specs = sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".toml"))
             raise DrillsenseError(f"{exc}; built-in campaigns: {', '.join(specs)}") from None
 
-    text = spec.read_text() if spec.is_file() else _guard(scenario)
-    sys.stdout.write(text)
+    sys.stdout.write(_guard(text))
 
 
 @app.command()

@@ -105,6 +105,12 @@ class LogParams:
     )  # fmt: skip
 
 
+def radians_per_count(log: LogParams) -> float:
+    """An encoder counter's step in rad of the rotor: a turn over ``counts_per_rev``, signed
+    as ``angle_scale`` (a counter that counts down as the rotor turns forward)."""
+    return math.copysign(2.0 * math.pi, log.angle_scale) / log.counts_per_rev
+
+
 def hall_code(a, b, c):
     """The hall states (0 or 1, scalars or arrays) as one code, a b c as bits."""
     return (np.round(a).astype(int) << 2) | (np.round(b).astype(int) << 1) | np.round(c).astype(int)

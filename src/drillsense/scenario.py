@@ -33,7 +33,7 @@ from .logformat import LogParams
 from .motor import PRESETS as MOTOR_PRESETS
 from .motor import MotorParams
 from .observers.config import ObserverParams
-from .observers.registry import CONTINUOUS
+from .observers.registry import check_continuous
 from .observers.stability import check_resolved, check_stable
 from .params import nonnegative_int, one_of, param, positive
 from .sensors import SensorsParams
@@ -329,12 +329,7 @@ def _continuous_allowed(sc: Scenario, origin: str) -> None:
             "with ideal sensors; allowed: sensors.current_noise_std = 0, encoder_counts = 0, "
             'position = "encoder", current_adc_bits = 0 (or drive.control = "discrete")'
         )
-    if sc.observer.kind not in CONTINUOUS:
-        raise ScenarioError(
-            f"{origin}: observer.kind = {toml_value(sc.observer.kind)} is a discrete filter, "
-            'with no continuous form for drive.control = "continuous"; allowed: '
-            + ", ".join(CONTINUOUS)
-        )
+    check_continuous(sc.observer.kind, origin)
 
 
 # a TOML basic string's escapes, so that a written value reads back as it was

@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 
 from . import detection, drive
 from .errors import DrillsenseError, ScenarioError
-from .logformat import hall_code, hall_table
+from .logformat import hall_code, hall_table, radians_per_count
 from .motor import electrical_torque, emf_shapes
 from .observers import dispatch, estimates
 from .observers.registry import pack as pack_observer
@@ -197,9 +197,7 @@ class StreamingObserver:
         if counts is not None:
             if self.scenario.log.counts_per_rev <= 0:
                 raise SampleError("counts need log.counts_per_rev > 0 in the scenario")
-            # a counter that counts down as the rotor turns forward: log.angle_scale's sign
-            turn = math.copysign(2.0 * math.pi, self.scenario.log.angle_scale)
-            return counts * turn / self.scenario.log.counts_per_rev, source
+            return counts * radians_per_count(self.scenario.log), source
         if hall is not None:
             return self._hall_angle(t, hall), source
         return theta_m, source

@@ -66,10 +66,9 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     (its identity for ``--resume``, and the report's spec)."""
     from importlib import resources
 
-    folder = resources.files("drillsense") / "campaigns"
-    builtin = folder / f"{path}.toml"
+    builtin = resources.files("drillsense") / "campaigns" / f"{path}.toml"
     if not Path(path).exists() and not builtin.is_file():
-        names = sorted(f.name[:-5] for f in folder.iterdir() if f.name.endswith(".toml"))
+        names = builtin_names("campaigns")
         also = " (a scenario: name it as a spec's base)" if str(path) in builtin_names() else ""
         raise SpecError(f"campaign: '{path}' is neither a spec file nor a built-in campaign"
                         f"{also}; built-ins: {', '.join(names)}")  # fmt: skip

@@ -64,8 +64,12 @@ def _percentiles(x: list[float]) -> dict[str, float] | None:
     return {q: float(np.percentile(x, p)) for q, p in PERCENTILES}
 
 
+def _reached_exit(r: dict) -> bool:
+    return int(r.get("reached:breakthrough") or 0) > 0
+
+
 def _plunges(rows: list[dict]) -> list[float]:
-    return [r["plunge_mm"] for r in rows if int(r.get("reached:breakthrough") or 0) > 0]
+    return [r["plunge_mm"] for r in rows if _reached_exit(r)]
 
 
 def undecided(r: dict) -> bool:
@@ -222,15 +226,8 @@ def drivers(rows: list[dict]) -> dict[str, dict]:
                            for x in KINDS) for r in rows], float)  # fmt: skip
     # the plunge of the runs that reached the exit, as the plunge's percentiles take it (a
     # review: the 0 mm of runs stopped before it moved a correlation from 0.39 to 0.43)
-    plunge = np.array(
-        [
-            r["plunge_mm"]
-            if int(r.get("reached:breakthrough") or 0) > 0 and r.get("plunge_mm") is not None
-            else np.nan
-            for r in rows
-        ],
-        float,
-    )
+    plunge = np.array([r["plunge_mm"] if _reached_exit(r) and r.get("plunge_mm") is not None
+                       else np.nan for r in rows], float)  # fmt: skip
     false_stop = np.array([float(r["false_stop"]) if r.get("false_stop") is not None
                            else np.nan for r in rows])  # fmt: skip
     out = {}

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..logformat import LogParams, hall_code, hall_table
+from ..logformat import LogParams, hall_code, hall_table, radians_per_count
 from .table import LogError, Table, read_table
 
 MAX_CURRENT_A = 1000.0  # no drill motor's phase carries more: a bigger number is mA
@@ -377,8 +377,7 @@ def _position(cols: dict, log: LogParams, pole_pairs: int, keep: np.ndarray, t: 
             raise LogError('log: position = "counts" needs log.counts_per_rev > 0')
         counts = _column(cols, "counts", log.counts)[keep]
         turns = _unwrapped_counts(counts, log.counts_per_rev, segments)
-        # a counter that counts down as the rotor turns forward: angle_scale's sign
-        return turns * (math.copysign(2.0 * math.pi, log.angle_scale) / log.counts_per_rev)
+        return turns * radians_per_count(log)
     theta = _column(cols, "theta_m", log.theta_m)[keep] * log.angle_scale
     return np.unwrap(theta)  # an angle that wraps at 2 pi is one that turns on
 

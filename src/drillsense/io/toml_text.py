@@ -13,8 +13,9 @@ from ..errors import ScenarioError
 from ..scenario import LISTS, SECTION_UNITS, SECTIONS, Scenario, from_dict, toml_value
 
 
-def builtin_names() -> list[str]:
-    files = resources.files("drillsense") / "scenarios"
+def builtin_names(folder: str = "scenarios") -> list[str]:
+    """The built-in scenarios' names (``folder = "campaigns"``: the campaign specs')."""
+    files = resources.files("drillsense") / folder
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 

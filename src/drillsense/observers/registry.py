@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ScenarioError
 from . import dob, eso, kalman, pid, statespace
 from .config import KINDS
 from .dispatch import P_KIND, S_KIND
@@ -18,6 +19,16 @@ assert tuple(BY_NAME) == KINDS, "observers/config.py lists the kinds of this tab
 CONTINUOUS = tuple(name for name, k in BY_NAME.items() if k.continuous is not None)
 """The kinds with a continuous form, which continuous control can run (the Kalman filter,
 designed in discrete time, has none)."""
+
+
+def check_continuous(kind: str, origin: str) -> None:
+    """Refuse a kind with no continuous form where the observer runs in continuous time (a
+    scenario under continuous control, or a tuning under it)."""
+    if kind not in CONTINUOUS:
+        raise ScenarioError(
+            f'{origin}: observer.kind = "{kind}" is a discrete filter, with no continuous form '
+            f'for drive.control = "continuous"; allowed: {", ".join(CONTINUOUS)}'
+        )
 
 
 def kind_of(sc) -> ObserverKind:

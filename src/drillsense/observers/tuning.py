@@ -18,7 +18,7 @@ from scipy.optimize import brentq
 
 from ..errors import ScenarioError
 from .loop_figures import step_figures
-from .registry import BY_NAME, CONTINUOUS, loop_tf, own_dynamics
+from .registry import BY_NAME, check_continuous, loop_tf, own_dynamics
 
 
 def with_knob(sc, kind: str, knob: float):
@@ -82,11 +82,8 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
     target = bandwidth if bandwidth is not None else rise_ms
     if not (target and target > 0 and math.isfinite(target)):
         raise ScenarioError(f"tune: target {target!r} is not allowed; expected a number > 0")
-    if sc.continuous and kind not in CONTINUOUS:  # a review: a TypeError deep in the loop
-        raise ScenarioError(
-            f"tune {kind}: a discrete filter, with no continuous form for drive.control = "
-            f'"continuous"; allowed: {", ".join(CONTINUOUS)} (or drive.control = "discrete")'
-        )
+    if sc.continuous:  # a review: a discrete filter's tuning ended in a TypeError
+        check_continuous(kind, f"tune {kind}")
     sign = 1.0 if bandwidth is not None else -1.0  # the rise time falls as the knob rises
 
     def miss(log_knob: float) -> float:
