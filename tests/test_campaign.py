@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -791,3 +792,72 @@ def test_a_record_that_ends_undecided_is_unscorable_in_the_sweep():
     out = sweep([dict(shallow, complete=False)], "drift", [0.2])
     assert out["points"][0]["unscorable"] == 1
     assert sweep([dict(shallow, complete=True)], "drift", [0.2])["points"][0]["unscorable"] == 0
+
+
+def test_a_drill_with_no_stop_is_scored_by_the_stop_it_would_have_made():
+    """Found in a session's check: `--set stop.action=none` printed "false stops 0/24 met"
+    beside its own sweep's 16.67 % at the same detector (and its check 20/24 runs agreeing).
+    Must-differ: the same events under a stopping drill that did not stop are no false stop,
+    and a breakthrough event after the exit is none under either."""
+    from drillsense.campaign.runs import _false_stop
+    from drillsense.campaign.summary import summary
+
+    exit_row = {"kind": "breakthrough", "t_true": 2.0, "t_event": 2.1}
+    early = {
+        "transitions": [exit_row],
+        "stop_t": None,
+        "false": [{"t": 1.2, "kind": "breakthrough"}, {"t": 0.5, "kind": "enter_cortical"}],
+    }
+    assert _false_stop(early, no_stop=True)
+    assert not _false_stop(early)  # a stopping drill that did not stop
+    late = dict(early, false=[{"t": 0.5, "kind": "enter_cortical"}])
+    assert not _false_stop(late, no_stop=True)
+    unseen = {
+        "transitions": [dict(exit_row, t_true=None, t_event=None)],
+        "stop_t": None,
+        "false": [{"t": 1.2, "kind": "breakthrough"}],
+    }  # the tip never reached the exit
+    assert _false_stop(unseen, no_stop=True)
+    row = {
+        "error": "",
+        "feed_mode": "robot",
+        "reached:breakthrough": 1,
+        "detected:breakthrough": 1,
+        "plunge_mm": 30.0,
+        "breakthrough_complete": True,
+        "false_events": 1,
+        "drilled_mm": 40.0,
+        "stopped": False,
+        "false_stop": True,
+    }
+    s = summary([dict(row, run=0, stop_action="none"), dict(row, run=1, stop_action="none")])
+    assert s["false_stops"] == 2 and "no stop" in s["acceptance"][1]["name"]
+    mixed = summary([dict(row, run=0, stop_action="none"), dict(row, run=1, stop_action="brake")])
+    assert "no stop" not in mixed["acceptance"][1]["name"]
+
+
+def test_the_reports_worst_runs_list_the_undecided_ones_as_the_summary_scores_them(tmp_path):
+    """Found in a session's notes: a run that ended undecided was nowhere among the report's
+    worst runs, and one cut off past the exit could rank among the deepest plunges with its
+    exit counted missed. Must-differ: a decided run beside it is listed by its plunge."""
+    from drillsense.campaign.outputs import write_outputs
+
+    base = {"error": "", "feed_mode": "robot", "reached:enter_cortical": 1,
+            "detected:enter_cortical": 1, "false_events": 0, "drilled_mm": 20.0,
+            "false_stop": False}  # fmt: skip
+    done = dict(base, run=0, **{"reached:breakthrough": 1, "detected:breakthrough": 1,
+                                "plunge_mm": 0.5, "breakthrough_complete": False,
+                                "stopped": True})  # fmt: skip
+    cut = dict(base, run=1, **{"reached:breakthrough": 1, "detected:breakthrough": 0,
+                               "plunge_mm": 9.0, "breakthrough_complete": False,
+                               "stopped": False})  # fmt: skip
+    write_outputs({"name": "two", "text": ""}, tmp_path, [done, cut])
+    text = (tmp_path / "campaign.html").read_text(encoding="utf-8")
+    worst = text[text.index('<table id="worst">') :]
+    worst = worst[: worst.index("</table>")]
+    cells = [[re.sub(r"<[^>]+>", "", c).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", tr)]
+             for tr in re.findall(r"<tr>(.*?)</tr>", worst, re.S)]  # fmt: skip
+    by_run = {c[0]: c for c in cells if c}
+    assert by_run["1"][2] == "undecided" and by_run["1"][4] == "0"  # its exit not a miss
+    assert by_run["1"][1] != "9.00" and by_run["0"][1] == "0.50"
+    assert [c[0] for c in cells if c] == ["0", "1"]  # the decided run's plunge first

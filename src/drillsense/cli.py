@@ -503,6 +503,8 @@ def _campaign_bar(name: str, total: int) -> Iterator[Callable[[int, int], None]]
 
 
 def _campaign_table(sp: dict, result: dict):
+    from .campaign.summary import false_stop_label
+
     t = _table(f"{sp['name']}: {result['runs']} runs", ("figure", "value"), right=("value",))
     for kind, d in result["detection"].items():
         lo, hi = d["ci95"]
@@ -511,7 +513,7 @@ def _campaign_table(sp: dict, result: dict):
     t.add_row("false events per run", _fmt(result["false_events_per_run"], 3))
     t.add_row("false events per 10 mm drilled", _fmt(result["false_events_per_10mm"], 3))
     t.add_row("runs with a false event", str(result["runs_with_false_events"]))
-    t.add_row("false stops (stopped before the exit)", str(result["false_stops"]))
+    t.add_row(false_stop_label(result), str(result["false_stops"]))
     for q, v in (result.get("plunge_mm") or {}).items():
         t.add_row(f"plunge {q} (mm)", f"{v:.2f}")
     for mode, feed in result.get("by_feed", {}).items():

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..io.campaign_report import write_report
 from ..io.output import write_json
 from .storage import read_traces
-from .summary import summary
+from .summary import UNDECIDED, summary, undecided
 from .sweep import check, sweep
 
 
@@ -27,5 +27,8 @@ def write_outputs(spec: dict, out: Path, rows: list[dict]) -> dict:
     result["threshold_sweep"]["check"] = check(traces, rows)
     plain = {k: v for k, v in spec.items() if k != "text"}
     write_json(out / "campaign.json", {"spec": plain, "summary": result})
-    write_report(out / "campaign.html", spec.get("text", ""), result, rows)
+    # the report lists undecided runs among the worst, as the summary scores them: no plunge,
+    # no missed exit
+    marked = [dict(r, **UNDECIDED, undecided=True) if undecided(r) else r for r in rows]
+    write_report(out / "campaign.html", spec.get("text", ""), result, marked)
     return result

@@ -32,7 +32,7 @@ ROW_TYPES = {
     **{f"{what}:{kind}": t for kind in KINDS
        for what, t in (("reached", "int64"), ("detected", "int64"), ("latency_mm", "float64"))},
     "false_events": "int64", "plunge_mm": "float64", "breakthrough_complete": "bool",
-    "drilled_mm": "float64", "false_stop": "bool", "stopped": "bool",
+    "drilled_mm": "float64", "false_stop": "bool", "stopped": "bool", "stop_action": "string",
     "trace:dt": "float64", "trace:x": "binary", "trace:depth": "binary", "trace:truth": "string",
     "trace:detector": "string", "trace:hand": "bool", "trace:stop_t": "float64",
     "trace:gauge": "binary",
@@ -111,19 +111,29 @@ def row_of(k: int, values: dict, res: SimulationResult | None, error: str) -> di
         row["plunge_mm"] = d["plunge_mm"]
         row["breakthrough_complete"] = bool(d["breakthrough_complete"])
         row["drilled_mm"] = 1e3 * float(np.max(res["depth"]))
-        row["false_stop"] = _false_stop(d)
+        row["stop_action"] = sc.stop.action
+        row["false_stop"] = _false_stop(d, sc.stop.action == "none")
         row["stopped"] = d.get("stop_t") is not None  # the stop took effect within the run
     return row
 
 
-def _false_stop(d: dict) -> bool:
+def _false_stop(d: dict, no_stop: bool = False) -> bool:
     """The drill stopped before the tip reached the far cortex's exit (a false breakthrough):
-    the surgeon must start again, the cortex still to cut."""
-    if d.get("stop_t") is None:
-        return False
+    the surgeon must start again, the cortex still to cut. A drill with no stop
+    (``stop.action = "none"``) is scored by the stop it would have made: its first
+    breakthrough event before the exit, as the threshold sweep scores every record (a review:
+    such a campaign read 0 false stops, met, beside its sweep's 17 % at the same detector)."""
     exits = [t for t in d["transitions"] if t["kind"] == "breakthrough"]
     t_exit = exits[-1]["t_true"] if exits else None
-    return t_exit is None or d["stop_t"] < t_exit
+    if no_stop:
+        seen = [ev["t"] for ev in d["false"] if ev["kind"] == "breakthrough"]
+        seen += [t["t_event"] for t in exits if t.get("t_event") is not None]
+        t_stop = min(seen) if seen else None
+    else:
+        t_stop = d.get("stop_t")
+    if t_stop is None:
+        return False
+    return t_exit is None or t_stop < t_exit
 
 
 def _watched(res: SimulationResult, column: str) -> np.ndarray:

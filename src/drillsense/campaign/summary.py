@@ -127,6 +127,8 @@ def summary(rows: list[dict], name: str = "") -> dict:
     out["false_events_per_10mm"] = 10.0 * sum(false) / drilled if drilled else None
     drilling = [r for r in ok if r.get("plunge_mm") is not None]
     out["false_stops"] = sum(bool(r.get("false_stop")) for r in drilling)
+    # a drill with no stop is scored by the stop it would have made (runs._false_stop)
+    out["no_stop"] = bool(drilling) and all(r.get("stop_action") == "none" for r in drilling)
     out["false_stop_rate"] = _rate(out["false_stops"], len(drilling))
     if drilling:
         # the plunge over the runs whose tip reached the far cortex's exit: a run stopped
@@ -172,6 +174,14 @@ def _pct(x: float | None) -> str:
     return "-" if x is None else f"{100 * x:.2f} %"
 
 
+def false_stop_label(s: dict) -> str:
+    """What the summary's false stops count: the drill's stops before the exit, or with no
+    stop in the runs (``stop.action = "none"``) the first breakthrough event before it."""
+    if s.get("no_stop"):
+        return "false stops (no stop: a breakthrough event before the exit)"
+    return "false stops (stopped before the exit)"
+
+
 def _target(name: str, target: str, value: str, met: bool | None) -> dict:
     return {"name": name, "target": target, "value": value, "met": met}
 
@@ -184,7 +194,7 @@ def acceptance(s: dict) -> list[dict]:
         _target("detection rate, every transition", f">= {_pct(TARGET_DETECTION)}",
                 f"{_pct(det['rate'])} ({det['count']}/{det['of']})",
                 None if det["rate"] is None else det["rate"] >= TARGET_DETECTION),
-        _target("false stops (stopped before the exit)", f"<= {_pct(TARGET_FALSE_STOPS)} of runs",
+        _target(false_stop_label(s), f"<= {_pct(TARGET_FALSE_STOPS)} of runs",
                 f"{_pct(fs['rate'])} ({fs['count']}/{fs['of']})",
                 None if fs["rate"] is None else fs["rate"] <= TARGET_FALSE_STOPS),
     ]  # fmt: skip

@@ -193,7 +193,12 @@ def _false_events(summary: dict) -> str:
         ("false events per run (mean count)", _num(summary.get("false_events_per_run"))),
         (f"runs with a false event{of}", _value(summary.get("runs_with_false_events"))),
         ("false events per 10 mm drilled (count)", _num(summary.get("false_events_per_10mm"), 3)),
-        (f"runs stopped by a false event{of}", _value(summary.get("false_stops"))),
+        (
+            f"runs stopped by a false event{of}"
+            if not summary.get("no_stop")
+            else f"runs with a breakthrough event before the exit (no stop in these runs){of}",
+            _value(summary.get("false_stops")),
+        ),
     ]
     return _table(["figure", "value"], [(k, (v, "num")) for k, v in figures], "false-events")
 
@@ -494,15 +499,23 @@ def _missed(r: dict) -> str:
     )
 
 
+def _outcome(r: dict) -> str:
+    if r.get("undecided"):
+        return "undecided"
+    return "false stop" if r.get("false_stop") else ""
+
+
 def _worst(rows: list[dict]) -> str:
+    # an undecided run's plunge is not scored (its record ended before its outcome)
     by_plunge = sorted(
-        (r for r in rows if _float(r.get("plunge_mm")) is not None),
+        (r for r in rows if _float(r.get("plunge_mm")) is not None and not r.get("undecided")),
         key=lambda r: -_float(r["plunge_mm"]),
     )[:10]
     shown = {id(r) for r in by_plunge}
-    # and the first ten false stops and runs with a miss (a review: a false stop was nowhere
-    # in the report), then every failed run
-    for worse in (lambda r: bool(r.get("false_stop")), lambda r: _missed(r) not in (DASH, "0")):
+    # and the first ten false stops, runs with a miss and undecided runs (a review: a false
+    # stop was nowhere in the report), then every failed run
+    for worse in (lambda r: bool(r.get("false_stop")), lambda r: _missed(r) not in (DASH, "0"),
+                  lambda r: bool(r.get("undecided"))):  # fmt: skip
         more = [r for r in rows if worse(r) and id(r) not in shown][:10]
         by_plunge += more
         shown |= {id(r) for r in more}
@@ -512,7 +525,7 @@ def _worst(rows: list[dict]) -> str:
         "run",
         *[_unit(k[len("draw:") :]) for k in keys],
         "plunge (mm)",
-        "false stop",
+        "outcome",
         "false events (count)",
         "missed transitions (count)",
         "error",
@@ -522,7 +535,7 @@ def _worst(rows: list[dict]) -> str:
             (_value(r.get("run")), "num"),
             *[(_value(r.get(k)), "num") for k in keys],
             (_num(r.get("plunge_mm")), "num"),
-            "yes" if r.get("false_stop") else "",
+            _outcome(r),
             (_value(r.get("false_events")), "num"),
             (_missed(r), "num"),
             r.get("error") or "",
