@@ -15,8 +15,10 @@ def test_every_transition_detected_no_false(fixture, request):
     assert det["missed"] == 0
     assert det["false_events"] == 0
     assert [r["kind"] for r in det["transitions"]] == res.scenario.tissue.kind
-    assert det["max_latency_ms"] < 200.0
-    assert det["max_path_mm"] < 0.2
+    # measured 30.7 and 48.2 ms (December 2026); a review found the bound of 200 ms loose
+    # enough to pass a detector four times slower
+    assert det["max_latency_ms"] < 60.0
+    assert det["max_path_mm"] < 0.06
 
 
 def test_detector_is_causal(paper_torque):

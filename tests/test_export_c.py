@@ -100,6 +100,12 @@ def test_a_sample_that_is_not_finite_is_refused_and_changes_nothing(tmp_path):
         row[bad] = np.nan if bad % 2 else np.inf
         code = lib.ds_step(state, *map(d, row), ctypes.byref(t_hat), ctypes.byref(b_hat))
         assert code == -1 and state.raw == before
+    # a review: time going backwards changed the state, where the streaming observer refuses it
+    row = [res[k][399] for k in ("t", "i_a", "i_b", "i_c", "theta_m")]
+    for t_back in (row[0], row[0] - 1e-3):
+        code = lib.ds_step(state, d(t_back), *map(d, row[1:]), ctypes.byref(t_hat),
+                           ctypes.byref(b_hat))  # fmt: skip
+        assert code == -1 and state.raw == before
     cols = [np.ascontiguousarray(res[k][400:500], float) for k in ("t", "i_a", "i_b", "i_c")]
     theta = np.array(res["theta_m"][400:500])
     theta[37] = np.nan
@@ -265,7 +271,9 @@ def test_an_encoder_zero_anywhere_and_a_wrapped_angle_read_as_the_rotor_turned(t
     assert np.allclose(one, ref["T_hat"][:4000], rtol=0, atol=1e-9 * np.max(np.abs(ref["T_hat"])))
     lib = _build(sc, tmp_path, False)
     kinds = {1: "enter_cortical", 2: "enter_cancellous", 3: "breakthrough"}
-    for shifted in (theta + 2.5, np.mod(theta + 2.5, 2 * np.pi)):
+    # a counter that wraps after 16 turns (a 16-bit register at 4096 counts a turn): a review
+    # found the C took its wrap for one turn back
+    for shifted in (theta + 2.5, np.mod(theta + 2.5, 2 * np.pi), np.mod(theta + 2.5, 32 * np.pi)):
         state = ctypes.create_string_buffer(8 * 64)
         lib.ds_init(state)
         got = c_events(lib, [*cols, shifted], state=state)

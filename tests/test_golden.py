@@ -34,8 +34,10 @@ def compare(a: dict, b: dict) -> list[str]:
         scale = max(np.max(np.abs(y)), 1e-12)
         if x.shape != y.shape or np.max(np.abs(x - y)) > RTOL * scale:
             bad.append(name)
+    # event times to 1e-9 s, not numpy's default rtol of 1e-5 besides (40 us at 4 s: a
+    # review)
     if [e[1] for e in a["events"]] != [e[1] for e in b["events"]] or not np.allclose(
-        [e[0] for e in a["events"]], [e[0] for e in b["events"]], atol=1e-9
+        [e[0] for e in a["events"]], [e[0] for e in b["events"]], rtol=0.0, atol=1e-9
     ):
         bad.append("events")
     if abs(a["energy_in_J"] - b["energy_in_J"]) > RTOL * abs(b["energy_in_J"]):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -69,22 +70,46 @@ def test_update_equals_run_sample_for_sample_and_rejects_a_nan():
         assert np.array_equal(out["T_hat"], batch["T_hat"])
 
 
-@pytest.mark.parametrize("bad", [
-    {"t": math.inf}, {"i_a": math.nan}, {"i_b": -math.inf}, {"i_c": math.nan},
-    {"theta_m": math.nan}, {"hall": (1, math.nan, 0)},
+@pytest.mark.parametrize(("bad", "named"), [
+    ({"t": math.inf}, "t = inf"), ({"i_a": math.nan}, "i_a = nan"),
+    ({"i_b": -math.inf}, "i_b = -inf"), ({"i_c": math.nan}, "i_c = nan"),
+    ({"theta_m": math.nan}, "theta_m = nan"), ({"hall": (1, math.nan, 0)}, "hall_b = nan"),
+    ({"hall": (0.6, 0.4, 0)}, "hall_a = 0.6"), ({"hall": (1, 0)}, "expected three"),
 ])  # fmt: skip
-def test_update_refuses_any_reading_not_finite_and_keeps_its_state(bad):
+def test_update_refuses_any_reading_not_finite_and_keeps_its_state(bad, named):
     """The motor's readings alone take a short path through update's checks: each is still
-    checked, and a refused sample changes nothing (the next equals a fresh observer's)."""
+    checked, named, and a refused sample changes nothing (the next equals a fresh
+    observer's). A review: a NaN hall state was refused naming the currents, and hall states
+    of 0.6 and 0.4 were read as 1 and 0, where observe refuses them."""
     sc = load_scenario("paper-torque", IDEAL)
     sample = {"t": 1e-4, "i_a": 0.2, "i_b": -0.1, "i_c": -0.1, "theta_m": 0.01}
     if "hall" in bad:
         sample.pop("theta_m")
         sample["hall"] = (1, 0, 0)
     obs, fresh = StreamingObserver(sc), StreamingObserver(sc)
-    with pytest.raises(SampleError, match="expected (a )?finite"):
+    with pytest.raises(SampleError, match=re.escape(named)):
         obs.update(**{**sample, **bad})
     assert obs.update(**sample) == fresh.update(**sample)
+
+
+def test_run_refuses_arrays_of_another_length_or_shape_and_time_not_finite():
+    """Found by a review: run read a short i_a past its end (NaN estimates from memory beyond
+    it), broadcast one of length 1 into i_c, and took t = inf where update refuses it.
+    Must-differ: the same arrays at their full length run."""
+    sc = load_scenario("paper-torque", IDEAL)
+    t = 1e-4 * np.arange(1, 1001)
+    zeros = np.zeros(1000)
+    for i_a, words in ((zeros[:10], "i_a has 10 samples against 1000"),
+                       (zeros[:1], "i_a has 1 samples"),
+                       (np.zeros((1000, 2)), "i_a has shape (1000, 2)")):  # fmt: skip
+        with pytest.raises(SampleError, match=re.escape(words)):
+            StreamingObserver(sc).run(t, i_a, zeros, zeros)
+    late = t.copy()
+    late[5] = math.inf
+    with pytest.raises(SampleError, match=re.escape("t = inf at sample 5")):
+        StreamingObserver(sc).run(late, zeros, zeros, zeros)
+    out, _, _ = StreamingObserver(sc).run(t, zeros, zeros, zeros)
+    assert np.isfinite(out["T_hat"]).all()
 
 
 def test_update_refuses_what_observe_refuses_of_a_whole_log():
@@ -230,6 +255,29 @@ def test_a_gap_carries_the_detectors_clock_and_restarts_where_carrying_cannot_ho
     assert [e["kind"] for e in twice.events] == 2 * [e["kind"] for e in full.events]
 
 
+def test_one_row_between_two_gaps_is_carried_over_not_read_as_a_stop(robot_run, tmp_path):
+    """Found by a review: a single row between two gaps had no speed to measure, was read as
+    the rotor at rest, and the observer restarted twice (a false cortex entry at 5.06 s).
+    Must-differ: three rows between them were carried before the fix as now."""
+    out, _ = robot_run
+    sc = load_scenario(str(out / "scenario.toml"))
+    cols = log_columns(out)
+    full = observe_log(write_log(cols, tmp_path / "full.parquet", "parquet"), sc)
+    t = cols["t"]
+    for kept in (1, 3):
+        mid = int(np.searchsorted(t, 5.01))
+        keep = (
+            (t <= 5.0)
+            | (t >= 5.02)
+            | ((np.arange(len(t)) >= mid) & (np.arange(len(t)) < mid + kept))
+        )
+        obs = observe_log(write_log({k: v[keep] for k, v in cols.items()},
+                                    tmp_path / f"two{kept}.parquet", "parquet"), sc)  # fmt: skip
+        gaps = obs.metrics["log"]["gaps"]
+        assert [g["after"] for g in gaps] == ["carried", "carried"], gaps
+        assert [e["kind"] for e in obs.events] == [e["kind"] for e in full.events]
+
+
 def test_short_gaps_and_long_gaps_of_a_counter_are_gaps(robot_run, tmp_path):
     """Two rows lost (three sample periods) are a gap, no longer a wandering rate; five
     seconds lost from an encoder counter's log are not read as counts in radians."""
@@ -262,8 +310,28 @@ def test_a_wrapping_encoder_counter_is_read_as_the_rotor_turned(robot_run, tmp_p
     half = len(cols["counts"]) // 2  # wraps that disagree: no one counter's
     odd = np.concatenate([np.mod(cols["counts"][:half], 3000), np.mod(cols["counts"][half:], 4096)])
     broken = dict(cols, counts=odd)
-    with pytest.raises(LogError, match="the counts jump by"):
+    with pytest.raises(LogError, match="the counts jump by") as said:
         observe_log(write_log(broken, tmp_path / "b.parquet", "parquet"), sc)
+    # the file's data row, its count and the one before it (a review: off by one)
+    row, before, after = re.search(r"at data row (\d+) \(from (\S+) to (\S+)\)",
+                                   str(said.value)).groups()  # fmt: skip
+    assert (odd[int(row) - 2], odd[int(row) - 1]) == (float(before), float(after))
+
+
+def test_a_bad_hall_state_after_a_gap_is_named_at_its_row_in_the_file(run_dir, tmp_path):
+    """Found by a review: rows were counted from the last gap (data row 500 for the file's
+    1500th). Must-differ: the same fault before the gap was named right before the fix."""
+    sc = load_scenario(str(run_dir / "scenario.toml"), ["log.position=hall"])
+    cols = log_columns(run_dir, hall=True)
+    keep = np.ones(len(cols["t"]), bool)
+    keep[1000:1100] = False  # a gap of 100 rows
+    cut = {k: v[keep] for k, v in cols.items()}
+    for k, row in ((1400, 1401), (500, 501)):
+        bad = {n: v.copy() for n, v in cut.items()}
+        for name in ("hall_a", "hall_b", "hall_c"):
+            bad[name][k] = 0.0  # 000: no sector
+        with pytest.raises(LogError, match=f"at data row {row} are no sector"):
+            observe_log(write_log(bad, tmp_path / f"h{k}.parquet", "parquet"), sc)
 
 
 def test_a_log_that_starts_in_a_spin_up_arms_the_detector_once_at_speed(

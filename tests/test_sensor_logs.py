@@ -383,6 +383,12 @@ def test_a_refused_reading_leaves_the_hall_tracker_as_it_was(force_run):
     with pytest.raises(SampleError):
         obs.update(0.0, 0.1, -0.05, hall=(1, 0, 1), thrust=math.nan)
     assert obs._hall == before
+    # a review: a bridge refused for its gap had taken the hall edge first
+    obs.update(0.0, 0.1, -0.05, hall=(1, 0, 1), thrust=1.0)
+    before = {k: list(v) if isinstance(v, list) else v for k, v in obs._hall.items()}
+    with pytest.raises(SampleError, match="gap_s = nan"):
+        obs.bridge(math.nan, hall=(1, 0, 0))
+    assert obs._hall == before
 
 
 @pytest.mark.parametrize("which", ["force_run", "gauge_run"])

@@ -13,7 +13,8 @@ Interface, for an interrupt at the control rate::
     int event = ds_step(&obs, t, i_a, i_b, i_c, theta_m, &t_hat, &b_hat);
 
 ``event`` is 0 or 1 (enter cortical), 2 (enter cancellous), 3 (breakthrough), or
-``DS_BAD_SAMPLE`` (-1) for a sample that is not finite, which changes nothing (as
+``DS_BAD_SAMPLE`` (-1) for a sample that is not finite or not after the last, which changes
+nothing (as
 :class:`.streaming.SampleError`). Where the detector reads a sensor beside the motor, the
 step takes its reading after ``theta_m``, as :class:`.streaming.StreamingObserver` does: the
 axial force sensor's ``thrust`` (N) for ``detector.signal = "thrust"``, the depth gauge's
@@ -87,12 +88,14 @@ typedef {real} ds_real;
 typedef struct {{
     ds_real os[DS_OBS_S]; ds_real ds[DS_DET_S];
     ds_real rel, prev_in; int started;  /* the angle unwrapped from its turn, kept small */
+    ds_real t_last; int timed;  /* the last sample's t: time must go forward */
 }} ds_observer;
-#define DS_BAD_SAMPLE (-1) /* a sample that is not finite: nothing changed */
+#define DS_BAD_SAMPLE (-1) /* a sample not finite, or its t not after the last: unchanged */
 /* the scenario's start: the observer steady at its initial speed, nothing estimated */
 void ds_init(ds_observer *o);
 /* one control sample; returns 0 or the event: 1 enter cortical, 2 enter cancellous,
- * 3 breakthrough; DS_BAD_SAMPLE where an input is not finite (the state is unchanged).
+ * 3 breakthrough; DS_BAD_SAMPLE where an input is not finite or t is not after the last
+ * sample's (the state is unchanged).
  * t: s from the drilling's start (no event before detector.arm_s = {arm:g} s; the holds
  * count from one sample's t to another's).{t_doc}
  * i_a, i_b, i_c: the phase currents, A (a drive that measures two: i_c = -(i_a + i_b)).
@@ -114,7 +117,8 @@ int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
  * README, "Gaps"). */
 void ds_bridge(ds_observer *o, ds_real gap_s, ds_real theta_m);
 /* n samples at once (arrays), T_hat into t_hat_out; returns the number of events, or
- * -1 - k where sample k was not finite (the samples before it taken, it and the rest not) */
+ * -1 - k where sample k was refused as ds_step refuses it (the samples before it taken, it
+ * and the rest not) */
 int ds_run(ds_observer *o, int n, const ds_real *t, const ds_real *i_a, const ds_real *i_b,
            const ds_real *i_c, const ds_real *theta_m{run_params}, ds_real *t_hat_out);
 /* as ds_run, and each sample's return code into event_out[k] (0, 1, 2 or 3), so that a
@@ -320,6 +324,8 @@ void ds_init(ds_observer *o) {{
     o->rel = 0.0;
     o->prev_in = 0.0;
     o->started = 0;
+    o->t_last = 0.0;
+    o->timed = 0;
 }}
 
 /* the observer's angle: unwrapped from the input's increments, and brought back by a turn
@@ -333,8 +339,9 @@ static ds_real unwrap(ds_observer *o, ds_real theta_in) {{
     if (!o->started && theta_in != 0.0) o->os[E_S_THETA_PREV] = -o->os[E_S_OMEGA_F] * H;
     o->started = 1;
     o->prev_in = theta_in;
-    if (d > PI) d -= 2.0 * PI;
-    if (d < -PI) d += 2.0 * PI;
+    /* the nearer way round, whatever whole turns a counter wrapped by (a review: a counter of
+     * 16 turns was read as a turn's jump) */
+    d -= 2.0 * PI * floor((d + PI) / (2.0 * PI));
     o->rel += d;
     if (o->rel >= 2.0 * PI || o->rel <= -2.0 * PI) {{
         ds_real turn = o->rel > 0.0 ? 2.0 * PI : -2.0 * PI;
@@ -403,8 +410,10 @@ int ds_step(ds_observer *o, ds_real t, ds_real i_a, ds_real i_b, ds_real i_c,
     int code;
     /* checked before anything moves: a refused sample changes nothing */
     if (!(isfinite(t) && isfinite(i_a) && isfinite(i_b) && isfinite(i_c)
-          && isfinite(theta_m){step_checks}))
+          && isfinite(theta_m){step_checks}) || (o->timed && !(t > o->t_last)))
         return DS_BAD_SAMPLE;
+    o->t_last = t;
+    o->timed = 1;
     th_e = POLE_PAIRS * theta_m + OFFSET;
     theta_m = unwrap(o, theta_m);
     T_e = 0.5 * K_E * (trapezoidal(th_e) * i_a

@@ -96,7 +96,9 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         seg = slice(a, b)
         th = log.theta_m[seg]
         lag = min(SPEED_LAG, b - a - 1)  # a quantised (hall) angle needs many samples
-        omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else 0.0
+        # a stretch of one sample has no speed to judge (a review: one row between two gaps
+        # read as the rotor at rest, restarting the observer twice, a false cortex entry)
+        omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else None
         if obs is not None:
             gap = log.gaps[n_gap - 1]
             why = _restart_why(sc, obs, omega0)
@@ -106,6 +108,8 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
             else:  # on where it was, its layer kept
                 obs.bridge(gap["length_s"] - log.h, float(th[0]))
         if obs is None or why:
+            if omega0 is None:
+                omega0 = 0.0 if obs is None else obs.omega
             start = drive.initial_speed(sc.drive, m.k_e, sc.sim.start)
             if a == 0 and abs(omega0 - start) <= START_MATCH * max(abs(start), 1e-9):
                 omega0 = start  # the log starts where the scenario does: take its exact speed
@@ -155,7 +159,7 @@ def _armed_after_spin_up(sc: Scenario, t: np.ndarray, theta: np.ndarray) -> dict
             "detector_from_t": max(sc.detector.arm_s, t_up + sc.detector.hold_s)}  # fmt: skip
 
 
-def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float) -> str | None:
+def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float | None) -> str | None:
     """Why the observer starts again after a gap rather than carrying on (None: it carries
     on): asked to, or what it carried no longer holds: its drilling is through (another hole
     may follow) or the rotor turns at another speed (the drill stopped or was set anew)."""
@@ -163,7 +167,7 @@ def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float) -> str | No
         return 'log.after_gap = "restart"'
     if obs.done:
         return "the breakthrough was read before the gap (another hole may follow)"
-    if abs(omega - obs.omega) > SPEED_CHANGE * abs(obs.omega):
+    if omega is not None and abs(omega - obs.omega) > SPEED_CHANGE * abs(obs.omega):
         return (f"the rotor turns at {omega:.4g} rad/s after the gap against {obs.omega:.4g} "
                 f"before it (more than {SPEED_CHANGE:.0%} apart)")  # fmt: skip
     return None

@@ -205,8 +205,6 @@ class StreamingObserver:
     def _hall_angle(self, t: float | None, hall: tuple) -> float:
         """The rotor angle from one sample of hall states, causally (see update); ``t`` None
         after a gap: the sector's own angle, an edge crossed in the gap giving no speed."""
-        if len(hall) != 3:
-            raise SampleError(f"hall states {hall} at t = {_num(t)}: expected three, (a, b, c)")
         sector = hall_table().get(int(hall_code(*hall)))
         if sector is None:
             raise SampleError(f"hall states {hall} at t = {_num(t)} are no sector")
@@ -256,7 +254,9 @@ class StreamingObserver:
             read = [x for name, x in zip(given, sensed, strict=True) if name in self.needs]
         finite = math.isfinite(t) and math.isfinite(i_a) and math.isfinite(i_b) \
             and math.isfinite(i_c)  # fmt: skip
-        if not (finite and all(map(math.isfinite, (*read, *hall) if hall else read))):
+        if hall is not None:
+            _check_hall(t, hall)
+        if not (finite and all(map(math.isfinite, read))):
             extra = "".join(f", {name} = {_num(given[name])}" for name in self.needs)
             raise SampleError(
                 f"sample at t = {_num(t)}: i_a = {_num(i_a)}, i_b = {_num(i_b)}, i_c = "
@@ -292,8 +292,12 @@ class StreamingObserver:
         window starts again (:func:`.detection.after_gap`). A hall tracker starts its edges
         again. Right where the drilling itself went on in the gap at about the same speed;
         after a stop or another hole, start a new observer instead."""
+        if hall is not None:
+            _check_hall(None, hall)
+        if not math.isfinite(gap_s):  # before the hall tracker takes its edge
+            raise SampleError(f"bridge: gap_s = {gap_s!r}; expected a finite number")
         theta_m, _ = self._angle(None, theta_m, counts, hall)
-        if theta_m is None or not math.isfinite(theta_m) or not math.isfinite(gap_s):
+        if theta_m is None or not math.isfinite(theta_m):
             raise SampleError(
                 f"bridge: gap_s = {gap_s!r}, theta_m = {theta_m!r}; expected finite numbers"
             )
@@ -350,31 +354,41 @@ class StreamingObserver:
         columns a dict of T_e, T_hat, B_hat, omega arrays. ``thrust`` and ``depth``: the
         sensors' readings at the same samples (finite: a sensor slower than the log holds its
         last reading), where the detector reads them (``needs``)."""
-        arrays = [np.ascontiguousarray(a, float) for a in (t, i_a, i_b, theta_m)]
-        t, i_a, i_b, theta_m = arrays
-        i_c = -(i_a + i_b) if i_c is None else np.ascontiguousarray(i_c, float)
+        # 1-d arrays (a scalar is one sample), each as long as t before anything reads them:
+        # the compiled loop reads every one at every sample (a review: a short i_a was read
+        # past its end, and one of length 1 broadcast into i_c)
+        t, i_a, i_b, theta_m = (np.atleast_1d(np.ascontiguousarray(a, float))
+                                for a in (t, i_a, i_b, theta_m))  # fmt: skip
+        i_c = None if i_c is None else np.atleast_1d(np.ascontiguousarray(i_c, float))
         given = self._given("run", thrust=thrust, depth=depth)
         if self._position not in (None, "theta_m"):
             raise SampleError(f"run: the position given as theta_m, earlier samples as "
                               f"{self._position}; allowed: one source a stream")  # fmt: skip
-        sensed = [np.full(len(t), math.nan) if x is None else np.ascontiguousarray(x, float)
+        sensed = [np.full(len(t), math.nan) if x is None
+                  else np.atleast_1d(np.ascontiguousarray(x, float))
                   for x in given.values()]  # fmt: skip
-        for name, x in zip(("i_b", "theta_m", "i_c", "thrust", "depth"),
-                           (i_b, theta_m, i_c, *sensed), strict=True):  # fmt: skip
-            if len(x) != len(t):
+        for name, x in zip(("t", "i_a", "i_b", "theta_m", "i_c", "thrust", "depth"),
+                           (t, i_a, i_b, theta_m, i_c, *sensed), strict=True):  # fmt: skip
+            if x is not None and x.ndim != 1:
+                raise SampleError(f"run: {name} has shape {x.shape}; expected one value a "
+                                  "sample (a 1-d array)")  # fmt: skip
+            if x is not None and len(x) != len(t):
                 raise SampleError(f"run: {name} has {len(x)} samples against {len(t)} of t")
+        if i_c is None:
+            i_c = -(i_a + i_b)
+        for name, x in (("t", t), ("i_a", i_a), ("i_b", i_b), ("i_c", i_c),
+                        ("theta_m", theta_m)):  # fmt: skip
+            bad = ~np.isfinite(x)  # as update refuses them (a review: NaN ran on, T_hat NaN)
+            if bad.any():
+                k = int(np.argmax(bad))
+                raise SampleError(f"run: {name} = {float(x[k])!r} at sample {k}; expected "
+                                  "finite numbers (the state is unchanged)")  # fmt: skip
         forward = np.diff(t, prepend=self._t_last) > 0
         if len(t) and not forward.all():
             k = int(np.argmin(forward))
             before = self._t_last if k == 0 else t[k - 1]
             raise SampleError(f"run: t = {_num(t[k])} at sample {k} after t = {_num(before)}; "
                               "expected time going forward")  # fmt: skip
-        for name, x in (("i_a", i_a), ("i_b", i_b), ("i_c", i_c), ("theta_m", theta_m)):
-            bad = ~np.isfinite(x)  # as update refuses them (a review: NaN ran on, T_hat NaN)
-            if bad.any():
-                k = int(np.argmax(bad))
-                raise SampleError(f"run: {name} = {float(x[k])!r} at sample {k}; expected "
-                                  "finite numbers (the state is unchanged)")  # fmt: skip
         for name, x in zip(given, sensed, strict=True):
             bad = ~np.isfinite(x)
             if name in self.needs and bad.any():
@@ -394,3 +408,20 @@ class StreamingObserver:
             self._position = "theta_m"
         cols = {"T_e": out[:, 0], "T_hat": out[:, 1], "B_hat": out[:, 2], "omega": out[:, 3]}
         return cols, detection.events_from_array(ev[: min(n, max_events)]), n
+
+
+def _check_hall(t: float | None, hall: tuple) -> None:
+    """Three hall states, each 0 or 1 (True or False), as the log reader takes them (a review:
+    a NaN was refused naming the currents, and 0.6 was read as 1)."""
+    when = "after a gap" if t is None else f"at t = {_num(t)}"
+    try:
+        states = [float(x) for x in hall]
+    except (TypeError, ValueError):
+        states = None
+    if states is None or len(states) != 3:
+        raise SampleError(f"hall states {hall!r} {when}: expected three, (a, b, c), each 0 or 1 "
+                          "(the state is unchanged)")  # fmt: skip
+    for name, x in zip("abc", states, strict=True):
+        if x not in (0.0, 1.0):
+            raise SampleError(f"hall_{name} = {x!r} {when}: expected 0 or 1 (the state is "
+                              "unchanged)")  # fmt: skip

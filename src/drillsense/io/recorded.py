@@ -139,22 +139,25 @@ def _held(cols: Table, key: str, name: str) -> tuple[np.ndarray, np.ndarray]:
 
 
 def hall_angle(
-    t: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, pole_pairs: int
-) -> np.ndarray:
+    t: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, pole_pairs: int,
+    rows: np.ndarray | None = None,
+) -> np.ndarray:  # fmt: skip
     """The rotor angle (rad) from hall states, causally: each code is a sixth of an electrical
     turn; within it the angle runs on from the last edge at the speed of the last two edges
-    (held within the sector), as a drive interpolates its halls."""
+    (held within the sector), as a drive interpolates its halls. ``rows``: each sample's data
+    row in the file, for a message (by default 1, 2, ...)."""
+    rows = np.arange(1, len(t) + 1) if rows is None else rows
     for name, x in (("hall_a", a), ("hall_b", b), ("hall_c", c)):
         if not np.isin(x, (0.0, 1.0)).all():
             k = int(np.argmax(~np.isin(x, (0.0, 1.0))))
-            raise LogError(f"log: {name} = {x[k]:g} at data row {k + 1}; allowed: 0 or 1")
+            raise LogError(f"log: {name} = {x[k]:g} at data row {rows[k]}; allowed: 0 or 1")
     codes = hall_code(a, b, c)
     table = hall_table()
     sector = np.array([table.get(int(code), -1) for code in codes])
     if (sector < 0).any():
         k = int(np.argmax(sector < 0))
         raise LogError(
-            f"log: hall states {a[k]:g}, {b[k]:g}, {c[k]:g} at data row {k + 1} are no "
+            f"log: hall states {a[k]:g}, {b[k]:g}, {c[k]:g} at data row {rows[k]} are no "
             "sector (000 and 111 never occur); allowed: 0 or 1 in a valid code"
         )
     moves = ((np.diff(sector) + 3) % 6) - 3
@@ -366,23 +369,27 @@ def _position(cols: dict, log: LogParams, pole_pairs: int, keep: np.ndarray, t: 
               segments: np.ndarray) -> np.ndarray:  # fmt: skip
     """The rotor angle at the kept rows (time ``t``); hall states are read over each stretch
     between gaps (``segments``: their first rows, and the end) from its own edges."""
+    # each kept row's data row in the file, for a message (a review: rows were counted from
+    # the last gap, or among the kept rows only)
+    rows = np.nonzero(keep)[0] + 1
     if log.position == "hall":
         a, b, c = (_column(cols, k, getattr(log, k))[keep] for k in ("hall_a", "hall_b",
                                                                      "hall_c"))  # fmt: skip
-        parts = [hall_angle(t[i:j], a[i:j], b[i:j], c[i:j], pole_pairs)
+        parts = [hall_angle(t[i:j], a[i:j], b[i:j], c[i:j], pole_pairs, rows[i:j])
                  for i, j in zip(segments[:-1], segments[1:], strict=True)]  # fmt: skip
         return np.concatenate(parts)
     if log.position == "counts":
         if log.counts_per_rev <= 0:
             raise LogError('log: position = "counts" needs log.counts_per_rev > 0')
         counts = _column(cols, "counts", log.counts)[keep]
-        turns = _unwrapped_counts(counts, log.counts_per_rev, segments)
+        turns = _unwrapped_counts(counts, log.counts_per_rev, segments, rows)
         return turns * radians_per_count(log)
     theta = _column(cols, "theta_m", log.theta_m)[keep] * log.angle_scale
     return np.unwrap(theta)  # an angle that wraps at 2 pi is one that turns on
 
 
-def _unwrapped_counts(counts: np.ndarray, per_rev: int, segments: np.ndarray) -> np.ndarray:
+def _unwrapped_counts(counts: np.ndarray, per_rev: int, segments: np.ndarray,
+                      rows: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """An encoder's counts carried over the wraps of its counter (a review: counts modulo a
     turn, or a 16-bit timer's register, read as turns backwards in one sample, and every
     event false). A step of more than half a turn in one sample within a stretch between
@@ -390,6 +397,7 @@ def _unwrapped_counts(counts: np.ndarray, per_rev: int, segments: np.ndarray) ->
     one step for the whole log misread a spin-up, a reversal and a slowing drill), taken as a
     turn or a register's 2^k where it is that to 1 %, and wraps that disagree are refused."""
     c = np.asarray(counts, float)
+    rows = np.arange(1, len(c) + 1) if rows is None else rows  # each count's data row
     d = np.diff(c)
     inside = np.ones(len(d), bool)
     inside[np.asarray(segments[1:-1], int) - 1] = False  # across a gap the rotor turned unseen
@@ -401,12 +409,12 @@ def _unwrapped_counts(counts: np.ndarray, per_rev: int, segments: np.ndarray) ->
     period = _snapped(float(np.median(periods)), per_rev)
     k = int(np.argmax(np.abs(periods - period)))
     if abs(periods[k] - period) > max(2.0, 0.01 * period):
-        row = int(where[k]) + 1
+        at = int(where[k]) + 1
         raise LogError(
-            f"log: the counts jump by {d[where[k]]:g} at row {row} (from {c[row - 1]:g} to "
-            f"{c[row]:g}), more than half of log.counts_per_rev = {per_rev} in one sample, and "
-            f"unlike the counter's other wraps (by {period:g}); allowed: counts that wrap at "
-            'one period, or an angle column (log.position = "angle")'
+            f"log: the counts jump by {d[where[k]]:g} at data row {rows[at]} (from "
+            f"{c[at - 1]:g} to {c[at]:g}), more than half of log.counts_per_rev = {per_rev} "
+            f"in one sample, and unlike the counter's other wraps (by {period:g}); allowed: "
+            'counts that wrap at one period, or an angle column (log.position = "angle")'
         )
     step = np.where(big, d - np.sign(d) * period, d)  # each wrap's step as the rotor turned
     return np.concatenate([c[:1], c[0] + np.cumsum(step)])
