@@ -236,9 +236,14 @@ def test_tune_in_place_keeps_the_users_comments_and_other_lines(tmp_path):
     r = cli("tune", "kalman", "--bandwidth", "4", "--write", str(mine), "--set", "motor.R=0.8")
     assert r.returncode == 0 and "its comments not kept" in " ".join(r.stdout.split())
     assert load_scenario(str(mine)).motor.R == 0.8 and "prototype B" not in mine.read_text()
+    # a newcomer's review: another scenario tuned over a file that was there (a README, a
+    # CSV) overwrote it; now refused in one line, the file as it was
+    before = mine.read_text()
     r = cli("tune", "kalman", "--bandwidth", "4", "--scenario", "paper-torque", "--write",
             str(mine))  # fmt: skip
-    assert r.returncode == 0 and "in place of the file that was there" in " ".join(r.stdout.split())
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "is a file already" in lines[0], r.stderr
+    assert mine.read_text() == before
 
 
 def test_compare_on_a_drilling_gives_each_observers_latency_in_mm_and_its_plunge(tmp_path):
@@ -352,6 +357,14 @@ def test_tune_and_stability_refusals(tmp_path):
     r = cli("tune", "kalman", "--bandwidth", "4", "--set", "drive.control=continuous")
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and "no continuous form" in lines[0], r.stderr
+    # a newcomer's review: tune wrote a Kalman filter at 5 kHz that run then refused (a mode
+    # beyond a tenth of the control rate); now tune refuses it, and writes nothing
+    out = tmp_path / "fast.toml"
+    r = cli("tune", "kalman", "--bandwidth", "5000", "--scenario", "femur-human-robot",
+            "--write", str(out))  # fmt: skip
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1 and "cannot run" in lines[0], r.stderr
+    assert not out.exists()
 
 
 def test_bench_refuses_a_json_file_it_cannot_write_before_measuring(tmp_path):

@@ -450,3 +450,28 @@ def test_no_cancellous_entry_is_scored_past_the_last_cortex():
     sc = load_scenario("femur-human-robot", ["layer.5.material=human-cancellous"])
     kinds = [k for _, k in transitions(sc.layers)]
     assert kinds == ["enter_cortical", "enter_cancellous", "enter_cortical", "breakthrough"]
+
+
+def test_a_drill_that_stalls_in_bone_is_held_never_spun_backward_by_it():
+    """Found by a newcomer's review: a weak drive stalled in a sheep cortex, and the cut's
+    torque, held over a control period, spun the rotor back to -86 rpm (-255 rpm at a finer
+    step) with the bone doing negative work. The cut resists the rotor either way and holds it
+    at rest. Oracles: the load's work is never negative (T_L omega >= 0 at every row) and the
+    energy balance still closes. Must-differ: the stall is there (the rotor at rest)."""
+    sets = [
+        "motor.R=3",
+        "motor.L=2.5e-4",
+        "motor.k_e=0.02",
+        "motor.J=1.5e-6",
+        "motor.poles=8",
+        "gearbox.ratio=4",
+        "drive.v_dc=10.1",
+        "drive.speed_ref_rpm=4800",
+        "sim.t_end=4",
+    ]
+    res = simulate(load_scenario("femur-sheep-robot", sets))
+    omega, T_L = res["omega"], res["T_L"]
+    assert np.sum(omega <= 1e-9) > 10  # it stalls
+    assert omega.min() >= 0.0 and np.all(T_L * omega >= 0.0)
+    assert res.energy["load_work_J"] > 0.0
+    assert abs(res.energy_residual()) < 1e-4

@@ -684,8 +684,13 @@ def tune(
             how = (" whole, as the tuned scenario, its comments not kept: its [observer] could "
                    "not be replaced alone (a --set into another section, or the table written "
                    "as dotted keys or a quoted name)")  # fmt: skip
-        elif dest.is_file():
-            how = f" in place of the file that was there (--scenario {scenario} was tuned, not it)"
+        elif dest.exists():
+            # a review: a README, a CSV, another scenario were overwritten by the tuned file
+            raise DrillsenseError(
+                f"tune: --write {dest} is a file already, and --scenario {scenario} was tuned, "
+                "not it; allowed: a new file, or --write the scenario itself to retune it in "
+                "place"
+            )
         else:
             how = ""
         write_text(dest, to_toml(result.scenario) if text is None else text)

@@ -327,7 +327,7 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, 
         )
         Btot = Bm + bb
         T_e = motor.mean_torque(ke, q, inv_h)
-        w_new = motor.mechanical_step(w, T_e, TL + T_cut, Btot, inv_j, h)
+        w_new, T_load = motor.resisted_step(w, T_e, TL, T_cut, Btot, inv_j, h)
         w_avg = 0.5 * (w + w_new)
         theta_m += h * w_avg
         theta_e = inverter.keep_in_sector(sec, theta_e + pole_pairs * h * w_avg)
@@ -343,7 +343,7 @@ def _advance(p, s, prof_t, prof_v, prof_s, prof_n, layers, field, n_steps, log, 
                 status = STATUS_FINISHED
         e_in, e_cu = e_in + de_in, e_cu + de_cu
         e_fr += 0.5 * h * Btot * (w * w + w_new * w_new)
-        e_ld += h * (TL + T_cut) * w_avg
+        e_ld += h * T_load * w_avg
         volt_s += dvs
         w_prev, w = w, w_new
         k, to_log = k + 1, to_log - 1

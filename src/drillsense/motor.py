@@ -160,3 +160,32 @@ def mechanical_step(
     a = (1.0 - c) * inv_den
     b = h * inv_J * inv_den
     return (a * omega - b * T_L) + b * T_e  # T_e last: one multiply-add on the chain
+
+
+@njit(cache=True, inline="always")
+def resisted_step(
+    omega: float, T_e: float, T_L: float, T_r: float, B: float, inv_J: float, h: float
+) -> tuple[float, float]:
+    """:func:`mechanical_step` with a resisting torque of magnitude T_r >= 0 beside the load
+    T_L: the bit's cut, which opposes the rotor's turning either way and never drives it (a
+    review: a drill that stalled in bone was spun back to -255 rpm by the cut torque held over
+    a control period, the bone doing -2.4 J of work). Where the step would carry the rotor
+    through zero against T_r, it ends at rest, T_r holding it with what it takes, unless the
+    other torques turn it on through zero against T_r. Returns the speed and the load the step
+    applied, T_L plus the cut's torque, for the energy balance."""
+    w = mechanical_step(omega, T_e, T_L + T_r, B, inv_J, h)
+    if T_r <= 0.0 or (w >= 0.0 and omega >= 0.0):  # turning forward throughout: the cut resists
+        return w, T_L + T_r
+    # the step is linear in the load: with T_r turned against a backward motion it ends
+    # 2 b T_r higher (written from w, not as a second step: its shared products would move
+    # the compiler's fused multiply-adds, and every run's last bits, in the common path)
+    c = 0.5 * h * B * inv_J
+    back = w + 2.0 * (h * inv_J / (1.0 + c)) * T_r
+    if back <= 0.0 and omega <= 0.0:  # backward throughout
+        return back, T_L - T_r
+    if w > 0.0:  # from backward on through zero, against the cut either way
+        return w, T_L + T_r
+    if back < 0.0:
+        return back, T_L - T_r
+    # at rest at the step's end: 0 = a omega + b (T_e - T) with a / b = (1 - c) / (h / J)
+    return 0.0, T_e + (1.0 - c) * omega / (h * inv_J)

@@ -19,6 +19,7 @@ from scipy.optimize import brentq
 from ..errors import ScenarioError
 from .loop_figures import step_figures
 from .registry import BY_NAME, check_continuous, loop_tf, own_dynamics
+from .stability import check_resolved, check_stable
 
 
 def with_knob(sc, kind: str, knob: float):
@@ -105,6 +106,16 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
         )
     log_knob = brentq(miss, lo, hi, xtol=1e-6)
     tuned = with_knob(sc, kind, math.exp(log_knob))
+    try:  # as a scenario loads: a file `run` would refuse is not written (a review)
+        check_stable(tuned, tuned.control_dt, f"tune {kind}")
+        check_resolved(tuned, tuned.control_dt, f"tune {kind}")
+    except ScenarioError as exc:
+        what = f"--bandwidth {bandwidth:g}" if bandwidth is not None else f"--rise-ms {rise_ms:g}"
+        why = str(exc).split("; allowed")[0].removeprefix(f"tune {kind}: ")
+        raise ScenarioError(
+            f"tune {kind}: {what} gives an observer this control rate cannot run ({why}); "
+            "allowed: a slower target, or a faster drive.control_hz"
+        ) from None
     result = describe(tuned)
     result.knob = math.exp(log_knob)
     return result
