@@ -861,3 +861,42 @@ def test_the_reports_worst_runs_list_the_undecided_ones_as_the_summary_scores_th
     assert by_run["1"][2] == "undecided" and by_run["1"][4] == "0"  # its exit not a miss
     assert by_run["1"][1] != "9.00" and by_run["0"][1] == "0.50"
     assert [c[0] for c in cells if c] == ["0", "1"]  # the decided run's plunge first
+
+
+def test_the_sweeps_nominal_point_scores_an_undecided_run_as_the_summary_does():
+    """Found by a review: a record that ran to its end undecided was left out of the summary
+    (its exit and its false stop) but counted in the sweep, its exit missed: 2/8 false stops
+    beside the summary's 2/5, while the check agreed run by run. Must-differ: the same record
+    with its bit through is a decided miss."""
+    from drillsense.campaign import sweep
+
+    decided, shallow = _trace(0.35), dict(_trace(0.1), run=1)  # 0.1: no exit at a drift of 0.2
+    p = sweep([decided, dict(shallow, complete=False)], "drift", [0.2])["points"][0]
+    assert p["undecided"] == 1 and p["unscorable"] == 1
+    assert p["detection_rate"] == 1.0  # 3 of 3: the undecided run's exit left out
+    assert p["false_stop_rate"] == 0.0 and p["runs"] == 2
+    through = sweep([decided, dict(shallow, complete=True)], "drift", [0.2])["points"][0]
+    assert through["undecided"] == 0 and through["detection_rate"] == 0.75
+
+
+def test_an_event_just_before_the_exit_is_its_detection_and_no_false_stop():
+    """Found by a review: a breakthrough event up to EARLY_MM (0.05 mm) before the exit is
+    matched to it as its detection, and was counted a false stop as well, in the sweep and
+    the summary both. Must-differ: an event further before the exit is a false stop."""
+    from drillsense.campaign import sweep
+    from drillsense.campaign.runs import _false_stop
+
+    t = 1e-3 * np.arange(20000)
+    for drop_at, false in ((14.985, False), (14.5, True)):
+        x = np.where(t < 1.0, 0.0, 0.01)
+        x = np.where(t >= drop_at, 0.001, x)  # a drop of 90 %: seen within a few ms
+        truth = [(1e-3, "enter_cortical", 1.0), (15e-3, "breakthrough", 15.0)]
+        trace = _record(t, x, truth, {"kind": "cusum", "cortices": 1, "floor": 0.0005})
+        p = sweep([trace], "drift", [0.2])["points"][0]
+        assert p["false_stop_rate"] == float(false), (drop_at, p)
+        assert p["by_kind"]["breakthrough"] == (0.0 if false else 1.0)
+    exit_row = {"kind": "breakthrough", "t_true": 2.0, "t_event": 1.99}  # matched, 0.01 early
+    assert not _false_stop({"transitions": [exit_row], "stop_t": 1.991, "false": []})
+    assert not _false_stop({"transitions": [exit_row], "stop_t": None, "false": []}, True)
+    early = dict(exit_row, t_event=None)
+    assert _false_stop({"transitions": [early], "stop_t": 1.5, "false": []})

@@ -475,3 +475,32 @@ def test_a_drill_that_stalls_in_bone_is_held_never_spun_backward_by_it():
     assert omega.min() >= 0.0 and np.all(T_L * omega >= 0.0)
     assert res.energy["load_work_J"] > 0.0
     assert abs(res.energy_residual()) < 1e-4
+
+
+def test_a_transition_reached_just_before_the_runs_end_is_undecided_not_missed():
+    """Found by a newcomer's review: femur-human-robot cut off 30 ms after the far cortex's
+    entry reported it missed (a campaign of four such runs: detection 66.67 %, missed), with
+    plunge 0.0 and no word. Now it is undecided: neither reached nor missed, and the run says
+    it ended before its outcome. Must-differ: ended 0.8 s later, the entry is detected."""
+    from drillsense.campaign.runs import row_of
+
+    short = simulate(load_scenario("femur-human-robot", ["sim.t_end=20.03"]))
+    d = short.metrics["drilling"]
+    entry = [r for r in d["transitions"] if r["kind"] == "enter_cortical"][-1]
+    assert entry["t_true"] is not None and entry["t_event"] is None and entry["undecided"]
+    assert d["missed"] == 0 and d["undecided"] == 1 and d["reached"] == 2
+    assert any("before its outcome" in w and "lengthen sim.t_end" in w
+               for w in short.metrics["warnings"])  # fmt: skip
+    assert row_of(0, {}, short, "")["reached:enter_cortical"] == 1  # the near cortex alone
+    longer = simulate(load_scenario("femur-human-robot", ["sim.t_end=20.8"]))
+    d = longer.metrics["drilling"]
+    assert d["undecided"] == 0 and d["missed"] == 0 and d["reached"] == d["detected"] == 3
+
+
+def test_the_papers_feed_set_under_a_drilling_feed_is_said_to_do_nothing():
+    """Found by a newcomer's review: --set sim.feed_mm_s=3 under a robot changed nothing and
+    said nothing. Must-differ: as shipped (1.0), no such word."""
+    said = simulate(load_scenario("femur-human-robot", ["sim.feed_mm_s=3", "sim.t_end=0.2"]))
+    assert any("sim.feed_mm_s = 3" in w and "feed.rate_mm_s" in w for w in said.metrics["warnings"])
+    plain = simulate(load_scenario("femur-human-robot", ["sim.t_end=0.2"]))
+    assert not any("sim.feed_mm_s" in w for w in plain.metrics["warnings"])

@@ -541,10 +541,11 @@ def _campaign_table(sp: dict, result: dict):
     sw = result.get("threshold_sweep", {})
     for p in sw.get("points", []):
         rate = "-" if p["detection_rate"] is None else f"{100 * p['detection_rate']:.2f} %"
+        fs = "-" if p["false_stop_rate"] is None else f"{100 * p['false_stop_rate']:.2f} %"
         at_exit = _past_exit(p)
         times = " x each run's own" if sw.get("relative") else ""
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}{times}",
-                  f"detected {rate}, false stops {100 * p['false_stop_rate']:.2f} % "
+                  f"detected {rate}, false stops {fs} "
                   f"({_n(p['unscorable'], 'run')} unscorable){at_exit}")  # fmt: skip
     if sw.get("note"):
         t.add_row("sweep", sw["note"])

@@ -252,7 +252,7 @@ def compute_metrics(res: SimulationResult) -> dict:
         lats = [r["latency_ms"] for r in drill["transitions"] if r["latency_ms"] is not None]
         out["detection"] = {
             "transitions": drill["transitions"], "false_events": drill["false_events"],
-            "false": drill["false"], "missed": drill["missed"],
+            "false": drill["false"], "missed": drill["missed"], "undecided": drill["undecided"],
             "max_latency_ms": max(lats) if lats else None,
             "max_path_mm": max((r["latency_mm"] for r in drill["transitions"]
                                 if r["latency_mm"] is not None), default=None),
@@ -265,7 +265,13 @@ def compute_metrics(res: SimulationResult) -> dict:
     ] if lost else []  # fmt: skip
     if sc.drilling:
         out["warnings"] += _coarse_log(sc, res["depth"]) + _cortices_ahead(sc, depth[0])
-        out["warnings"] += _slow_drive(res)
+        if sc.sim.feed_mm_s != 1.0:  # a newcomer's review: set, it did nothing, no word
+            feed = "feed.rate_mm_s" if sc.feed.mode == "robot" else "feed.push_n"
+            out["warnings"].append(
+                f"sim.feed_mm_s = {sc.sim.feed_mm_s:g} is the paper's time profiles' feed and "
+                f"does nothing under feed.mode = {sc.feed.mode}: the feed is {feed}'s"
+            )
+        out["warnings"] += _slow_drive(res) + _ended_undecided(sc, out["drilling"], res.events)
     residual = out["energy"]["residual_rel"]
     if abs(residual) > ENERGY_WARN:
         out["warnings"].append(
@@ -308,6 +314,25 @@ def compute_metrics(res: SimulationResult) -> dict:
             "cortex_left_at_stop_mm": d["cortex_left_at_stop_mm"],
         }  # fmt: skip
     return out
+
+
+def _ended_undecided(sc, drill: dict, events: list[dict]) -> list[str]:
+    """A warning where the run ended (sim.t_end) before its outcome: no stop, no breakthrough
+    seen and the bit not through, so its plunge (0) and the transitions it had still to see
+    say nothing yet (a newcomer's review: "missed 1" and "plunge_mm 0.0", no word)."""
+    if (drill.get("plunge_mm") is None or drill["stop_t"] is not None
+            or drill["breakthrough_complete"]
+            or any(ev["kind"] == "breakthrough" for ev in events)):  # fmt: skip
+        return []
+    open_ = [r for r in drill["transitions"] if r.get("undecided")]
+    which = ", ".join(f"{r['kind']} at {r['depth_mm']:.2f} mm" for r in open_)
+    seen = "" if not open_ else (
+        f"; {len(open_)} transition{'s' if len(open_) > 1 else ''} reached and not yet detected "
+        f"({which}) not counted as missed")  # fmt: skip
+    return [f"the run ended at sim.t_end = {sc.sim.t_end:g} s before its outcome: no stop, no "
+            f"breakthrough seen, the tip at {drill['max_depth_mm']:.2f} mm and the far cortex's "
+            f"exit at {drill['exit_depth_mm']:.2f} mm, so its plunge says nothing yet{seen}: "
+            "lengthen sim.t_end"]  # fmt: skip
 
 
 def _coarse_log(sc, depth: np.ndarray) -> list[str]:

@@ -53,7 +53,10 @@ class SimParams:
         positive,
     )
     log_dt: float = param(1e-3, "s", "log step (a multiple of dt)", positive)
-    feed_mm_s: float = param(1.0, "mm/s", "feed rate of the bit along the path", positive)
+    feed_mm_s: float = param(
+        1.0, "mm/s", "feed rate of the bit along the path where feed.mode = none (the paper's "
+        "time profiles; a robot's is feed.rate_mm_s)", positive,
+    )  # fmt: skip
     seed: int = param(0, "-", "seed of every random draw", nonnegative_int)
     start: str = param(
         "steady",

@@ -99,8 +99,10 @@ def row_of(k: int, values: dict, res: SimulationResult | None, error: str) -> di
     row["feed_mode"] = sc.feed.mode
     d = res.metrics.get("drilling") or res.metrics["detection"]
     for kind in KINDS:
+        # an undecided transition (the record ended while it could still be seen) is left
+        # out, as the summary leaves out an undecided exit
         hits = [t for t in d["transitions"] if t["kind"] == kind
-                and t.get("t_true") is not None]  # fmt: skip
+                and t.get("t_true") is not None and not t.get("undecided")]  # fmt: skip
         row[f"reached:{kind}"] = len(hits)
         row[f"detected:{kind}"] = sum(t["t_event"] is not None for t in hits)
         lat = [t["path_mm"] for t in hits if t.get("path_mm") is not None]
@@ -132,6 +134,11 @@ def _false_stop(d: dict, no_stop: bool = False) -> bool:
     else:
         t_stop = d.get("stop_t")
     if t_stop is None:
+        return False
+    # a stop on the exit's own detection is none (a review: an event within EARLY_MM before
+    # the exit, matched to it, was a detection and a false stop both)
+    seen_exit = exits[-1].get("t_event") if exits else None
+    if seen_exit is not None and seen_exit <= t_stop:
         return False
     return t_exit is None or t_stop < t_exit
 

@@ -20,6 +20,11 @@ rule's, and a narrower band can come later to it (at seed 0, 16 runs of femur-va
 ``drift`` 0.08-0.15 left 2-3 hand runs unscorable, their breakthrough event 6-40 ms after
 the recorded stop). The
 sweep at the nominal value is checked against the runs' own detector, run by run (``check``).
+A record that ran to its end with no stop, the bit not through and no breakthrough at a
+setting is ``undecided`` there, as the summary counts such a run: left out of the false
+stops, and its transitions still open when it ended (:func:`.drilling.outcome.mark_undecided`)
+out of the rates, so that the nominal point's rates are the summary's (a review: they
+differed, 2/8 against 2/5 false stops, while the check agreed run by run).
 A campaign run with ``--set stop.action=none`` records every run to its end, and its sweep
 is exact at every value.
 
@@ -41,7 +46,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ..detection import DetectorParams, detect_offline
-from ..drilling.outcome import match_events
+from ..drilling.outcome import mark_undecided, match_events
+from .spec import KINDS
+from .summary import undecided
 
 LATE_S = 0.005
 """How long after the recorded stop an offline event is still scored: the offline detector
@@ -73,6 +80,10 @@ class Score(NamedTuple):
     false_stop: bool
     unscorable: bool
     """The record ended before the setting decided."""
+    undecided: bool
+    """The record ran to its end (no stop) with the bit not through and no breakthrough at
+    this setting: left out of the false stops and its open transitions out of the rates, as
+    the summary leaves out an undecided run's."""
     latency_mm: float | None
     """The exit's latency, where the setting's first breakthrough event is its detection."""
 
@@ -118,21 +129,29 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     if stop_t is not None:  # after the recorded stop the drill was braking: not scorable
         events = [ev for ev in events if ev["t"] <= stop_t + LATE_S]
     rows, _ = match_events(truth, t, depth, events)
+    complete = trace.get("complete", True)
+    if stop_t is None:  # ran to its end: a transition it could still have seen is left out
+        mark_undecided(rows, float(np.max(depth)), complete, False, events)
     kinds: dict[str, tuple[int, int]] = {}
     for r in rows:
-        if r["t_true"] is not None:
+        if r["t_true"] is not None and not r.get("undecided"):
             n, k = kinds.get(r["kind"], (0, 0))
             kinds[r["kind"]] = (n + 1, k + (r["t_event"] is not None))
     exit_row = next((r for r in reversed(rows) if r["kind"] == "breakthrough"), None)
     t_exit = None if exit_row is None else exit_row["t_true"]
     first_stop = next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
-    false_stop = first_stop is not None and (t_exit is None or first_stop < t_exit)
+    # a false stop is a first breakthrough event that is not the exit's detection (a review:
+    # one up to EARLY_MM before the exit, matched to it, counted as both)
+    at_exit = exit_row is not None and first_stop is not None and exit_row["t_event"] == first_stop
+    false_stop = first_stop is not None and not at_exit and (t_exit is None or first_stop < t_exit)
     # the record ended (the run's own detector stopped the drill) before this setting
     # decided: its exit counts as reached and missed, so the rates are lower bounds
     unscorable = stop_t is not None and first_stop is None
-    # or the record ran to its end, the bit not through, with no breakthrough at this setting
-    unscorable |= stop_t is None and first_stop is None and not trace.get("complete", True)
-    if unscorable and exit_row is not None and exit_row["t_true"] is None:
+    # or the record ran to its end, the bit not through, with no breakthrough at this setting:
+    # undecided, left out as the summary leaves such a run out
+    undecided = stop_t is None and first_stop is None and not complete
+    unscorable |= undecided
+    if unscorable and not undecided and exit_row is not None and exit_row["t_true"] is None:
         n, k = kinds.get("breakthrough", (0, 0))
         kinds["breakthrough"] = (n + 1, k)
     # the exit's own detection, by the first breakthrough event (the latency of a later one,
@@ -140,7 +159,7 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     stopped_at_exit = (exit_row is not None and not false_stop and first_stop is not None
                        and exit_row["t_event"] == first_stop)  # fmt: skip
     latency = exit_row["latency_mm"] if stopped_at_exit else None
-    return Score(kinds, false_stop, unscorable, latency)
+    return Score(kinds, false_stop, unscorable, undecided, latency)
 
 
 def _point(scores: list[Score]) -> dict:
@@ -153,14 +172,16 @@ def _point(scores: list[Score]) -> dict:
             tally[0], tally[1] = tally[0] + n, tally[1] + k
     reached, detected = sum(n for n, _ in by_kind.values()), sum(k for _, k in by_kind.values())
     false_stops = sum(s.false_stop for s in scores)
+    decided = sum(not s.undecided for s in scores)  # the false stops' runs, as the summary's
     latency = [s.latency_mm for s in scores if s.latency_mm is not None]
     return {"detection_rate": detected / reached if reached else None,
             "unscorable": sum(s.unscorable for s in scores),
             "exit_latency_mm": {"p50": float(np.percentile(latency, 50)),
                                 "p99": float(np.percentile(latency, 99)),
                                 "runs": len(latency)} if latency else None,
-            "false_stop_rate": false_stops / len(scores) if scores else None,
+            "false_stop_rate": false_stops / decided if decided else None,
             "runs_with_false_stops": false_stops, "runs": len(scores),
+            "undecided": len(scores) - decided,
             "by_kind": {kind: k / n if n else None
                         for kind, (n, k) in by_kind.items()}}  # fmt: skip
 
@@ -234,14 +255,17 @@ def _scores(traces: list[dict], params: list[DetectorParams], parameter: str,
 
 def check(traces: list[dict], rows: list[dict]) -> dict:
     """The offline re-scoring with each run's own detector against that run's own events, run
-    by run: the runs whose detected transitions and false stop are the same offline."""
+    by run: the runs whose reached and detected transitions, false stop and undecided outcome
+    are the same offline (a review: reached was not compared, and undecided runs agreed while
+    the rates differed)."""
     params = [detector_of(tr) for tr in traces]
     online = {r["run"]: r for r in rows}
     same = 0
     for tr, score in zip(traces, _scores(traces, params, "drift", None), strict=True):
         r = online[tr["run"]]
-        detected = all(int(r.get(f"detected:{kind}") or 0) == k
-                       for kind, (_, k) in score.kinds.items())  # fmt: skip
-        same += detected and bool(r.get("false_stop")) == score.false_stop
+        counted = all((int(r.get(f"reached:{kind}") or 0), int(r.get(f"detected:{kind}") or 0))
+                      == score.kinds.get(kind, (0, 0)) for kind in KINDS)  # fmt: skip
+        same += (counted and bool(r.get("false_stop")) == score.false_stop
+                 and undecided(r) == score.undecided)  # fmt: skip
     return {"runs": len(traces), "runs_agreeing": same,
             "agreement": same / len(traces) if traces else None}  # fmt: skip

@@ -59,7 +59,9 @@ def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
         z_next = min((later[0] for later in true[n + 1 :] if later[0] > z), default=math.inf)
         row: dict[str, Any] = {"kind": kind, "depth_mm": 1e3 * z, "t_true": t_true,
                                "t_event": None, "latency_ms": None, "latency_mm": None,
-                               "path_mm": None}  # fmt: skip
+                               "path_mm": None, "next_mm": None}  # fmt: skip
+        if math.isfinite(z_next):  # where the next transition replaces this one
+            row["next_mm"] = 1e3 * z_next
         # path_mm is latency_mm under the name a time-profile scenario's row uses (its
         # latency times the feed), so the tables and compare read one key for both
         for j, ev in enumerate(events):
@@ -73,6 +75,26 @@ def match_events(true: Truth, t: np.ndarray, depth: np.ndarray,
                 break
         rows.append(row)
     return rows, used
+
+
+def mark_undecided(rows: list[dict], z_max: float, through: bool, stopped: bool,
+                   events: list[dict]) -> None:  # fmt: skip
+    """Mark as ``undecided`` the transitions reached and not detected whose detection was still
+    possible when the record ended: no stop, no breakthrough event (after one the detector
+    watches nothing more), and the tip short of the next transition (for the exit, the bit
+    not through), so the event could still have come (a newcomer's review: a cortex entered
+    30 ms before sim.t_end was counted missed, detection 66.67 % over four runs). Such a
+    transition is neither reached nor missed in the figures. ``through``: the last
+    transition's window closed (the full diameter a tip's length past it)."""
+    if stopped or any(ev["kind"] == "breakthrough" for ev in events):
+        return
+    for r in rows:
+        if r["t_true"] is None or r["t_event"] is not None:
+            continue
+        # closed once the tip reached the next transition, the last (the exit) once through
+        closed = 1e3 * z_max >= r["next_mm"] if r["next_mm"] is not None else through
+        if not closed:
+            r["undecided"] = True
 
 
 def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
@@ -110,13 +132,16 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
         stop_t = None
     behind, path = on_path(sc, float(depth[0]))
     rows, used = match_events(_timed(path, t, depth), t, depth, events)
-    reached = [r for r in rows if r["t_true"] is not None]
     far = far_cortex(sc.layers)
     tip = sc.bit.tip_length
+    last = max((r["depth_mm"] for r in rows), default=0.0)
+    mark_undecided(rows, z_max, 1e3 * z_max >= last + 1e3 * tip, stop_t is not None, events)
+    reached = [r for r in rows if r["t_true"] is not None and not r.get("undecided")]
     out: dict[str, Any] = {
         "transitions": rows,
         "detected": sum(r["t_event"] is not None for r in reached),
         "reached": len(reached),
+        "undecided": sum(bool(r.get("undecided")) for r in rows),
         "behind_start": behind,
         "missed": sum(r["t_event"] is None for r in reached),
         "false_events": sum(not u for u in used),

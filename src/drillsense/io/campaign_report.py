@@ -42,7 +42,7 @@ pre{background:#f6f6f6;padding:0.6em;overflow-x:auto} .none{color:#666;font-styl
 """
 
 
-NO_TRACE = "a failed run, or one with no feed, has none; a run that ended undecided is left out"
+NO_TRACE = "a failed run, or one with no feed, has none"
 """Why a sweep covers fewer runs than its campaign (the report and the printed table)."""
 
 
@@ -374,7 +374,8 @@ def _sweep(summary: dict) -> str:
             "detection rate (%)",
             "false stops (% of runs)",
             "runs stopped falsely (count)",
-            "runs not decided by the end of the record, counted missed (count)",
+            "runs not decided by the end of the record (count: where the runs' own detector "
+            "stopped it, counted missed; where it ran to its end, left out as undecided)",
             *(f"{mode} feed: {past}" if mode else past for mode in columns),
         ],
         [
