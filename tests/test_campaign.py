@@ -545,13 +545,28 @@ def test_an_existing_cluster_whose_workers_run_other_code_is_refused():
         ('"observer.kind" = { dist = "choice", values = ["pid", "pdi"] }\n', "pdi"),
         ('"motor.R" = { dist = "uniform", low = -1.0, high = 2.0 }\n', "motor.R"),
         ('"sim.seed" = { dist = "fixed", value = 3 }\n', "sim.seed"),
+        # a newcomer's review: these named the base file, not the spec's entry
+        (
+            '"detector.drift" = { dist = "fixed", value = -1 }\n',
+            "[draw] 'detector.drift' (run 0's value -1): detector.drift = -1.0 is not allowed",
+        ),
+        ('"motor.R" = { dist = "uniform", low = 0.1, high = -0.0 }\n', "low"),
+        (
+            '"motor.L" = { dist = "uniform", low = -1e-3, high = 1e-3 }\n',
+            "with run 0's draws (motor.L = ",
+        ),
+        (
+            '"f" = { dist = "choice", values = [{ "feed.mode" = "none" }, '
+            '{ "feed.mode" = "walk" }] }\n',
+            "[draw] 'f' (",
+        ),
     ],
 )
 def test_every_value_a_run_can_meet_is_tried_before_any_run(extra, words, tmp_path):
     """Not run 0's draw only: each choice and each bound, so no run fails on a bad value."""
     path = tmp_path / "bad.toml"
     path.write_text(SPEC.replace('"observer.kind"', "#").replace("[draw]\n", "[draw]\n" + extra))
-    with pytest.raises(Exception, match=words) as err:
+    with pytest.raises(Exception, match=re.escape(words)) as err:
         load_spec(path)
     assert type(err.value).__name__ == "SpecError"
 

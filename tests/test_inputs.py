@@ -366,3 +366,20 @@ def test_an_unknown_column_of_a_result_names_the_columns():
     res = simulate(load_scenario("paper-torque", ["sim.t_end=0.01"]), metrics=False)
     with pytest.raises(KeyError, match="no column 'nope'; the columns: t, omega"):
         res["nope"]
+
+
+def test_a_step_too_large_for_the_motor_is_refused_with_a_step_every_rule_allows():
+    """Found by a newcomer's review: the refusal named L/R/10 alone, and the step it led to
+    (4e-6 s) was then refused for drive.control_hz, a key the user never touched. The step it
+    names now loads. Must-differ: the largest step below L/R/10 (not a divisor) is refused."""
+    import re
+
+    sets = ["motor.L=2.5e-5", "motor.R=0.6"]
+    with pytest.raises(ScenarioError, match="L/R/10") as said:
+        load_scenario("femur-human-robot", sets)
+    named = re.search(r"sim.log_dt: (\S+) s \(the largest, (\S+) s", str(said.value))
+    assert named, said.value
+    assert load_scenario("femur-human-robot", [*sets, f"sim.dt={named[1]}"]).sim.dt == 2.5e-6
+    assert load_scenario("femur-human-robot", [*sets, f"sim.dt={named[2]}"])
+    with pytest.raises(ScenarioError, match="drive.control_hz"):
+        load_scenario("femur-human-robot", [*sets, "sim.dt=4e-6"])

@@ -120,8 +120,11 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
                             "not draw")  # fmt: skip
         given.add(key)
     spec["text"] = text + "".join(f"\n# --set {item}" for item in spec["sets"])
-    for values in candidates(spec):  # every value a run can meet: a bad one is refused now
-        scenario_of(spec, values)
+    for values, draw, what in labelled_candidates(spec):  # every value a run can meet: a bad
+        try:  # one is refused now
+            scenario_of(spec, values)
+        except SpecError as exc:
+            raise SpecError(_refusal(spec, values, draw, what, str(exc))) from None
     return spec
 
 
@@ -162,16 +165,23 @@ def _check_keys(draws: dict) -> dict[str, str]:
 def candidates(spec: dict) -> list[dict]:
     """Run 0's draw, and beside it each value that any run can take at an edge: every choice
     (every variant's table), each finite bound, a fixed value."""
+    return [values for values, _, _ in labelled_candidates(spec)]
+
+
+def labelled_candidates(spec: dict) -> list[tuple[dict, str | None, str]]:
+    """:func:`candidates`, each with the draw it tries (None: run 0's, every draw) and what of
+    it, for a refusal that names the spec's entry (a newcomer's review: a bad [draw] value was
+    refused as the base file's)."""
     first = draw_values(spec, 0)
-    out = [first]
+    out: list[tuple[dict, str | None, str]] = [(first, None, "run 0's value")]
     for key, d in spec["draw"].items():
         if d["dist"] == "choice":
-            picks = d["values"]
+            picks = [(v, f"values[{i}]") for i, v in enumerate(d["values"])]
         elif d["dist"] == "fixed":
             continue
         else:
-            picks = [v for v in (d.get("low"), d.get("high")) if v is not None]
-        for pick in picks:
+            picks = [(d[b], f"{b} = {d[b]!r}") for b in ("low", "high") if d.get(b) is not None]
+        for pick, what in picks:
             values = dict(first)
             if isinstance(pick, dict):
                 for table in d["values"]:  # the other variants' keys leave with their table
@@ -180,8 +190,35 @@ def candidates(spec: dict) -> list[dict]:
                 values.update(pick)
             else:
                 values[key] = pick
-            out.append(values)
+            out.append((values, key, what))
     return out
+
+
+def _refusal(spec: dict, values: dict, draw: str | None, what: str, text: str) -> str:
+    """A candidate's refusal, naming the [draw] entry it came from where the scenario's
+    message names one of its keys, not the base file."""
+    text = text.removeprefix("campaign: ").removeprefix(f"{spec['base']}: ")
+    for key in [draw] if draw is not None else list(spec["draw"]):
+        d = spec["draw"][key]
+        tables = [v for v in d["values"] if isinstance(v, dict)] if d["dist"] == "choice" else []
+        named = {k for v in tables for k in v} or {key}
+        if draw is None and not any(f"{k} = " in text for k in named):
+            continue
+        if draw is None and tables:  # run 0's variant
+            i = next(i for i, v in enumerate(d["values"])
+                     if all(values.get(k) == x for k, x in v.items()))  # fmt: skip
+            what = f"{what}, values[{i}]"
+        elif draw is None:
+            what = f"{what} {toml_value(values[key])}"
+        return f"campaign: [draw] {key!r} ({what}): {text}"
+    for item in spec.get("sets", []):
+        if text.startswith(f"{canonical_key(item.split('=', 1)[0])} = "):
+            return f"campaign: --set {item!r}: {text}"
+    drawn = [f"{k} = {toml_value(v)}" for k, v in values.items() if k != "sim.seed"]
+    if draw is None and drawn:  # a rule between keys (sim.dt against a drawn motor.L)
+        shown = ", ".join(drawn[:4]) + (", ..." if len(drawn) > 4 else "")
+        return f"campaign: {spec['base']} with run 0's draws ({shown}): {text}"
+    return f"campaign: {spec['base']}: {text}"
 
 
 SWEEP_PARAMETERS = ("drift", "canal_drift", "alarm_s", "threshold", "surge", "spread", "lunge")
