@@ -56,6 +56,7 @@ def depth_figure(res: Any, path: Path) -> Path:
     axes[2].plot(z, 1e3 * res["feed_rate"], color="tab:green", lw=0.8)
     axes[2].set_ylabel("feed (mm/s)")
     axes[2].set_yscale("symlog", linthresh=1.0)
+    axes[2].set_xlabel("depth of the tip (mm)")  # a review: the upper panels had no x label
     # Past the deepest tip only the next few mm matter; a stopped drill leaves the rest empty.
     right = min(z.max() + 3.0, layers[-1][1]) if layers else z.max()
     for a in axes[:3]:
@@ -65,7 +66,7 @@ def depth_figure(res: Any, path: Path) -> Path:
         a.set_xlim(z.min(), max(right, z.min() + 1.0))
     axes[0].legend(loc="upper right", fontsize=8)
     _zoom(axes[3], res, z, layers, events, stop, exit_mm, plunge, sc.bit.tip_length)
-    fig.subplots_adjust(left=0.08, right=0.92, top=0.96, bottom=0.05, hspace=0.35)
+    fig.subplots_adjust(left=0.08, right=0.92, top=0.96, bottom=0.05, hspace=0.45)
     save(fig, path)
     return path
 
