@@ -69,9 +69,16 @@ def test_a_bound_holding_little_of_the_mass_draws_every_run_from_the_truncated_l
 def test_rank_correlation_finds_the_driver():
     from drillsense.campaign import drivers
 
-    rows = [{"draw:a": float(k), "draw:b": float((7 * k) % 5), "plunge_mm": 0.1 * k,
-             "reached:breakthrough": 1, "detected:breakthrough": int(k < 6)}
-            for k in range(10)]  # fmt: skip
+    rows = [
+        {
+            "draw:a": float(k),
+            "draw:b": float((7 * k) % 5),
+            "plunge_mm": 0.1 * k,
+            "reached:breakthrough": 1,
+            "detected:breakthrough": int(k < 12),
+        }
+        for k in range(20)
+    ]  # fmt: skip (8 misses: at least MIN_CASES)
     d = drivers(rows)
     assert d["a"]["plunge"] == pytest.approx(1.0) and d["a"]["missed"] > 0.7
     assert abs(d["b"]["plunge"]) < 0.5
@@ -560,6 +567,12 @@ def test_an_existing_cluster_whose_workers_run_other_code_is_refused():
             '{ "feed.mode" = "walk" }] }\n',
             "[draw] 'f' (",
         ),
+        # a second review: a layer's key, and a NaN in a variant (a StopIteration)
+        (
+            '"g" = { dist = "choice", values = [{ "feed.mode" = "robot", '
+            '"feed.rate_mm_s" = nan }] }\n',
+            "[draw] 'g' (",
+        ),
     ],
 )
 def test_every_value_a_run_can_meet_is_tried_before_any_run(extra, words, tmp_path):
@@ -847,6 +860,12 @@ def test_a_drill_with_no_stop_is_scored_by_the_stop_it_would_have_made():
     }
     s = summary([dict(row, run=0, stop_action="none"), dict(row, run=1, stop_action="none")])
     assert s["false_stops"] == 2 and "no stop" in s["acceptance"][1]["name"]
+    # a second review: a false stop with the bit not through (the run went on, no stop) was
+    # read as undecided, and emptied: 0/0 false stops
+    short = dict(row, run=2, stop_action="none", breakthrough_complete=False,
+                 **{"detected:breakthrough": 0})  # fmt: skip
+    s = summary([short])
+    assert s["undecided"] == 0 and s["false_stops"] == 1 and s["false_stop_rate"]["of"] == 1
     mixed = summary([dict(row, run=0, stop_action="none"), dict(row, run=1, stop_action="brake")])
     assert "no stop" not in mixed["acceptance"][1]["name"]
 
@@ -915,3 +934,21 @@ def test_an_event_just_before_the_exit_is_its_detection_and_no_false_stop():
     assert not _false_stop({"transitions": [exit_row], "stop_t": None, "false": []}, True)
     early = dict(exit_row, t_event=None)
     assert _false_stop({"transitions": [early], "stop_t": 1.5, "false": []})
+
+
+def test_a_correlation_with_a_handful_of_misses_is_not_given():
+    """Found by a newcomer's review: a single miss in 40 runs read as a rank correlation of
+    +0.27 and -0.27 with two drawn values. Must-differ: with as many misses as MIN_CASES the
+    correlation is given, and it finds the driver."""
+    from drillsense.campaign.summary import MIN_CASES, drivers, drivers_left_out
+
+    def rows(misses: int) -> list[dict]:
+        return [{"draw:x": float(k), "draw:y": float((7 * k) % 40),
+                 "reached:enter_cortical": 1, "detected:enter_cortical": int(k < 40 - misses),
+                 "plunge_mm": None, "false_stop": False} for k in range(40)]  # fmt: skip
+
+    one = rows(1)
+    assert all("missed" not in d for d in drivers(one).values())
+    assert "1 of 40 runs" in drivers_left_out(one)["missed"]
+    many = rows(MIN_CASES)
+    assert drivers(many)["x"]["missed"] > 0.5 and "missed" not in drivers_left_out(many)

@@ -383,3 +383,10 @@ def test_a_step_too_large_for_the_motor_is_refused_with_a_step_every_rule_allows
     assert load_scenario("femur-human-robot", [*sets, f"sim.dt={named[2]}"])
     with pytest.raises(ScenarioError, match="drive.control_hz"):
         load_scenario("femur-human-robot", [*sets, "sim.dt=4e-6"])
+    # a second review: under switching PWM the step named was the L/R rule's alone, and with
+    # no round divisor a rounded one was named that no rule allowed
+    for more in (["drive.pwm=switching", "sim.dt=1e-5"], ["sim.dt=2e-5", "drive.control_hz=3e4"]):
+        with pytest.raises(ScenarioError, match="L/R/10") as said:
+            load_scenario("femur-human-robot", more)
+        step = re.search(r"sim.log_dt: (?:at most )?(\S+) s", str(said.value))[1]
+        assert load_scenario("femur-human-robot", [*more, f"sim.dt={step}"]), said.value

@@ -75,6 +75,8 @@ def test_update_equals_run_sample_for_sample_and_rejects_a_nan():
     ({"i_b": -math.inf}, "i_b = -inf"), ({"i_c": math.nan}, "i_c = nan"),
     ({"theta_m": math.nan}, "theta_m = nan"), ({"hall": (1, math.nan, 0)}, "hall_b = nan"),
     ({"hall": (0.6, 0.4, 0)}, "hall_a = 0.6"), ({"hall": (1, 0)}, "expected three"),
+    ({"counts": 3.0}, "the position given as theta_m and counts"),  # a review: counts taken
+    ({"hall": ("1", "0", "1")}, "expected three, (a, b, c), each 0 or 1"),  # text: a TypeError
 ])  # fmt: skip
 def test_update_refuses_any_reading_not_finite_and_keeps_its_state(bad, named):
     """The motor's readings alone take a short path through update's checks: each is still
@@ -744,3 +746,23 @@ def test_a_labs_separators_decimal_commas_and_a_backward_encoder(run_dir, robot_
     )
     assert np.allclose(got.columns["T_hat"], up.columns["T_hat"], rtol=0, atol=1e-12)
     assert [e["kind"] for e in got.events] == [e["kind"] for e in up.events]
+
+
+def test_a_few_hall_rows_between_two_gaps_are_carried_over(robot_run, tmp_path):
+    """Found by a second review: two to four rows of a hall-only log between two gaps read a
+    sector's steps as the speed (524 rad/s against 941), or left the observer's filtered speed
+    disturbed for the next gap (566 against 1000): restarts and a false cortex entry. Their
+    speed is not judged now, the next gap against the last speed read. Must-differ: a single
+    row was carried before as now (the earlier fix)."""
+    out, _ = robot_run
+    sc = load_scenario(str(out / "scenario.toml"), ["log.position=hall"])
+    cols = log_columns(out, hall=True)
+    t, idx = cols["t"], np.arange(len(cols["t"]))
+    full = observe_log(write_log(cols, tmp_path / "full.parquet", "parquet"), sc)
+    for kept in (2, 3, 4):
+        mid = int(np.searchsorted(t, 2.61))
+        keep = (t <= 2.6) | (t >= 2.62) | ((idx >= mid) & (idx < mid + kept))
+        obs = observe_log(write_log({k: v[keep] for k, v in cols.items()},
+                                    tmp_path / f"h{kept}.parquet", "parquet"), sc)  # fmt: skip
+        assert [g["after"] for g in obs.metrics["log"]["gaps"]] == ["carried"] * 2, kept
+        assert [e["kind"] for e in obs.events] == [e["kind"] for e in full.events], kept

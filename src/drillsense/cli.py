@@ -502,6 +502,12 @@ def _campaign_bar(name: str, total: int) -> Iterator[Callable[[int, int], None]]
             yield tick
 
 
+def _undecided_of(point: dict) -> str:
+    """The sweep point's undecided runs among its unscorable, left out of its rates."""
+    n = point.get("undecided") or 0
+    return f", {n} of them undecided, left out" if n else ""
+
+
 def _campaign_table(sp: dict, result: dict):
     from .campaign.summary import false_stop_label
 
@@ -538,6 +544,8 @@ def _campaign_table(sp: dict, result: dict):
         cells = ", ".join(f"{name} {v:+.2f}" for name, v in rho.items())
         if cells:
             t.add_row(f"rank correlation: {key}", cells)
+    for name, why in result.get("drivers_left_out", {}).items():
+        t.add_row(f"rank correlation with {name}", f"not given: {why}")
     sw = result.get("threshold_sweep", {})
     for p in sw.get("points", []):
         rate = "-" if p["detection_rate"] is None else f"{100 * p['detection_rate']:.2f} %"
@@ -546,7 +554,8 @@ def _campaign_table(sp: dict, result: dict):
         times = " x each run's own" if sw.get("relative") else ""
         t.add_row(f"sweep {sw['parameter']} = {p['value']:g}{times}",
                   f"detected {rate}, false stops {fs} "
-                  f"({_n(p['unscorable'], 'run')} unscorable){at_exit}")  # fmt: skip
+                  f"({_n(p['unscorable'], 'run')} unscorable"
+                  f"{_undecided_of(p)}){at_exit}")  # fmt: skip
     if sw.get("note"):
         t.add_row("sweep", sw["note"])
     if sw.get("points") and sw.get("runs", 0) < result.get("runs", 0):

@@ -578,7 +578,8 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
                           for name in reads),
         arm=sc.detector.arm_s, offset_deg=sc.log.offset_deg,
         t_doc=f"\n * In float32, t resolves a tenth of a sample up to {0.1 * h * 2**23:.0f} s: "
-        "start it at 0 for each hole." if float32 else "", **signature,
+        "start it at 0 for each hole (past some 2^24 samples a t that no longer advances is "
+        "refused)." if float32 else "", **signature,
     )  # fmt: skip
     lunge_fn = LUNGE.format(tiny="1e-30" if float32 else "1e-300") if gauged else ""
     lunge_call = (

@@ -170,8 +170,8 @@ def resisted_step(
     T_L: the bit's cut, which opposes the rotor's turning either way and never drives it (a
     review: a drill that stalled in bone was spun back to -255 rpm by the cut torque held over
     a control period, the bone doing -2.4 J of work). Where the step would carry the rotor
-    through zero against T_r, it ends at rest, T_r holding it with what it takes, unless the
-    other torques turn it on through zero against T_r. Returns the speed and the load the step
+    through zero, it ends at rest, held with what it takes; where the other torques overcome
+    T_r the rotor turns on from rest at the next step. Returns the speed and the load the step
     applied, T_L plus the cut's torque, for the energy balance."""
     w = mechanical_step(omega, T_e, T_L + T_r, B, inv_J, h)
     if T_r <= 0.0 or (w >= 0.0 and omega >= 0.0):  # turning forward throughout: the cut resists
@@ -183,9 +183,8 @@ def resisted_step(
     back = w + 2.0 * (h * inv_J / (1.0 + c)) * T_r
     if back <= 0.0 and omega <= 0.0:  # backward throughout
         return back, T_L - T_r
-    if w > 0.0:  # from backward on through zero, against the cut either way
-        return w, T_L + T_r
-    if back < 0.0:
-        return back, T_L - T_r
-    # at rest at the step's end: 0 = a omega + b (T_e - T) with a / b = (1 - c) / (h / J)
+    # through zero, or held at it: the step ends at rest, 0 = a omega + b (T_e - T) with
+    # a / b = (1 - c) / (h / J); a rotor the other torques turn on through zero goes on from
+    # rest at the next step (first order at the crossing: a step of its speed, never work the
+    # cut does on the rotor; a review found the crossing step taken whole at T_L - T_r)
     return 0.0, T_e + (1.0 - c) * omega / (h * inv_J)

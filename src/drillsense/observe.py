@@ -35,6 +35,7 @@ RATE_SPAN = 100.0  # a log sampled 100 times faster or slower than the drive: a 
 START_MATCH = 0.01  # a log's first speed within this of the scenario's start is that start
 SPIN_UP = 0.9  # a stretch that starts below this share of the drive's speed spins up
 SPIN_LAG = 10  # samples over which a spin-up's speed is read
+HALL_SPEED_ROWS = 10  # the fewest rows after a gap whose hall angle gives a speed to judge
 SPEED_CHANGE = 0.25  # a speed after a gap this far from the carried one: the observer restarts
 
 
@@ -92,6 +93,9 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
     starts = [0] + [int(np.searchsorted(log.t, g["t"])) + 1 for g in log.gaps] + [len(log.t)]
     parts, events, n_events, spin_ups = [], [], 0, []
     obs = None
+    # the observer's speed after the last stretch long enough to read one: a few hall rows
+    # between gaps disturb its filtered speed (a second review: 566 rad/s against 1000)
+    judged_at = None
     for n_gap, (a, b) in enumerate(zip(starts[:-1], starts[1:], strict=True)):
         seg = slice(a, b)
         th = log.theta_m[seg]
@@ -99,9 +103,12 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
         # a stretch of one sample has no speed to judge (a review: one row between two gaps
         # read as the rotor at rest, restarting the observer twice, a false cortex entry)
         omega0 = (th[lag] - th[0]) / (lag * log.h) if lag > 0 else None
+        if sc.log.position == "hall" and lag < HALL_SPEED_ROWS:  # a sector's steps, few rows
+            omega0 = None  # read no speed (a second review: 2-4 rows restarted at 524 rad/s)
+        readable = omega0 is not None
         if obs is not None:
             gap = log.gaps[n_gap - 1]
-            why = _restart_why(sc, obs, omega0)
+            why = _restart_why(sc, obs, omega0, judged_at)
             gap["after"] = "restarted" if why else "carried"
             if why:
                 gap["why"] = why
@@ -121,6 +128,8 @@ def observe_log(path: str | Path, sc: Scenario) -> Observed:
             obs = StreamingObserver(at, math.radians(offset_deg), omega0, float(th[0]), log.h)
         sensed = {name: x[seg] for name, x in log.sensed.items()}
         cols, ev, n = obs.run(log.t[seg], log.i_a[seg], log.i_b[seg], th, log.i_c[seg], **sensed)
+        if readable:
+            judged_at = obs.omega
         parts.append(cols)
         events += ev
         n_events += n
@@ -159,7 +168,8 @@ def _armed_after_spin_up(sc: Scenario, t: np.ndarray, theta: np.ndarray) -> dict
             "detector_from_t": max(sc.detector.arm_s, t_up + sc.detector.hold_s)}  # fmt: skip
 
 
-def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float | None) -> str | None:
+def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float | None,
+                 before: float | None = None) -> str | None:  # fmt: skip
     """Why the observer starts again after a gap rather than carrying on (None: it carries
     on): asked to, or what it carried no longer holds: its drilling is through (another hole
     may follow) or the rotor turns at another speed (the drill stopped or was set anew)."""
@@ -167,8 +177,9 @@ def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float | None) -> s
         return 'log.after_gap = "restart"'
     if obs.done:
         return "the breakthrough was read before the gap (another hole may follow)"
-    if omega is not None and abs(omega - obs.omega) > SPEED_CHANGE * abs(obs.omega):
-        return (f"the rotor turns at {omega:.4g} rad/s after the gap against {obs.omega:.4g} "
+    before = obs.omega if before is None else before  # the last speed read (see observe_log)
+    if omega is not None and abs(omega - before) > SPEED_CHANGE * abs(before):
+        return (f"the rotor turns at {omega:.4g} rad/s after the gap against {before:.4g} "
                 f"before it (more than {SPEED_CHANGE:.0%} apart)")  # fmt: skip
     return None
 

@@ -290,17 +290,20 @@ def validate(sc: Scenario, origin: str) -> None:
         )
     m, d, s = sc.motor, sc.drive, sc.sim
     limit = m.tau_e / 10.0
+    # the step every rule allows, named in either refusal (a review: L/R/10's named one that
+    # switching PWM then refused)
+    step_limit = min(limit, 1.0 / (20.0 * d.pwm_hz)) if d.pwm == "switching" else limit
     if s.dt > limit:
         raise ScenarioError(
             f"{origin}: sim.dt = {s.dt:g} s is too large for the electrical time constant "
             f"L/R = {m.tau_e * 1e3:.3g} ms; allowed: dt <= L/R/10 = {limit:.3g} s"
-            f"{_largest_step(sc, limit)}"
+            f"{_largest_step(sc, step_limit)}"
         )
     if d.pwm == "switching" and s.dt > 1.0 / (20.0 * d.pwm_hz):
         raise ScenarioError(
             f"{origin}: sim.dt = {s.dt:g} s is too large for switching PWM at {d.pwm_hz:g} Hz; "
             f"allowed: dt <= 1/(20 pwm_hz) = {1.0 / (20.0 * d.pwm_hz):.3g} s"
-            f"{_largest_step(sc, 1.0 / (20.0 * d.pwm_hz))}"
+            f"{_largest_step(sc, step_limit)}"
         )
     _multiple(origin, "sim.log_dt", s.log_dt, s.dt)
     if sc.continuous:
@@ -371,22 +374,23 @@ def _largest_step(sc: Scenario, limit: float) -> str:
     refusal named L/R/10 alone, and the step it led to was then refused for drive.control_hz)."""
     periods = [sc.sim.log_dt] + ([] if sc.continuous else [1.0 / sc.drive.control_hz])
     base = min(periods)
-    fits = []
+    fits, round_one = [], None
     for n in range(max(1, math.ceil(base / limit - 1e-9)), 10_000):
         dt = base / n
         if all(abs(p / dt - round(p / dt)) <= 1e-6 * (p / dt) for p in periods):
             fits.append(dt)
             if abs(float(f"{dt:.3g}") - dt) <= 1e-9 * dt:  # one a user would type
+                round_one = dt
                 break
     if not fits:
         return ""
-    round_one = f"{fits[-1]:.3g} s"
-    if len(fits) == 1:
-        return f", and a whole divisor of the control period and sim.log_dt: {round_one}"
-    return (
-        f", and a whole divisor of the control period and sim.log_dt: {round_one} (the "
-        f"largest, {fits[0]!r} s, is {base:g} s / {round(base / fits[0])})"
-    )
+    head = ", and a whole divisor of the control period and sim.log_dt:"
+    largest = f"{fits[0]!r} s, {base:g} s / {round(base / fits[0])}"
+    if round_one is None:  # none a user would type: the largest, exactly
+        return f"{head} at most {largest}"
+    if round_one == fits[0]:
+        return f"{head} {round_one:.3g} s"
+    return f"{head} {round_one:.3g} s (the largest, {largest})"
 
 
 def _multiple(origin: str, name: str, period: float, dt: float, shown: float | None = None) -> None:

@@ -188,8 +188,13 @@ class StreamingObserver:
         """The rotor angle of a sample given as ``theta_m``, an encoder's ``counts`` or the
         ``hall`` states, and which of them (None, None where none is given); one source for
         the whole stream. ``t`` None: the first sample after a gap (its hall edge untimed)."""
-        source = "counts" if counts is not None else "hall" if hall is not None else \
-            "theta_m" if theta_m is not None else None  # fmt: skip
+        given = [name for name, x in (("theta_m", theta_m), ("counts", counts), ("hall", hall))
+                 if x is not None]  # fmt: skip
+        if len(given) > 1:  # a review: counts were taken and theta_m dropped, silently
+            raise SampleError(f"sample at t = {_num(t)}: the position given as "
+                              f"{' and '.join(given)}; allowed: one of them (the state is "
+                              "unchanged)")  # fmt: skip
+        source = given[0] if given else None
         if source is not None and self._position not in (None, source):
             raise SampleError(f"sample at t = {_num(t)}: the position given as {source}, "
                               f"earlier samples as {self._position}; allowed: one source a "
@@ -414,9 +419,12 @@ def _check_hall(t: float | None, hall: tuple) -> None:
     """Three hall states, each 0 or 1 (True or False), as the log reader takes them (a review:
     a NaN was refused naming the currents, and 0.6 was read as 1)."""
     when = "after a gap" if t is None else f"at t = {_num(t)}"
-    try:
-        states = [float(x) for x in hall]
+    try:  # numbers or booleans, not text ('1' read as 1 failed later in numpy: a review)
+        states = [float(x) for x in hall
+                  if isinstance(x, bool | int | float | np.integer | np.floating)]  # fmt: skip
     except (TypeError, ValueError):
+        states = None
+    if states is not None and len(states) != len(hall):
         states = None
     if states is None or len(states) != 3:
         raise SampleError(f"hall states {hall!r} {when}: expected three, (a, b, c), each 0 or 1 "

@@ -20,7 +20,8 @@ def write_outputs(spec: dict, out: Path, rows: list[dict]) -> dict:
     ran = {r["run"]: r for r in rows}  # a resume with fewer --runs than stored: those only
     # whether a record's bit went through: one that did not, with no stop, is undecided where
     # a setting sees no breakthrough (a review: the sweep scored those as no false stop)
-    traces = [dict(tr, complete=bool(ran[tr["run"]].get("breakthrough_complete")))
+    # (a path with no far cortex has no exit to wait for: never undecided, as in the summary)
+    traces = [dict(tr, complete=ran[tr["run"]].get("breakthrough_complete") in (True, None))
               for tr in read_traces(out) if tr["run"] in ran]  # fmt: skip
     result["threshold_sweep"] = sweep(traces, options.get("parameter", "drift"),
                                       options.get("values"))  # fmt: skip

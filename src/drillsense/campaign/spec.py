@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -198,22 +199,25 @@ def _refusal(spec: dict, values: dict, draw: str | None, what: str, text: str) -
     """A candidate's refusal, naming the [draw] entry it came from where the scenario's
     message names one of its keys, not the base file."""
     text = text.removeprefix("campaign: ").removeprefix(f"{spec['base']}: ")
+    # the scenario's messages spell a layer's key layer[N].key, the spec's layer.N.key
+    said = re.sub(r"layer\[(\d+)\]\.", r"layer.\1.", text)
+    for item in spec.get("sets", []):  # a --set's own fault first (an unknown key, a bad value)
+        key = canonical_key(item.split("=", 1)[0])
+        if said.startswith((f"{key} = ", f"--set {key}:", f"--set '{item}'")):
+            return f"campaign: --set {item!r}: {text.removeprefix(f'--set {key}: ')}"
     for key in [draw] if draw is not None else list(spec["draw"]):
         d = spec["draw"][key]
         tables = [v for v in d["values"] if isinstance(v, dict)] if d["dist"] == "choice" else []
         named = {k for v in tables for k in v} or {key}
-        if draw is None and not any(f"{k} = " in text for k in named):
+        if draw is None and not any(f"{k} = " in said for k in named):
             continue
-        if draw is None and tables:  # run 0's variant
-            i = next(i for i, v in enumerate(d["values"])
-                     if all(values.get(k) == x for k, x in v.items()))  # fmt: skip
-            what = f"{what}, values[{i}]"
+        if draw is None and tables:  # run 0's variant (a NaN in it matches none: a review)
+            i = next((i for i, v in enumerate(d["values"])
+                      if all(values.get(k) == x for k, x in v.items())), None)  # fmt: skip
+            what = what if i is None else f"{what}, values[{i}]"
         elif draw is None:
             what = f"{what} {toml_value(values[key])}"
         return f"campaign: [draw] {key!r} ({what}): {text}"
-    for item in spec.get("sets", []):
-        if text.startswith(f"{canonical_key(item.split('=', 1)[0])} = "):
-            return f"campaign: --set {item!r}: {text}"
     drawn = [f"{k} = {toml_value(v)}" for k, v in values.items() if k != "sim.seed"]
     if draw is None and drawn:  # a rule between keys (sim.dt against a drawn motor.L)
         shown = ", ".join(drawn[:4]) + (", ..." if len(drawn) > 4 else "")

@@ -83,7 +83,9 @@ def undecided(r: dict) -> bool:
     stopped = r.get("stopped")
     if stopped is None:
         stopped = bool(r.get("false_stop"))
-    return (not stopped and not r.get("breakthrough_complete")
+    # a false stop decided (under stop.action = "none", the breakthrough event it would have
+    # stopped on) is no undecided run (a review: such runs were emptied, 0/0 false stops)
+    return (not stopped and not r.get("breakthrough_complete") and not r.get("false_stop")
             and int(r.get("detected:breakthrough") or 0) == 0)  # fmt: skip
 
 
@@ -150,6 +152,7 @@ def summary(rows: list[dict], name: str = "") -> dict:
             }  # fmt: skip
     out["latency_mm"] = _latencies(ok)
     out["drivers"] = drivers(ok)
+    out["drivers_left_out"] = drivers_left_out(ok)
     modes = sorted({str(r.get("feed_mode")) for r in ok if r.get("feed_mode") is not None})
     if len(modes) > 1:  # pooled, a feed's own draws (a robot's rate, a hand's push) blur
         out["drivers_by_feed"] = {m: drivers([r for r in ok if r.get("feed_mode") == m])
@@ -232,14 +235,12 @@ def drivers(rows: list[dict]) -> dict[str, dict]:
     from scipy.stats import spearmanr
 
     keys = sorted({k for r in rows for k in r if k.startswith("draw:") and k != "draw:sim.seed"})
-    missed = np.array([sum(int(r.get(f"reached:{x}") or 0) - int(r.get(f"detected:{x}") or 0)
-                           for x in KINDS) for r in rows], float)  # fmt: skip
-    # the plunge of the runs that reached the exit, as the plunge's percentiles take it (a
-    # review: the 0 mm of runs stopped before it moved a correlation from 0.39 to 0.43)
-    plunge = np.array([r["plunge_mm"] if _reached_exit(r) and r.get("plunge_mm") is not None
-                       else np.nan for r in rows], float)  # fmt: skip
-    false_stop = np.array([float(r["false_stop"]) if r.get("false_stop") is not None
-                           else np.nan for r in rows])  # fmt: skip
+    plunge, missed, false_stop = _outcomes(rows)
+    # a miss or a false stop in a handful of runs gives a rank correlation that is noise (a
+    # review: one miss in 40 runs read as +0.27 and -0.27 beside two drawn values)
+    outcomes = [("plunge", plunge)] + [(name, y) for name, y in (("missed", missed),
+                                                                  ("false_stop", false_stop))
+                                       if few_cases(y) is None]  # fmt: skip
     out = {}
     for key in keys:
         x = np.array([r.get(key) if isinstance(r.get(key), int | float) else np.nan
@@ -248,9 +249,45 @@ def drivers(rows: list[dict]) -> dict[str, dict]:
         if ok.sum() < 3 or np.ptp(x[ok]) == 0:
             continue
         row = {}
-        for name, y in (("plunge", plunge), ("missed", missed), ("false_stop", false_stop)):
+        for name, y in outcomes:
             both = ok & np.isfinite(y)
             if both.sum() >= 3 and np.ptp(y[both]) > 0:
                 row[name] = float(spearmanr(x[both], y[both]).statistic)
         out[key[len("draw:") :]] = row
     return out
+
+
+MIN_CASES = 5
+"""The fewest runs with a miss (or a false stop), and without, that a rank correlation with
+it is given over."""
+
+
+def few_cases(y: np.ndarray) -> str | None:
+    """Why a yes-or-no outcome's (a count's) rank correlation is not given: fewer than
+    MIN_CASES runs with it or without it (None: given)."""
+    y = y[np.isfinite(y)]
+    yes = int(np.sum(y > 0))
+    if 0 < yes < MIN_CASES or 0 < len(y) - yes < MIN_CASES:
+        return f"{yes} of {len(y)} runs: too few either way to correlate (at least {MIN_CASES})"
+    return None
+
+
+def _outcomes(rows: list[dict]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each run's plunge (NaN where the tip did not reach the exit), missed transitions and
+    false stop (NaN where not scored)."""
+    missed = np.array([sum(int(r.get(f"reached:{x}") or 0) - int(r.get(f"detected:{x}") or 0)
+                           for x in KINDS) for r in rows], float)  # fmt: skip
+    # the plunge of the runs that reached the exit, as the plunge's percentiles take it (a
+    # review: the 0 mm of runs stopped before it moved a correlation from 0.39 to 0.43)
+    plunge = np.array([r["plunge_mm"] if _reached_exit(r) and r.get("plunge_mm") is not None
+                       else np.nan for r in rows], float)  # fmt: skip
+    false_stop = np.array([float(r["false_stop"]) if r.get("false_stop") is not None
+                           else np.nan for r in rows])  # fmt: skip
+    return plunge, missed, false_stop
+
+
+def drivers_left_out(rows: list[dict]) -> dict[str, str]:
+    """The outcomes :func:`drivers` gives no correlation for, and why."""
+    _, missed, false_stop = _outcomes(rows)
+    why = {name: few_cases(y) for name, y in (("missed", missed), ("false_stop", false_stop))}
+    return {name: w for name, w in why.items() if w is not None}

@@ -43,6 +43,7 @@ pre{background:#f6f6f6;padding:0.6em;overflow-x:auto} .none{color:#666;font-styl
 
 
 NO_TRACE = "a failed run, or one with no feed, has none"
+MIN_CASES = 5  # as campaign.summary.MIN_CASES (io does not import campaign)
 """Why a sweep covers fewer runs than its campaign (the report and the printed table)."""
 
 
@@ -194,7 +195,7 @@ def _false_events(summary: dict) -> str:
         (f"runs with a false event{of}", _value(summary.get("runs_with_false_events"))),
         ("false events per 10 mm drilled (count)", _num(summary.get("false_events_per_10mm"), 3)),
         (
-            f"runs stopped by a false event{of}"
+            f"runs stopped before the exit (a false stop){of}"
             if not summary.get("no_stop")
             else f"runs with a breakthrough event before the exit (no stop in these runs){of}",
             _value(summary.get("false_stops")),
@@ -353,6 +354,19 @@ def per_feed(obj: dict, key: str) -> dict[str, Any]:
     return {"": obj.get(key)}
 
 
+def _label_points(ax, xy: list[tuple[float, float, Any]]) -> None:
+    """Each point's value beside it; a label on a point near one already labelled goes below
+    it, not over it (a review: "0.12" over "0.15"); the axes' spans set what "near" is."""
+    span_x = max(1e-9, max(p[0] for p in xy) - min(p[0] for p in xy))
+    span_y = max(1e-9, max(p[1] for p in xy) - min(p[1] for p in xy))
+    placed: list[tuple[float, float]] = []
+    for x, y, v in xy:
+        near = any(abs(x - a) < 0.06 * span_x and abs(y - b) < 0.08 * span_y for a, b in placed)
+        ax.annotate(_label(_value(v)), (x, y), textcoords="offset points",
+                    xytext=(5, -12) if near else (5, 5))  # fmt: skip
+        placed.append((x, y))
+
+
 def _sweep(summary: dict) -> str:
     sw = _dict(summary.get("threshold_sweep"))
     points = [p for p in sw.get("points") or [] if isinstance(p, dict)]
@@ -427,8 +441,8 @@ def _sweep(summary: dict) -> str:
             ax.plot(*zip(*keep, strict=True), ".--", color=COLOURS[n % len(COLOURS)],
                     label=f"{mode} feed")  # fmt: skip
     ax.margins(0.12)  # room for the labels of the points at the edges
+    _label_points(ax, xy)
     for x, y, v in xy:
-        ax.annotate(_label(_value(v)), (x, y), textcoords="offset points", xytext=(5, 5))
         if nominal is not None and _float(v) is not None and math.isclose(_float(v), nominal):
             ax.plot([x], [y], "s", ms=12, mfc="none", mec="black", label=f"nominal ({_value(v)})")
     ax.set_xlabel("false stops (% of runs)")
@@ -458,6 +472,10 @@ def _sweep(summary: dict) -> str:
 def _drivers(summary: dict) -> str:
     """The drivers over every run, then per feed (a feed's own draws drive it alone)."""
     out = _drivers_table(_dict(summary.get("drivers")))
+    left = "".join(f"; {html.escape(str(k))}: {html.escape(str(v))}"
+                   for k, v in _dict(summary.get("drivers_left_out")).items())  # fmt: skip
+    out += (f"<p>A dash: no correlation given, where fewer than {MIN_CASES} runs had the outcome "
+            f"or lacked it, or where it did not vary{left}.</p>")  # fmt: skip
     for mode, drivers in _dict(summary.get("drivers_by_feed")).items():
         out += f"<h3>{html.escape(str(mode))} feed</h3>" + _drivers_table(_dict(drivers))
     return out
