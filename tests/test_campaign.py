@@ -952,3 +952,20 @@ def test_a_correlation_with_a_handful_of_misses_is_not_given():
     assert "1 of 40 runs" in drivers_left_out(one)["missed"]
     many = rows(MIN_CASES)
     assert drivers(many)["x"]["missed"] > 0.5 and "missed" not in drivers_left_out(many)
+
+
+def test_a_path_with_no_far_cortex_is_never_undecided_and_the_sweep_agrees(tmp_path):
+    """Found by a third review: soft tissue only stored breakthrough_complete False, so the
+    sweep called every run undecided and its check agreed with 0 of 2 runs."""
+    path = tmp_path / "soft.toml"
+    from drillsense.campaign.outputs import write_outputs
+
+    draw = '"feed.rate_mm_s" = { dist = "uniform", low = 0.98, high = 1.02 }\n'
+    path.write_text('base = "soft-only"\nruns = 2\nseed = 0\n[draw]\n'
+                    '"sim.t_end" = { dist = "fixed", value = 1.0 }\n' + draw)  # fmt: skip
+    spec = load_spec(path)
+    rows = run_campaign(spec, tmp_path / "out")
+    result = write_outputs(spec, tmp_path / "out", rows)
+    assert all(r["breakthrough_complete"] is None for r in rows)
+    assert result["threshold_sweep"]["check"]["runs_agreeing"] == 2
+    assert all(p["undecided"] == 0 for p in result["threshold_sweep"]["points"])

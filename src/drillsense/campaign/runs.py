@@ -111,7 +111,10 @@ def row_of(k: int, values: dict, res: SimulationResult | None, error: str) -> di
     row["false_events"] = d["false_events"]
     if "plunge_mm" in d:
         row["plunge_mm"] = d["plunge_mm"]
-        row["breakthrough_complete"] = bool(d["breakthrough_complete"])
+        # None on a path with no far cortex: nothing to go through (a review: False there
+        # made the sweep call every such run undecided)
+        done = d["breakthrough_complete"]
+        row["breakthrough_complete"] = None if done is None else bool(done)
         row["drilled_mm"] = 1e3 * float(np.max(res["depth"]))
         row["stop_action"] = sc.stop.action
         row["false_stop"] = _false_stop(d, sc.stop.action == "none")

@@ -149,7 +149,7 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     unscorable = stop_t is not None and first_stop is None
     # or the record ran to its end, the bit not through, with no breakthrough at this setting:
     # undecided, left out as the summary leaves such a run out
-    undecided = stop_t is None and first_stop is None and not complete
+    undecided = stop_t is None and first_stop is None and not complete and exit_row is not None
     unscorable |= undecided
     if unscorable and not undecided and exit_row is not None and exit_row["t_true"] is None:
         n, k = kinds.get("breakthrough", (0, 0))
