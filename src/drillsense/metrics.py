@@ -265,13 +265,13 @@ def compute_metrics(res: SimulationResult) -> dict:
     ] if lost else []  # fmt: skip
     if sc.drilling:
         out["warnings"] += _coarse_log(sc, res["depth"]) + _cortices_ahead(sc, depth[0])
-        if sc.sim.feed_mm_s != 1.0:  # a newcomer's review: set, it did nothing, no word
+        if sc.sim.feed_mm_s != type(sc.sim)().feed_mm_s:  # set, it did nothing (a review)
             feed = "feed.rate_mm_s" if sc.feed.mode == "robot" else "feed.push_n"
             out["warnings"].append(
                 f"sim.feed_mm_s = {sc.sim.feed_mm_s:g} is the paper's time profiles' feed and "
                 f"does nothing under feed.mode = {sc.feed.mode}: the feed is {feed}'s"
             )
-        out["warnings"] += _slow_drive(res) + _ended_undecided(sc, out["drilling"], res.events)
+        out["warnings"] += _slow_drive(res) + _ended_undecided(sc, out["drilling"])
     residual = out["energy"]["residual_rel"]
     if abs(residual) > ENERGY_WARN:
         out["warnings"].append(
@@ -316,13 +316,11 @@ def compute_metrics(res: SimulationResult) -> dict:
     return out
 
 
-def _ended_undecided(sc, drill: dict, events: list[dict]) -> list[str]:
+def _ended_undecided(sc, drill: dict) -> list[str]:
     """A warning where the run ended (sim.t_end) before its outcome: no stop, no breakthrough
     seen and the bit not through, so its plunge (0) and the transitions it had still to see
     say nothing yet (a newcomer's review: "missed 1" and "plunge_mm 0.0", no word)."""
-    if (drill.get("plunge_mm") is None or drill["stop_t"] is not None
-            or drill["breakthrough_complete"]
-            or any(ev["kind"] == "breakthrough" for ev in events)):  # fmt: skip
+    if not drill.get("ended_undecided"):
         return []
     open_ = [r for r in drill["transitions"] if r.get("undecided")]
     which = ", ".join(f"{r['kind']} at {r['depth_mm']:.2f} mm" for r in open_)

@@ -419,17 +419,15 @@ def _check_hall(t: float | None, hall: tuple) -> None:
     """Three hall states, each 0 or 1 (True or False), as the log reader takes them (a review:
     a NaN was refused naming the currents, and 0.6 was read as 1)."""
     when = "after a gap" if t is None else f"at t = {_num(t)}"
-    try:  # numbers or booleans, not text ('1' read as 1 failed later in numpy: a review)
-        states = [float(x) for x in hall
-                  if isinstance(x, bool | int | float | np.integer | np.floating)]  # fmt: skip
-    except (TypeError, ValueError):
-        states = None
-    if states is not None and len(states) != len(hall):
-        states = None
-    if states is None or len(states) != 3:
+    try:
+        items = list(hall)
+    except TypeError:
+        items = []
+    # numbers or booleans, not text ('1' read as 1 failed later in numpy: a review)
+    if len(items) != 3 or not all(isinstance(x, bool | int | float | np.number) for x in items):
         raise SampleError(f"hall states {hall!r} {when}: expected three, (a, b, c), each 0 or 1 "
                           "(the state is unchanged)")  # fmt: skip
-    for name, x in zip("abc", states, strict=True):
+    for name, x in zip("abc", map(float, items), strict=True):
         if x not in (0.0, 1.0):
             raise SampleError(f"hall_{name} = {x!r} {when}: expected 0 or 1 (the state is "
                               "unchanged)")  # fmt: skip

@@ -86,7 +86,7 @@ def mark_undecided(rows: list[dict], z_max: float, through: bool, stopped: bool,
     30 ms before sim.t_end was counted missed, detection 66.67 % over four runs). Such a
     transition is neither reached nor missed in the figures. ``through``: the last
     transition's window closed (the full diameter a tip's length past it)."""
-    if stopped or any(ev["kind"] == "breakthrough" for ev in events):
+    if stopped or _saw_breakthrough(events):
         return
     for r in rows:
         if r["t_true"] is None or r["t_event"] is not None:
@@ -95,6 +95,11 @@ def mark_undecided(rows: list[dict], z_max: float, through: bool, stopped: bool,
         closed = 1e3 * z_max >= r["next_mm"] if r["next_mm"] is not None else through
         if not closed:
             r["undecided"] = True
+
+
+def _saw_breakthrough(events: list[dict]) -> bool:
+    """Whether the detector read a breakthrough (after it, it watches nothing more)."""
+    return any(ev["kind"] == "breakthrough" for ev in events)
 
 
 def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
@@ -158,6 +163,10 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
     out["exit_depth_mm"] = 1e3 * exit_z
     out["plunge_mm"] = 1e3 * max(0.0, z_max - exit_z)
     out["breakthrough_complete"] = bool(z_max >= exit_z + tip)
+    # the run ended (sim.t_end) before its outcome: no stop, no breakthrough read, the bit not
+    # through (the run's warning; a campaign's summary says it of its rows)
+    out["ended_undecided"] = (stop_t is None and not out["breakthrough_complete"]
+                              and not _saw_breakthrough(events))  # fmt: skip
     # how much of the far cortex the full diameter had still to cut when the drill stopped
     # (0 once the full diameter is through: a review found it negative beside a complete one)
     out["cortex_left_at_stop_mm"] = (
