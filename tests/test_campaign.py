@@ -969,3 +969,53 @@ def test_a_path_with_no_far_cortex_is_never_undecided_and_the_sweep_agrees(tmp_p
     assert all(r["breakthrough_complete"] is None for r in rows)
     assert result["threshold_sweep"]["check"]["runs_agreeing"] == 2
     assert all(p["undecided"] == 0 for p in result["threshold_sweep"]["points"])
+
+
+def test_a_depth_stop_before_the_exit_is_planned_and_scored_alike_online_and_offline(tmp_path):
+    """Found in a session's notes: a depth stop (stop.at_depth_mm) before the exit counted as
+    a false stop in the summary while the sweep called the run unscorable (its check 0 of 2),
+    and the braking after the stop read as the canal, a false event in every run."""
+    from drillsense.campaign.outputs import write_outputs
+
+    path = tmp_path / "depth.toml"
+    path.write_text('base = "femur-human-robot"\nruns = 2\nseed = 0\n[draw]\n'
+                    '"stop.at_depth_mm" = { dist = "fixed", value = 5.0 }\n'
+                    '"sim.t_end" = { dist = "fixed", value = 6.0 }\n'
+                    '"sensors.current_noise_std" = { dist = "uniform", low = 0.003, '
+                    'high = 0.01 }\n')  # fmt: skip
+    spec = load_spec(path)
+    rows = run_campaign(spec, tmp_path / "out")
+    result = write_outputs(spec, tmp_path / "out", rows)
+    assert [r["stopped_by"] for r in rows] == ["depth", "depth"]
+    assert not any(r["false_stop"] for r in rows) and result["false_stops"] == 0
+    assert result["depth_stops"] == 2 and result["false_events_per_run"] == 0.0
+    assert result["threshold_sweep"]["check"]["runs_agreeing"] == 2
+    assert all(p["unscorable"] == 0 for p in result["threshold_sweep"]["points"])
+    assert "depth stop" in (tmp_path / "out" / "campaign.html").read_text(encoding="utf-8")
+
+
+def test_the_sweep_scores_a_setting_that_stops_before_the_depth_stop_and_one_that_does_not():
+    """A record stopped by the depth stop at 10 s, a dip at 8 s: a setting that reads the dip
+    as the exit stops there first, a false stop; one that does not reaches the depth stop,
+    planned: neither false nor unscorable. Must-differ: the detector's own stop at 10 s is
+    unscorable at the setting that does not stop before it."""
+    from drillsense.campaign import sweep
+    from drillsense.campaign.runs import _false_stop
+
+    t = 1e-3 * np.arange(10006)
+    x = np.where(t < 1.0, 0.0, 0.01)
+    x = np.where((t >= 8.0) & (t < 8.5), 0.0075, x)  # a 25 % dip for half a second
+    truth = [(1e-3, "enter_cortical", 1.0), (15e-3, "breakthrough", None)]
+    trace = dict(_record(t, x, truth, {"kind": "cusum", "cortices": 1, "floor": 0.005}),
+                 **{"trace:stop_t": 10.001, "trace:depth_stop_t": 10.0})  # fmt: skip
+    narrow, wide = sweep([trace], "drift", [0.2, 0.3])["points"]
+    assert narrow["false_stop_rate"] == 1.0 and narrow["unscorable"] == 0
+    assert wide["false_stop_rate"] == 0.0 and wide["unscorable"] == 0
+    assert wide["detection_rate"] == 1.0  # the cortex entered, the exit never reached
+    own = sweep([dict(trace, **{"trace:depth_stop_t": None})], "drift", [0.2, 0.3])["points"]
+    assert [p["unscorable"] for p in own] == [0, 1]
+    rows = [{"kind": "breakthrough", "t_true": None, "t_event": None}]
+    assert not _false_stop({"transitions": rows, "stop_t": 5.001, "false": [],
+                            "stop_cause": "depth"})  # fmt: skip
+    assert _false_stop({"transitions": rows, "stop_t": 5.001, "false": [],
+                        "stop_cause": "detector"})  # fmt: skip

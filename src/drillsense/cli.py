@@ -520,6 +520,8 @@ def _campaign_table(sp: dict, result: dict):
     t.add_row("false events per 10 mm drilled", _fmt(result["false_events_per_10mm"], 3))
     t.add_row("runs with a false event", str(result["runs_with_false_events"]))
     t.add_row(false_stop_label(result), str(result["false_stops"]))
+    if result.get("depth_stops"):
+        t.add_row("stopped by the depth stop (stop.at_depth_mm)", str(result["depth_stops"]))
     for q, v in (result.get("plunge_mm") or {}).items():
         t.add_row(f"plunge {q} (mm)", f"{v:.2f}")
     for mode, feed in result.get("by_feed", {}).items():

@@ -309,7 +309,8 @@ def compute_metrics(res: SimulationResult) -> dict:
         out["summary"] = {
             "max_latency_ms": s["max_latency_ms"], "max_latency_mm": s["max_path_mm"],
             "false_events": s["false_events"], "missed": s["missed"],
-            "stop_depth_mm": d["stop_depth_mm"], "plunge_mm": d["plunge_mm"],
+            "stop_depth_mm": d["stop_depth_mm"], "stop_cause": d["stop_cause"],
+            "plunge_mm": d["plunge_mm"],
             "breakthrough_complete": d["breakthrough_complete"],
             "cortex_left_at_stop_mm": d["cortex_left_at_stop_mm"],
         }  # fmt: skip

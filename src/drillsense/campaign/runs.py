@@ -33,9 +33,10 @@ ROW_TYPES = {
        for what, t in (("reached", "int64"), ("detected", "int64"), ("latency_mm", "float64"))},
     "false_events": "int64", "plunge_mm": "float64", "breakthrough_complete": "bool",
     "drilled_mm": "float64", "false_stop": "bool", "stopped": "bool", "stop_action": "string",
+    "stopped_by": "string",
     "trace:dt": "float64", "trace:x": "binary", "trace:depth": "binary", "trace:truth": "string",
     "trace:detector": "string", "trace:hand": "bool", "trace:stop_t": "float64",
-    "trace:gauge": "binary",
+    "trace:gauge": "binary", "trace:depth_stop_t": "float64",
 }  # fmt: skip
 
 
@@ -119,6 +120,7 @@ def row_of(k: int, values: dict, res: SimulationResult | None, error: str) -> di
         row["stop_action"] = sc.stop.action
         row["false_stop"] = _false_stop(d, sc.stop.action == "none")
         row["stopped"] = d.get("stop_t") is not None  # the stop took effect within the run
+        row["stopped_by"] = d.get("stop_cause")  # detector, depth (stop.at_depth_mm) or None
     return row
 
 
@@ -127,7 +129,10 @@ def _false_stop(d: dict, no_stop: bool = False) -> bool:
     the surgeon must start again, the cortex still to cut. A drill with no stop
     (``stop.action = "none"``) is scored by the stop it would have made: its first
     breakthrough event before the exit, as the threshold sweep scores every record (a review:
-    such a campaign read 0 false stops, met, beside its sweep's 17 % at the same detector)."""
+    such a campaign read 0 false stops, met, beside its sweep's 17 % at the same detector).
+    A depth stop (``stop.at_depth_mm``) before the exit is planned, no false one."""
+    if d.get("stop_cause") == "depth":
+        return False
     exits = [t for t in d["transitions"] if t["kind"] == "breakthrough"]
     t_exit = exits[-1]["t_true"] if exits else None
     if no_stop:
@@ -179,4 +184,14 @@ def trace_of(res: SimulationResult) -> dict:
         "trace:hand": sc.feed.mode == "hand",
         "trace:stop_t": res.final.get("stop_t"),
         "trace:gauge": gauge,
+        # when the tip reached stop.at_depth_mm where that stopped the run (the stop came
+        # delay_ms later): any setting not stopping before it stops there too
+        "trace:depth_stop_t": _depth_stop_t(res),
     }
+
+
+def _depth_stop_t(res: SimulationResult) -> float | None:
+    d = res.metrics.get("drilling") or {}
+    if d.get("stop_cause") != "depth":
+        return None
+    return float(d["stop_t"]) - 1e-3 * res.scenario.stop.delay_ms

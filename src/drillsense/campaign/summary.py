@@ -129,6 +129,8 @@ def summary(rows: list[dict], name: str = "") -> dict:
     out["false_events_per_10mm"] = 10.0 * sum(false) / drilled if drilled else None
     drilling = [r for r in ok if r.get("plunge_mm") is not None]
     out["false_stops"] = sum(bool(r.get("false_stop")) for r in drilling)
+    # planned stops (stop.at_depth_mm) that came before the detector's: no false stops
+    out["depth_stops"] = sum(r.get("stopped_by") == "depth" for r in drilling)
     # a drill with no stop is scored by the stop it would have made (runs._false_stop)
     out["no_stop"] = bool(drilling) and all(r.get("stop_action") == "none" for r in drilling)
     out["false_stop_rate"] = _rate(out["false_stops"], len(drilling))

@@ -140,13 +140,19 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     exit_row = next((r for r in reversed(rows) if r["kind"] == "breakthrough"), None)
     t_exit = None if exit_row is None else exit_row["t_true"]
     first_stop = next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
+    depth_at = trace.get("trace:depth_stop_t")
+    # the depth stop (stop.at_depth_mm) came first, so at this setting too (the same record
+    # up to it): a planned stop, no false one, nothing left to score
+    by_depth = depth_at is not None and (first_stop is None or first_stop >= depth_at)
+    if by_depth:
+        first_stop = None
     # a false stop is a first breakthrough event that is not the exit's detection (a review:
     # one up to EARLY_MM before the exit, matched to it, counted as both)
     at_exit = exit_row is not None and first_stop is not None and exit_row["t_event"] == first_stop
     false_stop = first_stop is not None and not at_exit and (t_exit is None or first_stop < t_exit)
     # the record ended (the run's own detector stopped the drill) before this setting
     # decided: its exit counts as reached and missed, so the rates are lower bounds
-    unscorable = stop_t is not None and first_stop is None
+    unscorable = stop_t is not None and first_stop is None and not by_depth
     # or the record ran to its end, the bit not through, with no breakthrough at this setting:
     # undecided, left out as the summary leaves such a run out
     undecided = stop_t is None and first_stop is None and not complete and exit_row is not None

@@ -102,6 +102,21 @@ def _saw_breakthrough(events: list[dict]) -> bool:
     return any(ev["kind"] == "breakthrough" for ev in events)
 
 
+def stop_cause(sc, events: list[dict], stop_t: float | None) -> str | None:
+    """What stopped the drill: ``detector`` (a breakthrough event, the stop ``delay_ms`` after
+    it), ``depth`` (the tip reached ``stop.at_depth_mm`` first: a planned stop, no false one)
+    or None (no stop within the run)."""
+    if stop_t is None:
+        return None
+    if sc.stop.at_depth_mm <= 0:
+        return "detector"
+    first = next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
+    # the stop is scheduled once, by whichever came first; half a microsecond absorbs the
+    # rounding of t + delay
+    on_event = first is not None and first + 1e-3 * sc.stop.delay_ms <= stop_t + 5e-7
+    return "detector" if on_event else "depth"
+
+
 def true_transitions(sc, t: np.ndarray, depth: np.ndarray) -> Truth:
     """The layer boundaries on the tip's path (m), their kinds and when the tip reached each
     (see :func:`on_path`; the path starts where the depth does)."""
@@ -135,6 +150,10 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
     """The drilling figures of a run (see the module's docstring); depths in mm."""
     if stop_t is not None and stop_t > sc.sim.t_end:  # scheduled after the run's end: no stop
         stop_t = None
+    cause = stop_cause(sc, events, stop_t)
+    if stop_t is not None:  # after the stop the drill was braking or backing out, not cutting
+        # (a review: a depth stop's braking torque read as the canal, a false event)
+        events = [ev for ev in events if ev["t"] <= stop_t]
     behind, path = on_path(sc, float(depth[0]))
     rows, used = match_events(_timed(path, t, depth), t, depth, events)
     far = far_cortex(sc.layers)
@@ -154,6 +173,7 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
         "tip_length_mm": 1e3 * tip,
         "max_depth_mm": 1e3 * z_max,
         "stop_t": stop_t,
+        "stop_cause": cause,
         "stop_depth_mm": None if stop_t is None else 1e3 * _depth_at(t, depth, stop_t),
     }
     if far is None:

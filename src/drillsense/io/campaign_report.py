@@ -201,6 +201,9 @@ def _false_events(summary: dict) -> str:
             _value(summary.get("false_stops")),
         ),
     ]
+    if summary.get("depth_stops"):  # planned, no false stops
+        figures.append(("runs stopped by the depth stop (stop.at_depth_mm)",
+                        _value(summary.get("depth_stops"))))  # fmt: skip
     return _table(["figure", "value"], [(k, (v, "num")) for k, v in figures], "false-events")
 
 
