@@ -1019,3 +1019,30 @@ def test_the_sweep_scores_a_setting_that_stops_before_the_depth_stop_and_one_tha
                             "stop_cause": "depth"})  # fmt: skip
     assert _false_stop({"transitions": rows, "stop_t": 5.001, "false": [],
                         "stop_cause": "detector"})  # fmt: skip
+
+
+def test_the_reports_worst_runs_say_how_each_run_ended(tmp_path):
+    """Found by a review: the worst runs' outcome was blank but for undecided runs and false
+    stops, so a run that missed the exit and went through whole read as a plain deep plunge.
+    Must-differ: a run stopped on its exit says so."""
+    from drillsense.campaign.outputs import write_outputs
+
+    base = {"error": "", "feed_mode": "robot", "reached:enter_cortical": 1,
+            "detected:enter_cortical": 1, "false_events": 0, "drilled_mm": 20.0,
+            "false_stop": False, "reached:breakthrough": 1, "stopped": True}  # fmt: skip
+    rows = [dict(base, run=0, plunge_mm=34.8, breakthrough_complete=True, stopped=False,
+                 **{"detected:breakthrough": 0}),
+            dict(base, run=1, plunge_mm=0.6, breakthrough_complete=False,
+                 **{"detected:breakthrough": 1}),
+            dict(base, run=2, plunge_mm=1.9, breakthrough_complete=True,
+                 **{"detected:breakthrough": 1})]  # fmt: skip
+    write_outputs({"name": "three", "text": ""}, tmp_path, rows)
+    text = (tmp_path / "campaign.html").read_text(encoding="utf-8")
+    worst = text[text.index('<table id="worst">') :]
+    worst = worst[: worst.index("</table>")]
+    cells = [[re.sub(r"<[^>]+>", "", c).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", tr)]
+             for tr in re.findall(r"<tr>(.*?)</tr>", worst, re.S)]  # fmt: skip
+    outcome = {c[0]: c[2] for c in cells if c}
+    assert outcome == {"0": "exit missed, complete breakthrough",
+                       "1": "stopped at the exit",
+                       "2": "stopped at the exit, complete breakthrough"}  # fmt: skip

@@ -281,6 +281,32 @@ def test_compare_on_a_drilling_gives_each_observers_latency_in_mm_and_its_plunge
     assert one["noise_std"] == pytest.approx(soft["noise_std"], rel=0.2)
 
 
+def test_compare_on_a_drilling_takes_every_observers_error_up_to_the_first_stop():
+    """Found by a review: the RMS error was each observer's over its whole run, so one that
+    missed the exit and drilled on through soft tissue had the best, the others' windows
+    holding their braking. Must-differ: over the whole run an observer that stopped later
+    than the first reads another figure."""
+    import math
+
+    import numpy as np
+
+    from drillsense.compare import compare
+    from drillsense.metrics import true_disturbance
+
+    rows, runs = compare(load_scenario("femur-sheep-robot"), kinds=("dob", "pid"))
+    stops = [math.inf if r.final["stop_t"] is None else r.final["stop_t"] for r in runs]
+    end = min(stops)
+    assert math.isfinite(end) and stops[0] != stops[1]
+    for row, res in zip(rows, runs, strict=True):
+        keep = res["t"] < end
+        err = (res["T_hat"] - true_disturbance(res))[keep]
+        assert row["rms_until_s"] == end
+        assert row["rms_error"] == pytest.approx(float(np.sqrt(np.mean(err**2))), rel=1e-12)
+    later = runs[int(np.argmax(stops))]
+    assert later.metrics["rms_torque_error"] != pytest.approx(rows[int(np.argmax(stops))]
+                                                              ["rms_error"], rel=1e-3)  # fmt: skip
+
+
 def test_compare_sweep_reports_spreads(tmp_path):
     out = tmp_path / "sweep"
     r = cli("compare", "paper-torque", "--noise", "0.02,0.1", "--seeds", "0-1", "--set",

@@ -819,7 +819,8 @@ def _sensing(sc) -> str:
 def _print_drilling(sc, rows: list[dict]) -> None:
     """Each observer on the same drilling, stopping the drill on its own detection."""
     heads = ("observer", "latency each (mm)", "missed", "false", "plunge (mm)",
-             "complete breakthrough", "RMS error (N*m)", "noise std (N*m)")  # fmt: skip
+             "complete breakthrough", "RMS error to the first stop (N*m)",
+             "noise std (N*m)")  # fmt: skip
     t = _table(f"{sc.name}: observers compared ({_sensing(sc)})", heads, right=heads[1:])
     for r in rows:
         lat = " ".join("-" if x is None else f"{x:.2f}" for x in r["latency_mm"])

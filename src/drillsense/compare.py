@@ -72,10 +72,30 @@ def estimate_noise(res: SimulationResult, ideal: SimulationResult) -> float | No
     return float(np.sqrt(np.mean(parts))) if parts else None
 
 
-def row_of(kind: str, res: SimulationResult, ideal: SimulationResult) -> dict:
+def first_stop(runs: list[SimulationResult]) -> float:
+    """The earliest of the runs' stops (s; inf where none stopped): the end of the window
+    their errors are compared over."""
+    return min((r.final["stop_t"] for r in runs if r.final.get("stop_t") is not None),
+               default=math.inf)  # fmt: skip
+
+
+def rms_error(res: SimulationResult, end: float = math.inf) -> float:
+    """The RMS of T_hat against what it estimates (:func:`.metrics.true_disturbance`, N*m)
+    before ``end`` (s): on a drilling, the first of the compared observers' stops, after which
+    one brakes while another drills on (a review: the PID, which missed three of four
+    transitions and drilled on through soft tissue, had the best RMS error, the others'
+    windows holding their braking)."""
+    keep = res["t"] < end
+    err = (res["T_hat"] - true_disturbance(res))[keep]
+    return float(np.sqrt(np.mean(err**2))) if len(err) else math.nan
+
+
+def row_of(kind: str, res: SimulationResult, ideal: SimulationResult,
+           end: float = math.inf) -> dict:  # fmt: skip
     """One observer's figures: the step responses' on a scenario of steps in time (the
     paper's), the drilling's where it drills (each observer stops the drill on its own
-    detection, so each has its own plunge)."""
+    detection, so each has its own plunge; the RMS error before ``end``, the first of the
+    compared observers' stops: :func:`rms_error`)."""
     m = res.metrics
     s = m["summary"]
     det = m["detection"]
@@ -88,7 +108,8 @@ def row_of(kind: str, res: SimulationResult, ideal: SimulationResult) -> dict:
             "plunge_mm": s["plunge_mm"],
             "breakthrough_complete": s["breakthrough_complete"],
             "stop_depth_mm": s["stop_depth_mm"],
-            "rms_error": m["rms_torque_error"],
+            "rms_error": rms_error(res, end),
+            "rms_until_s": end if math.isfinite(end) else None,
             "noise_std": estimate_noise(res, ideal),
             "latency_mm": [r["latency_mm"] for r in det["transitions"]],
             "latency_ms": [r["latency_ms"] for r in det["transitions"]],
@@ -144,7 +165,8 @@ def compare(
     scs = [sc.replace(observer__kind=k) for k in kinds]
     runs = simulate_many(scs + [ideal_sensors(x) for x in scs])
     n = len(kinds)
-    rows = [row_of(k, runs[j], runs[n + j]) for j, k in enumerate(kinds)]
+    end = first_stop(runs[:n]) if sc.drilling else math.inf
+    rows = [row_of(k, runs[j], runs[n + j], end) for j, k in enumerate(kinds)]
     return rows, runs[:n]
 
 
@@ -249,10 +271,14 @@ def sweep(
             runs + refs, done=None if done is None else (lambda k, _n, s=step: done(s + k, total))
         )
         per_ref = len(seeds) if sc.drilling else 1
+        # each seed's errors over the window all its observers drilled (compare's)
+        ends = [first_stop(results[i :: len(seeds)][: len(kinds)]) if sc.drilling else math.inf
+                for i in range(len(seeds))]  # fmt: skip
         for j, kind in enumerate(kinds):
             mine = results[j * len(seeds) : (j + 1) * len(seeds)]
             own = results[len(runs) + j * per_ref : len(runs) + (j + 1) * per_ref]
-            per_seed = [row_of(kind, r, own[i if sc.drilling else 0]) for i, r in enumerate(mine)]
+            per_seed = [row_of(kind, r, own[i if sc.drilling else 0], ends[i])
+                        for i, r in enumerate(mine)]  # fmt: skip
             rows.append({"observer": kind, "current_noise_std": noise, "seeds": seeds,
                          **{k: _spread([r[k] for r in per_seed]) for k in swept(sc)}})  # fmt: skip
     return rows

@@ -233,9 +233,16 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
         out["relative"] = True
     scored = [{k: v for k, v in p.items() if k != "value"} for p in points]
     if len(points) > 1 and all(p == scored[0] for p in scored):
-        # a review: threshold over a cusum detector gave a flat curve and no word
-        out["note"] = (f"every value scored alike: detector.{parameter} may not act on these "
-                       f"runs' detector ({FLAT_HINT})")  # fmt: skip
+        # a review: threshold over a cusum detector gave a flat curve and no word; and where
+        # no run reached anything to score (feed in m/s read as mm/s) the hint was wrong
+        idle = points[0]["unscorable"] == len(traces) or points[0]["detection_rate"] is None
+        out["note"] = (
+            f"every value scored alike: no run gave anything to score at any value ("
+            f"{points[0]['undecided']} of {len(traces)} undecided: lengthen sim.t_end, or "
+            "check the feed reaches the bone)" if idle else
+            f"every value scored alike: detector.{parameter} may not act on these runs' "
+            f"detector ({FLAT_HINT})"
+        )  # fmt: skip
     return out
 
 

@@ -522,9 +522,26 @@ def _missed(r: dict) -> str:
 
 
 def _outcome(r: dict) -> str:
+    """How the run ended, in words (a review: a complete breakthrough or a missed exit left
+    the column blank)."""
+    if r.get("error"):
+        return "failed"
     if r.get("undecided"):
         return "undecided"
-    return "false stop" if r.get("false_stop") else ""
+    if r.get("false_stop"):
+        return "false stop"
+    if r.get("stopped_by") == "depth":
+        return "depth stop"
+    if r.get("plunge_mm") is None:  # no far cortex on the path
+        return ""
+    words = []
+    if _float(r.get("detected:breakthrough")):  # a row from before "stopped": it stopped
+        words.append("exit seen, no stop" if r.get("stopped") is False else "stopped at the exit")
+    elif _float(r.get("reached:breakthrough")):
+        words.append("exit missed")
+    if r.get("breakthrough_complete"):
+        words.append("complete breakthrough")
+    return ", ".join(words)
 
 
 def _worst(rows: list[dict]) -> str:
