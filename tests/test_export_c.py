@@ -306,3 +306,144 @@ def test_a_bridge_before_any_sample_starts_the_angle_as_a_plain_start_does(tmp_p
                out.ctypes.data_as(ctypes.c_void_p))  # fmt: skip
     # the C keeps its angle within a turn: rounding apart, where the fault was 4.7e-3 N*m
     assert np.max(np.abs(out - plain["T_hat"])) <= 1e-10
+
+
+def _gap_in_a_hold(tmp_path):
+    """paper-torque at the control rate to past its cancellous entry, 5 ms lost 10 ms after
+    the cortical entry (in the detector's 0.3 s hold), the C built: the scenario, the cut
+    log's (t, i_a, i_b, i_c, theta_m), the first sample after the gap, gap_s, the library."""
+    sc = load_scenario("paper-torque", ["sim.log_dt=5e-5", "sim.t_end=2.5"])
+    res = simulate(sc, metrics=False)
+    a = res.events[0]["t"] + 0.01
+    keep = (res.t < a) | (res.t >= a + 0.005)
+    sig = [np.ascontiguousarray(res[k][keep], float) for k in ("t", "i_a", "i_b", "i_c",
+                                                               "theta_m")]  # fmt: skip
+    k = int(np.argmax(np.diff(sig[0]) > 1e-3)) + 1
+    gap_s = float(sig[0][k] - sig[0][k - 1]) - sc.control_dt
+    lib = _build(sc, tmp_path, False)
+    lib.ds_bridge.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double]
+    lib.ds_bridge.restype = ctypes.c_int
+    return sc, sig, k, gap_s, lib
+
+
+def _bridged_events(sc, sig, k, gap_s, after_gap: float | None = None):
+    """The streaming observer's events over the cut log, bridged at sample k (``after_gap``:
+    the detector's clock moved by it besides, unclamped)."""
+    obs = StreamingObserver(sc)
+    _, first, _ = obs.run(*(x[:k] for x in (sig[0], sig[1], sig[2], sig[4], sig[3])))
+    obs.bridge(gap_s, float(sig[4][k]))
+    if after_gap is not None:
+        detection.after_gap(obs._ds, after_gap)
+    _, rest, _ = obs.run(*(x[k:] for x in (sig[0], sig[1], sig[2], sig[4], sig[3])))
+    codes = {"enter_cortical": 1, "enter_cancellous": 2, "breakthrough": 3}
+    return [(codes[e["kind"]], round(e["t"], 9)) for e in first + rest]
+
+
+def test_a_bridge_with_an_input_not_finite_is_refused_and_changes_nothing(tmp_path):
+    """Found by a review: ds_bridge checked none of its inputs. A NaN angle (ds_hall_angle's
+    for a faulty hall state, passed on by the header's own recipe) made T_hat NaN for good and
+    every later event lost; a NaN gap in the detector's hold gave a false entry, then a
+    breakthrough (3) at the cancellous entry: a drill stopped in the bone; an infinite gap
+    silenced every later event. Now each is refused as StreamingObserver.bridge refuses it:
+    DS_BAD_SAMPLE, the state as it was (must differ: the bridge had written them into it), and
+    a good bridge after them gives the streaming observer's events."""
+    from drillsense.streaming import SampleError
+
+    sc, sig, k, gap_s, lib = _gap_in_a_hold(tmp_path)
+    want = _bridged_events(sc, sig, k, gap_s)
+    assert [code for code, _ in want] == [1, 2]
+    state = ctypes.create_string_buffer(8 * 64)
+    lib.ds_init(state)
+    got = c_events(lib, [x[:k] for x in sig], state=state)
+    before = state.raw
+    theta = float(sig[4][k])
+    obs = StreamingObserver(sc)
+    for bad_gap, bad_theta in ((np.nan, theta), (np.inf, theta), (-np.inf, theta),
+                               (gap_s, np.nan), (gap_s, np.inf), (np.nan, np.nan)):  # fmt: skip
+        code = lib.ds_bridge(state, bad_gap, bad_theta)
+        assert state.raw == before and code == -1
+        with pytest.raises(SampleError):
+            obs.bridge(bad_gap, bad_theta)
+    assert lib.ds_bridge(state, gap_s, theta) == 0 and state.raw != before
+    got += c_events(lib, [x[k:] for x in sig], state=state)
+    assert got == want
+
+
+def test_a_negative_gap_is_taken_as_none_as_the_streaming_observer_takes_it(tmp_path):
+    """Found by a review: a negative gap_s moved the C detector's hold back by it (-1 s: a
+    false entry 45 ms after the first, then a breakthrough (3) at the cancellous entry),
+    where StreamingObserver.bridge takes it as 0. Now the C's events are the streaming
+    observer's, a gap of 0's. Must-differ: the hold moved back by the gap (the detector's
+    clock moved by -1 s unclamped, as the C had it)."""
+    sc, sig, k, _, lib = _gap_in_a_hold(tmp_path)
+    want = _bridged_events(sc, sig, k, -1.0)
+    assert want == _bridged_events(sc, sig, k, 0.0) and [c for c, _ in want] == [1, 2]
+    assert _bridged_events(sc, sig, k, 0.0, after_gap=-1.0) != want  # must differ
+    for gap_s in (-1.0, -1e-3):
+        state = ctypes.create_string_buffer(8 * 64)
+        lib.ds_init(state)
+        got = c_events(lib, [x[:k] for x in sig], state=state)
+        code = lib.ds_bridge(state, gap_s, float(sig[4][k]))
+        got += c_events(lib, [x[k:] for x in sig], state=state)
+        assert got == want and code == 0
+
+
+def test_finite_math_only_is_refused_at_compile_time_naming_the_flag(tmp_path):
+    """Found by a review: the C refused -ffast-math (__FAST_MATH__) but compiled under
+    -ffinite-math-only alone, where isfinite may be folded to true and a NaN sample taken.
+    Now that flag stops the compile with an #error naming it. Must-differ: the same source
+    compiles without it."""
+    import subprocess
+
+    from drillsense.export_c import export_c
+
+    from .helpers import C_FLAGS
+
+    _, c = export_c(load_scenario("paper-torque"), tmp_path)
+    cmd = [CC, *C_FLAGS, "-c", str(c), "-o", str(tmp_path / "o.o")]
+    assert subprocess.run(cmd, capture_output=True).returncode == 0  # must differ
+    r = subprocess.run([*cmd, "-ffinite-math-only"], capture_output=True, text=True)
+    assert r.returncode != 0 and "compile without -ffinite-math-only" in r.stderr, r.stderr
+
+
+def test_a_faulty_hall_state_after_a_gap_is_refused_and_bridged_at_the_next_sample(tmp_path):
+    """Found by a review: the header's hall recipe passed ds_hall_angle's NAN for a faulty
+    state straight to ds_bridge, which took it: T_hat NaN from then on. Now ds_bridge refuses
+    it (DS_BAD_SAMPLE, as StreamingObserver.bridge's SampleError) and the recipe's three calls
+    at the next sample, over a gap one sample longer, give the streaming observer's estimate,
+    to 1e-9."""
+    from drillsense.streaming import SampleError
+
+    sc, cols, halls = _hall_log(tmp_path, lost=(1.5, 1.52))
+    after = int(np.argmax(np.diff(cols["t"]))) + 1  # the first sample after the gap
+    gap_s = float(cols["t"][after] - cols["t"][after - 1]) - 5e-5
+    n = len(cols["t"])
+    obs, ref = StreamingObserver(sc), np.zeros(n)
+    lib, state, hall = _hall_c(sc, tmp_path / "c")
+    lib.ds_bridge.restype = ctypes.c_int
+    d = ctypes.c_double
+    t_hat, b_hat = d(), d()
+    got = np.zeros(n)
+    for k in range(n):
+        t, i_a, i_b = cols["t"][k], cols["i_a"][k], cols["i_b"][k]
+        if k == after:  # a sensor fault on the first sample after the gap: refused
+            with pytest.raises(SampleError):
+                obs.bridge(gap_s, hall=(0, 0, 0))
+            lib.ds_hall_gap(hall)
+            bad = lib.ds_hall_angle(hall, d(t), 0, 0, 0)
+            assert np.isnan(bad)
+            before = state.raw
+            code = lib.ds_bridge(state, d(gap_s), d(bad))
+            assert state.raw == before and code == -1
+            continue
+        if k == after + 1:  # the gap, one sample longer
+            obs.bridge(gap_s + 5e-5, hall=halls[k])
+            lib.ds_hall_gap(hall)
+        ref[k], _, _ = obs.update(t, i_a, i_b, hall=halls[k])
+        theta = lib.ds_hall_angle(hall, d(t), *halls[k])
+        if k == after + 1:
+            assert lib.ds_bridge(state, d(gap_s + 5e-5), d(theta)) == 0
+        lib.ds_step(state, d(t), d(i_a), d(i_b), d(-(i_a + i_b)), d(theta),
+                    ctypes.byref(t_hat), ctypes.byref(b_hat))  # fmt: skip
+        got[k] = t_hat.value
+    assert np.max(np.abs(got - ref)) <= 1e-9 * np.max(np.abs(ref))
