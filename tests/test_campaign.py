@@ -589,7 +589,7 @@ def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(sp
 
     out = tmp_path / "o"
     first = run_campaign(spec, out, 2)
-    other = dict(spec, text=spec["text"] + "\n# changed\n")
+    other = dict(spec, seed=spec["seed"] + 1)
     with pytest.raises(SpecError, match="another campaign"):
         run_campaign(other, out, 4, resume=True)
     # parts of the earlier layout (no layout in the identity): not resumed into
@@ -604,6 +604,14 @@ def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(sp
     identity.write_text(json.dumps(dict(stored, code="0" * 16)))
     with pytest.raises(SpecError, match="drillsense's code"):
         run_campaign(spec, out, 4, resume=True)
+    # written before runs_from: the spec's and the base's text, compared as then
+    earlier = {k: v for k, v in stored.items() if k != "runs_from"}
+    earlier.update(spec=spec["text"] + "\n# changed\n", base=spec["base_text"])
+    identity.write_text(json.dumps(earlier))
+    with pytest.raises(SpecError, match="the spec or its --set changed"):
+        run_campaign(spec, out, 2, resume=True)
+    identity.write_text(json.dumps(dict(earlier, spec=spec["text"])))
+    assert run_campaign(spec, out, 2, resume=True) == first
     identity.write_text(json.dumps(stored))
     with pytest.raises(ClusterError, match="cannot start or reach"):
         run_campaign(spec, out, 4, scheduler="tcp://127.0.0.1:9")  # nothing listens there
@@ -612,6 +620,84 @@ def test_a_resume_refuses_another_campaigns_runs_and_a_bad_cluster_keeps_them(sp
     r = cli("campaign", str(tmp_path / "spec.toml"), "--out", str(out), "--resume")
     lines = r.stderr.strip().splitlines()
     assert r.returncode == 2 and len(lines) == 1 and "part-000000" in lines[0], r.stderr
+
+
+def _counted_simulations(monkeypatch) -> list:
+    """The scenarios simulated from now on (the local executor's threads run in this
+    process)."""
+    import drillsense.campaign.runs as runs_module
+
+    ran: list = []
+    real = runs_module.simulate
+    monkeypatch.setattr(runs_module, "simulate", lambda sc: ran.append(sc) or real(sc))
+    return ran
+
+
+def test_a_resume_goes_on_with_a_comment_the_name_or_the_runs_changed_in_the_spec(
+    tmp_path, monkeypatch
+):
+    """Found by a review: the identity was the spec's text, so a comment, or runs = 3 in the
+    file, refused --resume (while --runs 3 on the command line resumed)."""
+    path, out = tmp_path / "spec.toml", tmp_path / "o"
+    two = SPEC.replace("runs = 4", "runs = 2")
+    path.write_text(two)
+    first = run_campaign(load_spec(path), out)
+    ran = _counted_simulations(monkeypatch)
+    path.write_text("# a comment\n" + two.replace("seed = 7", "seed = 7  # kept"))
+    assert run_campaign(load_spec(path), out, resume=True) == first and ran == []
+    path.write_text('name = "renamed"\n' + SPEC.replace("runs = 4", "runs = 3"))
+    rows = run_campaign(load_spec(path), out, resume=True)
+    assert len(ran) == 1 and [r["run"] for r in rows] == [0, 1, 2] and rows[:2] == first
+
+
+def test_a_resume_refuses_another_draw_seed_or_base_value_not_a_comment_in_the_base(tmp_path):
+    from drillsense.campaign import SpecError
+    from drillsense.io.toml_text import builtin_text
+
+    base, path, out = tmp_path / "base.toml", tmp_path / "spec.toml", tmp_path / "o"
+    text = builtin_text("paper-torque")
+    base.write_text(text)
+    mine = SPEC.replace('"paper-torque"', '"base.toml"').replace("runs = 4", "runs = 1")
+    path.write_text(mine)
+    first = run_campaign(load_spec(path), out)
+    base.write_text("# a comment\n" + text.replace("R = 2.875 ", "R = 2.875 # again"))
+    assert run_campaign(load_spec(path), out, resume=True) == first
+    for spec_text, base_text, what in (
+        (mine.replace("seed = 7", "seed = 8"), text, "the spec's seed"),
+        (mine.replace("median = 0.01", "median = 0.02"), text, "the spec's \\[draw\\]"),
+        (mine, text.replace("R = 2.875 ", "R = 2.9 "), "the base scenario"),
+    ):
+        path.write_text(spec_text)
+        base.write_text(base_text)
+        with pytest.raises(SpecError, match=f"another campaign \\({what} changed"):
+            run_campaign(load_spec(path), out, 2, resume=True)
+    assert read_rows(out) == first
+
+
+def test_a_changed_sweep_resumes_and_rescores_the_stored_runs_without_simulating_again(
+    tmp_path,
+):
+    """Found by a review: a [sweep] added to a spec refused --resume, so re-sweeping meant
+    --fresh and every run simulated again."""
+    import json
+
+    from drillsense.campaign import write_outputs
+
+    path, out = tmp_path / "spec.toml", tmp_path / "o"
+    two = VARIANTS.replace("runs = 4", "runs = 2")  # a feed: runs with traces
+    path.write_text(two)
+    spec = load_spec(path)
+    write_outputs(spec, out, run_campaign(spec, out))
+    before = {p.name: p.stat().st_mtime_ns for p in out.glob("part-*")}
+    path.write_text(two + '[sweep]\nparameter = "spread"\nvalues = [1.5, 4.0]\n')
+    r = cli("campaign", str(path), "--out", str(out), "--resume")
+    assert r.returncode == 0, r.stderr
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("part-*")} == before
+    got = json.loads((out / "campaign.json").read_text())
+    assert got["spec"]["sweep"] == {"parameter": "spread", "values": [1.5, 4.0]}
+    swept = got["summary"]["threshold_sweep"]
+    assert swept["parameter"] == "detector.spread" and swept["runs"] == 2
+    assert {1.5, 4.0} <= {p["value"] for p in swept["points"]}
 
 
 def test_set_fixes_a_key_in_every_run_and_becomes_part_of_the_spec(tmp_path):

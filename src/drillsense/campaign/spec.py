@@ -64,7 +64,7 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     """Read and check a spec (a file, or a built-in's name: ``femur-variability``); every
     drawn key is tried on the base before any run. ``sets`` ("KEY=VALUE", as ``drillsense run
     --set``) fix keys the spec does not draw, in every run; they become part of the spec's text
-    (its identity for ``--resume``, and the report's spec)."""
+    (the report's spec) and of what ``--resume`` compares (:func:`.storage.runs_from`)."""
     from importlib import resources
 
     builtin = resources.files("drillsense") / "campaigns" / f"{path}.toml"

@@ -7,6 +7,8 @@ a key has no such column); a part that cannot be read is said in one line.
 
 from __future__ import annotations
 
+import json
+import tomllib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -37,6 +39,15 @@ def code_digest(root: Path | None = None) -> str:
     return digest.hexdigest()[:16]
 
 
+def runs_from(spec: dict) -> dict:
+    """What the stored runs were simulated from: the base scenario as parsed (its comments and
+    spacing do not count), the draws, the seed and the --set overrides. Not the spec's name, runs or
+    [sweep], nor its comments: the summary reads those from the spec each time, so a resume
+    with them changed keeps the stored runs."""
+    return {"base": tomllib.loads(spec.get("base_text", "")), "draw": spec.get("draw", {}),
+            "seed": spec.get("seed", 0), "sets": spec.get("sets", [])}  # fmt: skip
+
+
 def _identity(spec: dict) -> dict:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -44,23 +55,24 @@ def _identity(spec: dict) -> dict:
         ours = version("drillsense")
     except PackageNotFoundError:  # run from a source tree that was never installed
         ours = "unknown"
-    return {"spec": spec.get("text", ""), "base": spec.get("base_text", ""),
-            "drillsense": ours, "layout": LAYOUT, "code": code_digest()}  # fmt: skip
+    return {"runs_from": runs_from(spec), "drillsense": ours, "layout": LAYOUT,
+            "code": code_digest()}  # fmt: skip
 
 
 def write_identity(out: Path, spec: dict) -> None:
-    """What the stored runs were drawn from: the spec's and the base's text, the version and
-    a hash of the code."""
-    import json
+    """What the stored runs were drawn from (:func:`runs_from`), the version and a hash of
+    the code."""
+    write_text(out / IDENTITY, json.dumps(_identity(spec), indent=1, default=str))
 
-    write_text(out / IDENTITY, json.dumps(_identity(spec), indent=1))
+
+def _same(a: object, b: object) -> bool:
+    """Equal as stored: as JSON text (a NaN is its own equal, a tuple a list)."""
+    return json.dumps(a, sort_keys=True, default=str) == json.dumps(b, sort_keys=True, default=str)
 
 
 def check_same_campaign(out: Path, spec: dict) -> None:
-    """Refuse to resume runs stored from another spec, base scenario, drillsense version,
-    layout of the parts or drillsense code (its sources' contents)."""
-    import json
-
+    """Refuse to resume runs stored from another base scenario, draws, seed or --set, another
+    drillsense version, layout of the parts or drillsense code (its sources' contents)."""
     path = out / IDENTITY
     if not path.exists():
         if _parts(out):
@@ -72,11 +84,21 @@ def check_same_campaign(out: Path, spec: dict) -> None:
     except (OSError, ValueError) as exc:
         raise SpecError(f"campaign: cannot read {path}: {exc}") from None
     now = _identity(spec)
-    for key, what in (("spec", "the spec or its --set"), ("base", "the base scenario"),
-                      ("drillsense", "the drillsense version"),
-                      ("layout", "the layout of its stored parts"),
-                      ("code", "drillsense's code")):  # fmt: skip
-        if stored.get(key) != now[key]:
+    if "runs_from" in stored:
+        then = stored["runs_from"] if isinstance(stored["runs_from"], dict) else {}
+        keys = [(then.get(k), now["runs_from"][k], what) for k, what in (
+            ("base", "the base scenario"), ("draw", "the spec's [draw]"),
+            ("seed", "the spec's seed"), ("sets", "the --set overrides"))]  # fmt: skip
+    else:  # written before runs_from: the spec's and the base's text, compared as then
+        keys = [
+            (stored.get("spec"), spec.get("text", ""), "the spec or its --set"),
+            (stored.get("base"), spec.get("base_text", ""), "the base scenario"),
+        ]
+    keys += [(stored.get(k), now[k], what) for k, what in (
+        ("drillsense", "the drillsense version"), ("layout", "the layout of its stored parts"),
+        ("code", "drillsense's code"))]  # fmt: skip
+    for was, ours, what in keys:
+        if not _same(was, ours):
             raise SpecError(f"campaign: {out} holds runs of another campaign ({what} changed); "
                             "allowed: another --out, or --fresh to discard them")  # fmt: skip
 
@@ -94,8 +116,6 @@ def write_part(out: Path, ks: list[int], rows: list[dict], types: dict[str, str]
     """Store one finished batch (its first run names the part), atomically, every part with
     the same columns of the same types (``types``: :func:`.runs.row_types`), so that any
     Parquet reader opens the folder as one table."""
-    import json
-
     import pyarrow as pa
     import pyarrow.parquet as pq
 
