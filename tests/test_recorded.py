@@ -182,6 +182,47 @@ def test_a_hall_only_log(run_dir, tmp_path):
     assert _events_within(observe_log(path, sc).metrics)
 
 
+def test_a_hall_log_with_a_gap_is_read_and_degrees_across_one_refused(run_dir, tmp_path):
+    """Found in a session's notes: the unit check read the angle's speed across a gap, where
+    a hall angle starts again at its own sector, and refused every hall log with a gap as
+    degrees read as radians (2563 rad/s across a 50 ms gap at 1.5 s, the drive's 171). Must-
+    differ: an angle in degrees with the same gap is refused."""
+    cols = log_columns(run_dir, hall=True)
+    keep = (cols["t"] < 1.5) | (cols["t"] > 1.55)
+    gapped = {k: v[keep] for k, v in cols.items()}
+    sc = load_scenario(str(run_dir / "scenario.toml"), ["log.position=hall"])
+    obs = observe_log(write_log(gapped, tmp_path / "hall.csv", "csv"), sc)
+    assert _events_within(obs.metrics) and len(obs.metrics["log"]["gaps"]) == 1
+    angle = {k: v[keep] for k, v in log_columns(run_dir).items()}
+    angle["theta_m"] = np.degrees(angle["theta_m"])
+    with pytest.raises(LogError, match="degrees or counts read as radians"):
+        observe_log(write_log(angle, tmp_path / "deg.csv", "csv"),
+                    load_scenario(str(run_dir / "scenario.toml")))  # fmt: skip
+
+
+def test_hall_states_sampled_too_slowly_to_tell_the_direction_are_refused():
+    """Found by a review: hall states nearly 4 sectors apart a sample (a 2 ms log of a fast
+    drive) read as the rotor turning backwards at -5001 rpm, no event and no error. Oracle:
+    a sector sequence at a known rate; at 3.8 sectors a sample every move of 3 is either way
+    round and every move of 4 reads as -2. Must-differ: at 1.6 sectors a sample the angle
+    is the rate's, forward."""
+    from drillsense.io.recorded import hall_angle
+    from drillsense.logformat import hall_table
+
+    code_of = {k: code for code, k in hall_table().items()}
+    t = 1e-3 * np.arange(400)
+
+    def states(per_sample: float) -> list[np.ndarray]:
+        codes = np.array([code_of[int(np.floor(per_sample * k)) % 6] for k in range(len(t))])
+        return [(codes >> 2) & 1, (codes >> 1) & 1, codes & 1]
+
+    with pytest.raises(LogError, match="half an electrical turn between samples"):
+        hall_angle(t, *states(3.8), 2)
+    theta = hall_angle(t, *states(1.6), 2)
+    speed = (theta[-1] - theta[10]) / (t[-1] - t[10])
+    assert speed == pytest.approx(1.6 * (math.pi / 6) / 1e-3, rel=0.02)
+
+
 @pytest.mark.parametrize("mode", ["carry", "restart"])
 def test_over_a_gap_the_observer_goes_on_where_it_was_or_starts_again(run_dir, tmp_path, mode):
     """50 ms missing in the first cortex, its level steady (entered at 1.03 s): carried over,
@@ -498,6 +539,23 @@ def test_observe_and_export_from_the_command_line(run_dir, tmp_path):
     assert {f.name: f.read_bytes() for f in run_dir.iterdir()} == before
 
 
+def test_export_refuses_to_write_over_the_run_folders_own_files(run_dir, tmp_path):
+    """Found by a review: --out RUN_DIR/timeseries.csv replaced the run's time series with the
+    log, and --out RUN_DIR/metrics.json or scenario.toml wrote CSV into them, exit 0 (only
+    .parquet was refused for a CSV). Must-differ: another name in the run folder is written."""
+    before = {f.name: f.read_bytes() for f in run_dir.iterdir()}
+    cases = (("timeseries.csv", "is a file of the run folder"),
+             ("metrics.json", "the suffix '.json', not a csv file's"),
+             ("scenario.toml", "allowed: .csv (observe reads a log by it)"))  # fmt: skip
+    for name, words in cases:
+        r = cli("export", str(run_dir), "--out", str(run_dir / name))
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and words in lines[0], (name, r.stderr)
+    assert {f.name: f.read_bytes() for f in run_dir.iterdir()} == before
+    r = cli("export", str(run_dir), "--out", str(tmp_path / "mine.csv"))
+    assert r.returncode == 0 and (tmp_path / "mine.csv").is_file(), r.stderr
+
+
 def test_export_of_a_damaged_run_folder_gets_one_line(run_dir, tmp_path):
     """Found by a review: a truncated last row or a header alone ended in numpy's traceback."""
     text = (run_dir / "timeseries.csv").read_text()
@@ -766,3 +824,48 @@ def test_a_few_hall_rows_between_two_gaps_are_carried_over(robot_run, tmp_path):
                                     tmp_path / f"h{kept}.parquet", "parquet"), sc)  # fmt: skip
         assert [g["after"] for g in obs.metrics["log"]["gaps"]] == ["carried"] * 2, kept
         assert [e["kind"] for e in obs.events] == [e["kind"] for e in full.events], kept
+
+
+@pytest.mark.parametrize(("sets", "words"), [
+    (["log.i_a=i_b"], "log.i_a and log.i_b both name column 'i_b'"),
+    (["log.theta_m=i_c"], "log.i_c and log.theta_m both name column 'i_c'"),
+])  # fmt: skip
+def test_two_keys_naming_one_column_are_refused(run_dir, sets, words):
+    """Found by a review: log.i_a = "i_b" read phase b's current as both phases', every event
+    70-98 ms late and no word. Must-differ: the log read as it is finds its events."""
+    path = write_log(log_columns(run_dir), run_dir / "one.csv", "csv")
+    with pytest.raises(LogError, match=re.escape(words)):
+        observe_log(path, load_scenario(str(run_dir / "scenario.toml"), sets))
+    assert _events_within(observe_log(path, load_scenario(str(run_dir / "scenario.toml"))).metrics)
+
+
+@pytest.mark.parametrize("bad", [{"omega0": math.nan}, {"offset": math.inf}, {"h": 0.0},
+                                 {"h": math.nan}, {"theta0": "1"}])  # fmt: skip
+def test_a_streaming_observers_setting_that_is_no_finite_number_is_refused(bad):
+    """Found by a review: omega0 = nan gave NaN estimates and no event in silence, h = 0 a
+    ZeroDivisionError, h = nan numpy's LinAlgError. Must-differ: finite settings build."""
+    from drillsense.errors import ScenarioError
+
+    sc = load_scenario("paper-torque")
+    name = next(iter(bad))
+    with pytest.raises(ScenarioError, match=f"StreamingObserver: {name} = "):
+        StreamingObserver(sc, **bad)
+    StreamingObserver(sc, omega0=100.0, offset=0.1, theta0=1.0, h=5e-5)
+
+
+def test_a_log_on_a_clocks_time_is_scored_by_its_own_truth_or_not_at_all(run_dir, tmp_path):
+    """Found by a review: a log stamped with a clock's seconds (1.7e9 s on) was scored
+    against the scenario's tissue.t (0.5-4 s): latencies of 1.7e12 ms, 3 false events and 3
+    missed, no warning. Its own T_L column scores it; without one nothing is scored, said.
+    Must-differ: the log on the simulation's time is scored against tissue.t."""
+    cols = log_columns(run_dir)
+    sc = load_scenario(str(run_dir / "scenario.toml"))
+    plain = observe_log(write_log(cols, tmp_path / "plain.csv", "csv"), sc)
+    assert plain.metrics["truth"].startswith("the scenario's tissue.t")
+    clock = dict(cols, t=cols["t"] + 1.7e9)
+    own = observe_log(write_log(clock, tmp_path / "clock.csv", "csv"), sc)
+    assert own.metrics["truth"] == "the log's T_L column" and _events_within(own.metrics)
+    bare = {k: v for k, v in clock.items() if k not in ("T_L", "depth", "T_hat")}
+    none = observe_log(write_log(bare, tmp_path / "bare.csv", "csv"), sc)
+    assert none.metrics["detection"] is None and len(none.events) == 4
+    assert any("holds none of the scenario's tissue.t" in w for w in none.metrics["warnings"])

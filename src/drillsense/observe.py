@@ -185,6 +185,15 @@ def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float | None,
 
 
 SPEED_OFF = 1.5  # a log turning this many times faster or slower than the drive's reference
+_ANGLE_WHY = ("the other way round (negate the angle: log.angle_scale < 0), an encoder's counts "
+              "per turn (log.counts_per_rev), or another drive (set drive.speed_ref_rpm to the "
+              "bench's)")  # fmt: skip
+# a review: hall states sampled at nearly 4 sectors a sample read as -5001 rpm, and the
+# advice was the angle's sign, which hall states do not read
+_HALL_WHY = ("hall states sampled too slowly (more than 2 sectors a sample read the other way "
+             "round: sample faster, or log.position = \"counts\"), the hall wires in another "
+             "order (log.hall_a, log.hall_b, log.hall_c), or another drive (set "
+             "drive.speed_ref_rpm to the bench's)")  # fmt: skip
 
 
 def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) -> list[str]:
@@ -197,9 +206,8 @@ def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) 
     if sc.drive.mode == "speed" and ref and not 1 / SPEED_OFF <= speed / ref <= SPEED_OFF:
         out.append(
             f"the log's rotor turns at {speed * 30 / math.pi:.4g} rpm (median) against "
-            f"drive.speed_ref_rpm = {sc.drive.speed_ref_rpm:g}: the other way round (negate the "
-            "angle: log.angle_scale < 0), an encoder's counts per turn (log.counts_per_rev), or "
-            "another drive (set drive.speed_ref_rpm to the bench's)"
+            f"drive.speed_ref_rpm = {sc.drive.speed_ref_rpm:g}: "
+            + (_HALL_WHY if sc.log.position == "hall" else _ANGLE_WHY)
         )
     if float(np.mean(T_e * omega)) < 0.0:
         out.append(
@@ -208,6 +216,11 @@ def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) 
             "(log.i_a, log.i_b, log.i_c), or the electrical zero wrong (log.offset_deg, "
             "log.estimate_offset)"
         )
+    t0, t_end = float(log.t[0]), float(log.t[-1])
+    if sc.tissue.t and truth is None and "depth" not in log.truth:
+        out.append(f"the log's time ({t0:g}-{t_end:g} s) holds none of the scenario's tissue.t "
+                   f"({min(sc.tissue.t):g}-{max(sc.tissue.t):g} s): nothing scored (a clock's "
+                   "time? the events are in events.json)")  # fmt: skip
     lab = "T_L" not in log.truth  # a log of drillsense's own carries its truth
     if lab and truth is not None and truth.startswith("the scenario's tissue.t"):
         out.append(f"the events are scored against {truth}: the latencies mean nothing for "
@@ -222,10 +235,17 @@ def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> tuple[dict | 
         depth = log.truth["depth"]
         return outcome(sc, log.t, depth, events, float(np.max(depth)), None), \
             "the log's depth column and the scenario's layers"  # fmt: skip
-    t_end = float(log.t[-1])
-    if sc.tissue.t:
-        pairs = [(t, k) for t, k in zip(sc.tissue.t, sc.tissue.kind, strict=True) if t < t_end]
+    t0, t_end = float(log.t[0]), float(log.t[-1])
+    # only the scenario's times within the log's (a review: a log stamped with a clock's
+    # seconds was scored against 0.5-4 s, latencies of 1.7e12 ms, and no word)
+    pairs = [(t, k) for t, k in zip(sc.tissue.t, sc.tissue.kind, strict=True) if t0 <= t < t_end]
+    if sc.tissue.t and (pairs or "T_L" not in log.truth):
+        if not pairs:
+            return None, None
         source = "the scenario's tissue.t (a simulation's times, not the log's)"
+        left = len(sc.tissue.t) - len(pairs)
+        if left:
+            source += f"; {left} of them outside the log's {t0:g}-{t_end:g} s left out"
     elif "T_L" in log.truth:
         pairs = transitions_of_load(log.t, log.truth["T_L"], sc.detector.cortices)
         source = "the log's T_L column"

@@ -93,6 +93,19 @@ _NEEDED = {
 }
 
 
+def _check_settings(**given: float | None) -> None:
+    """Refuse a setting that is no finite number, or a sample period not above 0 (a review:
+    omega0 = nan gave NaN estimates and no event in silence, h = 0 a ZeroDivisionError)."""
+    for name, v in given.items():
+        if v is None:
+            continue
+        ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+        if not ok or not math.isfinite(v) or (name == "h" and v <= 0.0):
+            what = "a sample period in s above 0" if name == "h" else "a finite number"
+            raise ScenarioError(f"StreamingObserver: {name} = {v!r}; allowed: {what}, or None "
+                                "(the scenario's)")  # fmt: skip
+
+
 class StreamingObserver:
     """The scenario's observer and detector, one sample at a time, in constant time and memory.
 
@@ -129,6 +142,7 @@ class StreamingObserver:
                  omega0: float | None = None, theta0: float | None = None,
                  h: float | None = None) -> None:  # fmt: skip
         sc = scenario
+        _check_settings(offset=offset, omega0=omega0, theta0=theta0, h=h)
         if omega0 is None:
             omega0 = drive.initial_speed(sc.drive, sc.motor.k_e, sc.sim.start)
         if h is None:

@@ -29,6 +29,11 @@ FORMATS = ("csv", "parquet")
 EXACT_MAX_ROWS = 2_000_000  # beyond, the file's 9 digits are used as they are
 
 
+RUN_FILES = ("timeseries.csv", "estimates.csv", "timeseries_torque.csv",
+             "timeseries_friction.csv")  # fmt: skip
+"""The tables drillsense's commands write into their folders: never a log's name there."""
+
+
 def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, counts: int,
                  hall: bool, seed: int) -> None:  # fmt: skip
     """Refuse, before any work, an export that cannot be what was asked."""
@@ -37,13 +42,19 @@ def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, count
                               "allowed: a folder written by drillsense run")  # fmt: skip
     if fmt not in FORMATS:
         raise DrillsenseError(f"export: --format {fmt}; allowed: {', '.join(FORMATS)}")
-    named = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}.get(
-        Path(out).suffix.lower() if out else "", fmt
-    )
-    if named != fmt:
+    suffixes = {".csv": "csv", ".parquet": "parquet", ".pq": "parquet"}
+    suffix = Path(out).suffix.lower() if out else ""
+    if out and suffixes.get(suffix) != fmt:
+        own = " or ".join(k for k, v in suffixes.items() if v == fmt)
         raise DrillsenseError(
-            f"export: --out {out} names a {named} file for --format {fmt}; allowed: the "
-            "format's own suffix (observe reads a log by it)"
+            f"export: --out {out} has the suffix '{suffix}', not a {fmt} file's (--format "
+            f"{fmt}); allowed: {own} (observe reads a log by it)"
+        )
+    # a review: --out RUN_DIR/timeseries.csv replaced the run's own time series with the log
+    if out and Path(out).name in RUN_FILES and (Path(out).parent / "scenario.toml").is_file():
+        raise DrillsenseError(
+            f"export: --out {out} is a file of the run folder {Path(out).parent}; allowed: "
+            "another name (the default is log.csv or log.parquet there)"
         )
     if not noise_ok:
         raise DrillsenseError("export: --noise must be a finite number >= 0 (A)")

@@ -138,6 +138,9 @@ def _held(cols: Table, key: str, name: str) -> tuple[np.ndarray, np.ndarray]:
     return x[last], blank
 
 
+HALF_TURN_SHARE = 0.01  # of the sector changes, more than this half a turn: too slow a log
+
+
 def hall_angle(
     t: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, pole_pairs: int,
     rows: np.ndarray | None = None,
@@ -161,6 +164,14 @@ def hall_angle(
             "sector (000 and 111 never occur); allowed: 0 or 1 in a valid code"
         )
     moves = ((np.diff(sector) + 3) % 6) - 3
+    half = np.nonzero(moves == -3)[0]  # half an electrical turn: either way round
+    if len(half) > HALF_TURN_SHARE * max(1, int(np.count_nonzero(moves))):
+        raise LogError(
+            f"log: the hall states move half an electrical turn between samples in {len(half)} "
+            f"of {int(np.count_nonzero(moves))} changes (first at data row {rows[half[0] + 1]}):"
+            " sampled too slowly to tell which way the rotor turned; allowed: at most 2 "
+            'sectors a sample (sample faster, or log.position = "counts")'
+        )
     count = np.concatenate([[0], np.cumsum(moves)]) + sector[0]
     width = math.pi / 3.0 / pole_pairs
     edge_at = np.nonzero(moves)[0] + 1  # rows where a new sector starts
@@ -195,6 +206,7 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
     the scenario's drive turns the rotor, to tell an angle in degrees or counts from radians;
     ``needs``: the sensors beside the motor the detector reads (``"thrust"``, ``"depth"``)."""
     cols = read_table(path, log.delimiter, log.decimal)
+    _one_column_each(log, needs, cols)
     t = _column(cols, "t", log.t) * log.time_scale
     if len(t) < 3:
         raise LogError(f"log: {len(t)} samples; expected at least 3")
@@ -261,9 +273,7 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
         gaps.append(gap)
     segments = np.concatenate([[0], after + 1, [len(t)]])
     theta = _position(cols, log, pole_pairs, keep, t, segments)
-    # over many samples (a quantised angle steps), each over its own time (across a gap too)
-    lag = min(SPEED_LAG, len(theta) - 1)
-    speed = float(np.max(np.abs(theta[lag:] - theta[:-lag]) / (t[lag:] - t[:-lag])))
+    speed = _fastest_turn(theta, t, segments, _quantum(log, pole_pairs))
     if speed > 10.0 * top_speed:
         raise LogError(
             f"log: the angle turns at up to {speed:.4g} rad/s, ten times faster than this "
@@ -271,6 +281,56 @@ def read_log(path: Path, log: LogParams, pole_pairs: int, top_speed: float,
             'log.angle_scale (0.0174533 for degrees) or log.position = "counts"'
         )
     return RecordedLog(t, cur[0], cur[1], i_c, theta, h, gaps, truth, sensed, held, tail)
+
+
+POSITION_KEYS = {"angle": ("theta_m",), "counts": ("counts",),
+                 "hall": ("hall_a", "hall_b", "hall_c")}  # fmt: skip
+NEED_KEYS = {"thrust": "thrust", "depth": "gauge"}
+
+
+def _one_column_each(log: LogParams, needs: tuple, cols: Table) -> None:
+    """Refuse two of the log's keys naming one column (a review: log.i_a = "i_b" read phase
+    b's current as both phases', every event 70-98 ms late and no word)."""
+    keys = ["t", "i_a", "i_b"]
+    if log.i_c and not (log.i_c == "i_c" and "i_c" not in cols):  # no i_c: the star sum
+        keys.append("i_c")
+    keys += [*POSITION_KEYS[log.position], *(NEED_KEYS[n] for n in needs if n in NEED_KEYS)]
+    seen: dict[str, str] = {}
+    for key in keys:
+        name = getattr(log, key)
+        if name in seen:
+            raise LogError(
+                f"log: log.{seen[name]} and log.{key} both name column '{name}'; allowed: "
+                "a column of its own for each"
+            )
+        seen[name] = key
+
+
+def _fastest_turn(theta: np.ndarray, t: np.ndarray, segments: np.ndarray,
+                  quantum: float) -> float:  # fmt: skip
+    """The angle's fastest speed (rad/s), each over SPEED_LAG samples (a quantised angle
+    steps) or a shorter stretch's own, less one step of its resolution ``quantum``, within
+    each stretch between gaps: across one a hall angle starts again at its own sector and a
+    counter's wraps are not followed (a review: a hall log with a 50 ms gap was refused as
+    degrees read as radians)."""
+    fastest = 0.0
+    for i, j in zip(segments[:-1], segments[1:], strict=True):
+        lag = min(SPEED_LAG, int(j - i) - 1)
+        if lag < 1:
+            continue
+        th, tt = theta[i:j], t[i:j]
+        moved = np.maximum(np.abs(th[lag:] - th[:-lag]) - quantum, 0.0)
+        fastest = max(fastest, float(np.max(moved / (tt[lag:] - tt[:-lag]))))
+    return fastest
+
+
+def _quantum(log: LogParams, pole_pairs: int) -> float:
+    """One step of the angle's resolution (rad): a hall sector, an encoder's count."""
+    if log.position == "hall":
+        return math.pi / (3 * pole_pairs)
+    if log.position == "counts":
+        return abs(radians_per_count(log))
+    return 0.0
 
 
 def _truth(cols: Table) -> dict[str, np.ndarray]:
