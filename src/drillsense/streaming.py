@@ -93,6 +93,10 @@ _NEEDED = {
 }
 
 
+_ANGLE_OR_NONE = (None, "theta_m")
+TWO_PI = 2.0 * math.pi
+
+
 def _check_settings(**given: float | None) -> None:
     """Refuse a setting that is no finite number, or a sample period not above 0 (a review:
     omega0 = nan gave NaN estimates and no event in silence, h = 0 a ZeroDivisionError)."""
@@ -193,7 +197,11 @@ class StreamingObserver:
             self._unwrap = (theta, 0.0)
             return theta
         raw, turns = self._unwrap
-        turns -= 2.0 * math.pi * round((theta - raw) / (2.0 * math.pi))
+        step = theta - raw
+        if -math.pi < step < math.pi:  # no wrap (a turn's step is never this small)
+            self._unwrap = (theta, turns)
+            return theta + turns
+        turns -= TWO_PI * round(step / TWO_PI)
         self._unwrap = (theta, turns)
         return theta + turns
 
@@ -284,7 +292,11 @@ class StreamingObserver:
         if not t > self._t_last:
             raise SampleError(f"sample at t = {_num(t)} after one at t = {_num(self._t_last)}; "
                               "expected time going forward (the state is unchanged)")  # fmt: skip
-        theta_m, source = self._angle(t, theta_m, counts, hall)
+        if theta_m is not None and counts is None and hall is None \
+                and self._position in _ANGLE_OR_NONE:  # fmt: skip
+            source = "theta_m"  # the common case, taken short (0.3 us of 2.6, December 2026)
+        else:
+            theta_m, source = self._angle(t, theta_m, counts, hall)
         if theta_m is None:
             raise SampleError("update needs theta_m, counts or hall")
         if not math.isfinite(theta_m):  # theta_m or counts: the hall tracker is untouched
