@@ -140,6 +140,9 @@ def test_resume_after_a_lost_batch_equals_an_uninterrupted_campaign(spec, tmp_pa
         ('base = "paper-torque"\ndraw = 3\n', "draw = 3; expected a table ([draw])"),
         ("name = 3\n" + SPEC, "name = 3; expected a string"),
         (None, "built-ins: femur-variability, femur-variability-sensors"),
+        (SPEC + "[targets]\ndetection = 99.5\n", "targets.detection = 99.5; expected"),
+        (SPEC + "[targets]\nplunge_p99_mm = { robot = -1 }\n", "targets.plunge_p99_mm.robot"),
+        (SPEC + "[targets]\nplunge = 1\n", "targets key 'plunge'; allowed"),
     ],
 )
 def test_a_bad_spec_is_refused_in_one_line_before_any_run(text, words, tmp_path):
@@ -160,6 +163,9 @@ def test_a_sweep_without_values_takes_its_default_multiples(parameter, tmp_path)
     parameter's range, so the README's [sweep] parameter = "lunge" was refused."""
     path = tmp_path / "s.toml"
     path.write_text(SPEC + f'[sweep]\nparameter = "{parameter}"\n')
+    assert load_spec(path)["sweep"] == {"parameter": parameter}
+    # a review: campaign.json names it detector.<parameter>, which was refused as written
+    path.write_text(SPEC + f'[sweep]\nparameter = "detector.{parameter}"\n')
     assert load_spec(path)["sweep"] == {"parameter": parameter}
 
 
@@ -923,9 +929,11 @@ def test_a_drill_with_no_stop_is_scored_by_the_stop_it_would_have_made():
         "false": [{"t": 1.2, "kind": "breakthrough"}, {"t": 0.5, "kind": "enter_cortical"}],
     }
     assert _false_stop(early, no_stop=True)
-    assert not _false_stop(early)  # a stopping drill that did not stop
+    # a stopping drill whose stop fell after sim.t_end (its event within delay_ms of it) is
+    # scored alike (a session's notes: the summary read none where the sweep read one)
+    assert _false_stop(early)
     late = dict(early, false=[{"t": 0.5, "kind": "enter_cortical"}])
-    assert not _false_stop(late, no_stop=True)
+    assert not _false_stop(late, no_stop=True) and not _false_stop(late)
     unseen = {
         "transitions": [dict(exit_row, t_true=None, t_event=None)],
         "stop_t": None,
@@ -1132,3 +1140,50 @@ def test_the_reports_worst_runs_say_how_each_run_ended(tmp_path):
     assert outcome == {"0": "exit missed, complete breakthrough",
                        "1": "stopped at the exit",
                        "2": "stopped at the exit, complete breakthrough"}  # fmt: skip
+
+
+def test_a_spec_sets_its_own_drills_targets_and_the_outputs_say_whose():
+    """Found by a review: issue 12's targets (a robot's plunge p99 <= 0.8 mm, for a 3.2 mm
+    bit) judged a 4.5 mm bit's campaign, unsaid and unchangeable. Must-differ: without
+    [targets] the same rows are judged by issue 12's, and it is said."""
+    row = {"error": "", "feed_mode": "robot", "reached:breakthrough": 1,
+           "detected:breakthrough": 1, "plunge_mm": 1.2, "breakthrough_complete": False,
+           "false_events": 0, "drilled_mm": 30.0, "stopped": True, "false_stop": False}  # fmt: skip
+    rows = [dict(row, run=k) for k in range(3)]
+    own = summary(rows, "acme", {"plunge_p99_mm": 1.5, "detection": 0.9})
+    plunge = next(a for a in own["acceptance"] if "robot plunge" in a["name"])
+    assert plunge["target"] == "<= 1.5 mm" and plunge["met"] is True
+    assert own["acceptance"][0]["target"] == ">= 90.00 %"
+    assert own["targets"]["source"] == "the spec's [targets]"
+    plain = summary(rows, "acme")
+    plunge = next(a for a in plain["acceptance"] if "robot plunge" in a["name"])
+    assert plunge["target"] == "<= 0.8 mm" and plunge["met"] is False
+    assert plain["targets"]["source"].startswith("issue 12's")
+
+
+def test_a_false_stop_scheduled_after_the_runs_end_is_scored_as_the_sweep_scores_it(tmp_path):
+    """Found in a session's notes: a false breakthrough event within delay_ms of sim.t_end
+    left no stop within the run, so the summary read no false stop (the run undecided) while
+    the sweep read one: its check 0 of 1. The run's end is put 0.5 ms after the false event
+    the same drill with no stop sees. Must-differ: a drift that sees no false event leaves
+    the run undecided in the sweep, as in the summary."""
+    from drillsense import load_scenario, simulate
+    from drillsense.campaign.outputs import write_outputs
+
+    path = tmp_path / "late.toml"
+    text = ('base = "femur-human-robot"\nruns = 1\nseed = 0\n[draw]\n'
+            '"detector.drift" = { dist = "fixed", value = 0.08 }\n')  # fmt: skip
+    path.write_text(text + '"sim.t_end" = { dist = "fixed", value = 27.0 }\n')
+    seed = draw_values(load_spec(path), 0)["sim.seed"]
+    free = load_scenario("femur-human-robot", ["detector.drift=0.08", "stop.action=none",
+                                               "sim.t_end=27", f"sim.seed={seed}"])  # fmt: skip
+    t_false = simulate(free).metrics["drilling"]["false"][0]["t"]
+    path.write_text(text + f'"sim.t_end" = {{ dist = "fixed", value = {t_false + 5e-4!r} }}\n')
+    spec = load_spec(path)
+    rows = run_campaign(spec, tmp_path / "out")
+    result = write_outputs(spec, tmp_path / "out", rows)
+    assert rows[0]["false_stop"] and not rows[0]["stopped"] and result["undecided"] == 0
+    sw = result["threshold_sweep"]
+    assert sw["check"]["runs_agreeing"] == 1
+    wide = max(sw["points"], key=lambda p: p["value"])
+    assert wide["undecided"] == 1 and wide["runs_with_false_stops"] == 0

@@ -5,6 +5,7 @@ import statistics
 import subprocess
 import sys
 import tomllib
+from pathlib import Path
 
 import pytest
 
@@ -463,3 +464,25 @@ def test_a_plain_run_loads_no_python_control_and_no_matplotlib(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
     assert loaded(r) == "", r.stderr
     assert (tmp_path / "o" / "metrics.json").exists()
+
+
+def test_a_campaign_or_compare_into_another_commands_folder_is_refused(tmp_path):
+    """Found by a review: a campaign written into a run's folder, and a run or compare into a
+    campaign's, mixed two commands' files. Must-differ: each into a folder of its own runs."""
+    spec = tmp_path / "spec.toml"
+    spec.write_text('base = "paper-torque"\nruns = 1\nseed = 0\n[draw]\n'
+                    '"sim.t_end" = { dist = "fixed", value = 0.05 }\n')  # fmt: skip
+    run_dir, camp = tmp_path / "run", tmp_path / "camp"
+    assert cli("run", "paper-torque", "--set", "sim.t_end=0.05", "--no-figure", "--out",
+               str(run_dir)).returncode == 0  # fmt: skip
+    assert cli("campaign", str(spec), "--out", str(camp)).returncode == 0
+    for args, words in (
+        (["campaign", str(spec), "--out", str(run_dir)], "output of drillsense run"),
+        (["run", "paper-torque", "--out", str(camp)], "output of drillsense campaign"),
+        (["compare", "paper-torque", "--out", str(camp)], "output of drillsense campaign"),
+    ):
+        before = sorted(p.name for p in Path(args[-1]).iterdir())
+        r = cli(*args)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and words in lines[0], (args, r.stderr)
+        assert sorted(p.name for p in Path(args[-1]).iterdir()) == before

@@ -377,7 +377,8 @@ def test_a_step_too_large_for_the_motor_is_refused_with_a_step_every_rule_allows
     sets = ["motor.L=2.5e-5", "motor.R=0.6"]
     with pytest.raises(ScenarioError, match="L/R/10") as said:
         load_scenario("femur-human-robot", sets)
-    named = re.search(r"sim.log_dt: (\S+) s \(the largest, (\S+) s", str(said.value))
+    named = re.search(r"sim.log_dt: e.g. (\S+) s \(the largest is \S+ s / \d+ = (\S+) s\)",
+                      str(said.value))  # fmt: skip
     assert named, said.value
     assert load_scenario("femur-human-robot", [*sets, f"sim.dt={named[1]}"]).sim.dt == 2.5e-6
     assert load_scenario("femur-human-robot", [*sets, f"sim.dt={named[2]}"])
@@ -388,5 +389,6 @@ def test_a_step_too_large_for_the_motor_is_refused_with_a_step_every_rule_allows
     for more in (["drive.pwm=switching", "sim.dt=1e-5"], ["sim.dt=2e-5", "drive.control_hz=3e4"]):
         with pytest.raises(ScenarioError, match="L/R/10") as said:
             load_scenario("femur-human-robot", more)
-        step = re.search(r"sim.log_dt: (?:at most )?(\S+) s", str(said.value))[1]
+        found = re.search(r"sim.log_dt: (?:at most \S+ s / \d+ = )?(\S+) s", str(said.value))
+        step = found[1]
         assert load_scenario("femur-human-robot", [*more, f"sim.dt={step}"]), said.value

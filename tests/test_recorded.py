@@ -766,6 +766,11 @@ def test_a_labs_separators_decimal_commas_and_a_backward_encoder(run_dir, robot_
     files["trail.tsv"] = (text.replace(",", "\t").replace("\n", "\t\n"), [])
     quoted = "\n".join([lines[0]] + [";".join(f'"{c}"' for c in r.split(";")) for r in lines[1:]])
     files["quoted.csv"] = (quoted + "\n", ["log.decimal=,"])
+    # a second review: a separator at the data rows' end only was refused as a truncated
+    # file, and a spreadsheet's "sep=;" line above the header read as the header
+    head, *body = text.splitlines()
+    files["rows_end.csv"] = (head + "\n" + "".join(r + ",\n" for r in body), [])
+    files["excel.csv"] = ("sep=;\n" + european, ["log.decimal=,"])
     for name, (body, sets) in files.items():
         (tmp_path / name).write_text(body)
         got = observe_log(tmp_path / name, load_scenario(str(run_dir / "scenario.toml"), sets))

@@ -421,7 +421,7 @@ def campaign(
     """Many varied drillings of one base scenario: one Parquet row per run, campaign.json and
     campaign.html (the summary, the threshold sweep, the figures). --set fixes, in every run,
     a key the spec does not draw (it becomes part of the spec)."""
-    out_dir = _out_dir(out)
+    out_dir = _out_dir(out, "campaign")
 
     def job():
         from .campaign import draw_values, load_spec, run_campaign, stored_runs, write_outputs
@@ -567,6 +567,8 @@ def _campaign_table(sp: dict, result: dict):
     if agree.get("runs"):
         t.add_row("sweep at the nominal value, runs as their own detector",
                   f"{agree['runs_agreeing']}/{agree['runs']}")  # fmt: skip
+    if result.get("targets"):
+        t.add_row("targets", result["targets"]["source"])
     for a in result["acceptance"]:
         verdict = "-" if a["met"] is None else ("met" if a["met"] else "MISSED")
         t.add_row(f"target: {a['name']} {a['target']}", f"{a['value']}  {verdict}")
@@ -742,7 +744,7 @@ def compare(
     from .compare import parse_noises, parse_seeds, runnable, sweep, write_compare, write_sweep
     from .io.toml_text import load_scenario
 
-    out_dir = _out_dir(out)
+    out_dir = _out_dir(out, "compare")
 
     def job():
         sc = load_scenario(scenario, set_ or [])

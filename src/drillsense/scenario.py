@@ -385,12 +385,13 @@ def _largest_step(sc: Scenario, limit: float) -> str:
     if not fits:
         return ""
     head = ", and a whole divisor of the control period and sim.log_dt:"
-    largest = f"{fits[0]!r} s, {base:g} s / {round(base / fits[0])}"
+    largest = f"{base:g} s / {round(base / fits[0])} = {fits[0]!r} s"
     if round_one is None:  # none a user would type: the largest, exactly
         return f"{head} at most {largest}"
     if round_one == fits[0]:
         return f"{head} {round_one:.3g} s"
-    return f"{head} {round_one:.3g} s (the largest, {largest})"
+    # a review: "1.25e-05 s (the largest, 1.6666666666666667e-05 s, ...)" read as two answers
+    return f"{head} e.g. {round_one:.3g} s (the largest is {largest})"
 
 
 def _multiple(origin: str, name: str, period: float, dt: float, shown: float | None = None) -> None:

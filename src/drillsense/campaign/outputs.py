@@ -15,7 +15,7 @@ from .sweep import check, sweep
 def write_outputs(spec: dict, out: Path, rows: list[dict]) -> dict:
     """Summarise the stored rows, sweep the detector over the stored traces, write both files;
     returns the summary."""
-    result = summary(rows, spec["name"])
+    result = summary(rows, spec["name"], spec.get("targets"))
     options = spec.get("sweep", {})
     ran = {r["run"]: r for r in rows}  # a resume with fewer --runs than stored: those only
     # whether a record's bit went through: one that did not, with no stop, is undecided where

@@ -130,17 +130,18 @@ def _false_stop(d: dict, no_stop: bool = False) -> bool:
     (``stop.action = "none"``) is scored by the stop it would have made: its first
     breakthrough event before the exit, as the threshold sweep scores every record (a review:
     such a campaign read 0 false stops, met, beside its sweep's 17 % at the same detector).
-    A depth stop (``stop.at_depth_mm``) before the exit is planned, no false one."""
+    So is a stopping drill whose stop fell after ``sim.t_end`` (an event within ``delay_ms``
+    of it: the summary had read no false stop where the sweep read one). A depth stop
+    (``stop.at_depth_mm``) before the exit is planned, no false one."""
     if d.get("stop_cause") == "depth":
         return False
     exits = [t for t in d["transitions"] if t["kind"] == "breakthrough"]
     t_exit = exits[-1]["t_true"] if exits else None
-    if no_stop:
+    t_stop = None if no_stop else d.get("stop_t")
+    if t_stop is None:  # no stop within the run: the one its first breakthrough event makes
         seen = [ev["t"] for ev in d["false"] if ev["kind"] == "breakthrough"]
         seen += [t["t_event"] for t in exits if t.get("t_event") is not None]
         t_stop = min(seen) if seen else None
-    else:
-        t_stop = d.get("stop_t")
     if t_stop is None:
         return False
     # a stop on the exit's own detection is none (a review: an event within EARLY_MM before
@@ -182,7 +183,9 @@ def trace_of(res: SimulationResult) -> dict:
         "trace:truth": json.dumps(truth),
         "trace:detector": json.dumps(detector),
         "trace:hand": sc.feed.mode == "hand",
-        "trace:stop_t": res.final.get("stop_t"),
+        # the stop within the run (a stop scheduled after sim.t_end is none: the record ran
+        # to its end, as the summary reads it)
+        "trace:stop_t": (res.metrics.get("drilling") or {}).get("stop_t"),
         "trace:gauge": gauge,
         # when the tip reached stop.at_depth_mm where that stopped the run (the stop came
         # delay_ms later): any setting not stopping before it stops there too

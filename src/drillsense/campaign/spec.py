@@ -81,14 +81,14 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
         raise SpecError(f"campaign: cannot read '{path}': {exc}") from None
     except tomllib.TOMLDecodeError as exc:
         raise SpecError(f"campaign: {path}: malformed TOML: {exc}") from None
-    unknown = set(spec) - {"name", "base", "runs", "seed", "draw", "sweep"}
+    unknown = set(spec) - {"name", "base", "runs", "seed", "draw", "sweep", "targets"}
     if unknown and unknown & set(SECTIONS):
         raise SpecError(f"campaign: {path} has a scenario's [{sorted(unknown & set(SECTIONS))[0]}]"
                         ", not a spec's keys; allowed: a spec (name, base, runs, seed, [draw], "
-                        "[sweep]), e.g. base = this scenario's file")  # fmt: skip
+                        "[sweep], [targets]), e.g. base = this scenario's file")  # fmt: skip
     if unknown:
         raise SpecError(f"campaign: unknown key {sorted(unknown)[0]!r}; allowed: name, base, "
-                        "runs, seed, [draw], [sweep]")  # fmt: skip
+                        "runs, seed, [draw], [sweep], [targets]")  # fmt: skip
     if "base" not in spec:
         raise SpecError("campaign: no base; expected base = a scenario name or file")
     for key, want in (("runs", 1), ("seed", 0)):
@@ -103,7 +103,12 @@ def load_spec(path: str | Path, sets: list[str] | None = None) -> dict:
     for key, d in draws.items():
         _check_draw(key, d)
     drawn = _check_keys(draws)
+    sweep = spec.get("sweep")
+    if isinstance(sweep, dict) and str(sweep.get("parameter", "")).startswith("detector."):
+        # the name campaign.json and the table print (a review: refused as written there)
+        spec["sweep"] = dict(sweep, parameter=sweep["parameter"][len("detector.") :])
     _check_sweep(spec.get("sweep"))
+    _check_targets(spec.get("targets"))
     spec["base_text"] = _base_text(str(spec["base"]), path.parent)
     spec.setdefault("name", path.stem)
     spec["sets"] = list(sets or [])
@@ -235,7 +240,8 @@ def _check_sweep(sweep: Any) -> None:
     parameter = sweep.get("parameter", "drift") if ok else None
     if parameter not in SWEEP_PARAMETERS:
         raise SpecError(f"campaign: sweep = {sweep!r}; expected a table with parameter one "
-                        f"of {', '.join(SWEEP_PARAMETERS)} and values, numbers > 0")  # fmt: skip
+                        f"of {', '.join(SWEEP_PARAMETERS)} (or detector.<it>) and values, "
+                        "numbers > 0")  # fmt: skip
     if "values" not in sweep:  # multiples of the runs' own value, made in the summary
         return
     values = sweep["values"]
@@ -251,6 +257,39 @@ def _check_sweep(sweep: Any) -> None:
         if why := allowed.metadata["check"](v):
             raise SpecError(f"campaign: sweep.values = {values!r}; expected detector."
                             f"{parameter} values: {why}")  # fmt: skip
+
+
+TARGET_KEYS = {
+    "detection": "the detection rate over every transition, at least (a fraction, 0-1)",
+    "false_stops": "the false stops' share of the runs, at most (a fraction, 0-1)",
+    "no_complete_breakthrough": "the share of runs with no complete breakthrough, at least "
+    "(a fraction, 0-1)",
+    "plunge_p99_mm": "the plunge's p99 of the runs that reached the exit, at most (mm; one "
+    "number, or a table by feed: robot, hand)",
+}
+"""A spec's ``[targets]``: the acceptance figures for its own drill (issue 12's by default,
+:data:`.summary.TARGETS`)."""
+
+
+def _check_targets(targets: Any) -> None:
+    if targets is None:
+        return
+    if not isinstance(targets, dict) or set(targets) - set(TARGET_KEYS):
+        bad = sorted(set(targets) - set(TARGET_KEYS)) if isinstance(targets, dict) else None
+        what = f"key {bad[0]!r}" if bad else f"= {targets!r}"
+        raise SpecError(f"campaign: targets {what}; allowed: a table of "
+                        f"{', '.join(TARGET_KEYS)}")  # fmt: skip
+    for key, v in targets.items():
+        values = v.items() if key == "plunge_p99_mm" and isinstance(v, dict) else [(None, v)]
+        for feed, x in values:
+            fraction = key != "plunge_p99_mm"
+            ok = isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) \
+                and (0.0 <= x <= 1.0 if fraction else x > 0.0) \
+                and feed in (None, "robot", "hand")  # fmt: skip
+            if not ok:
+                name = f"targets.{key}" + (f".{feed}" if feed else "")
+                raise SpecError(f"campaign: {name} = {toml_value(x)}; expected "
+                                f"{TARGET_KEYS[key]}")  # fmt: skip
 
 
 def _check_draw(key: str, d: Any) -> None:

@@ -12,11 +12,25 @@ from .spec import KINDS
 
 PERCENTILES = (("p50", 50), ("p95", 95), ("p99", 99), ("max", 100))
 
-# issue 12's acceptance figures, with the default observer and detector
-TARGET_DETECTION = 0.995
-TARGET_FALSE_STOPS = 0.005
-TARGET_NOT_COMPLETE = 0.99
-TARGET_PLUNGE_P99_MM = {"robot": 0.8, "hand": 2.0}
+TARGETS = {"detection": 0.995, "false_stops": 0.005, "no_complete_breakthrough": 0.99,
+           "plunge_p99_mm": {"robot": 0.8, "hand": 2.0}}  # fmt: skip
+"""Issue 12's acceptance figures, for femur-variability's drill (a 3.2 mm bit), the default
+of a spec without ``[targets]`` (:data:`.spec.TARGET_KEYS`)."""
+DEFAULT_SOURCE = ("issue 12's, for femur-variability's 3.2 mm bit (a spec's [targets] sets "
+                  "its own drill's)")  # fmt: skip
+
+
+def targets_of(given: dict | None) -> dict:
+    """The acceptance targets: a spec's ``[targets]`` over issue 12's (a plunge target of one
+    number for every feed); ``source`` says whose."""
+    out = {**TARGETS, "plunge_p99_mm": dict(TARGETS["plunge_p99_mm"])}
+    for key, v in (given or {}).items():
+        if key == "plunge_p99_mm":
+            out[key] = dict(v) if isinstance(v, dict) else {"robot": v, "hand": v}
+        else:
+            out[key] = v
+    out["source"] = "the spec's [targets]" if given else DEFAULT_SOURCE
+    return out
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float | None, float | None]:
@@ -100,9 +114,10 @@ UNDECIDED = {
 """What an undecided run's row cannot say (:func:`undecided`)."""
 
 
-def summary(rows: list[dict], name: str = "") -> dict:
+def summary(rows: list[dict], name: str = "", targets: dict | None = None) -> dict:
     """Detection rate per kind with its 95 % interval, false events and stops, plunge and
-    latency percentiles (overall and per feed), drivers and the acceptance figures."""
+    latency percentiles (overall and per feed), drivers and the acceptance figures against
+    ``targets`` (a spec's ``[targets]``; issue 12's where None: :func:`targets_of`)."""
     ok = [r for r in rows if not r.get("error")]
     out: dict[str, Any] = {"name": name, "runs": len(rows), "errors": len(rows) - len(ok),
                            "detection": {}}  # fmt: skip
@@ -159,7 +174,8 @@ def summary(rows: list[dict], name: str = "") -> dict:
     if len(modes) > 1:  # pooled, a feed's own draws (a robot's rate, a hand's push) blur
         out["drivers_by_feed"] = {m: drivers([r for r in ok if r.get("feed_mode") == m])
                                   for m in modes}  # fmt: skip
-    out["acceptance"] = acceptance(out)
+    out["targets"] = targets_of(targets)
+    out["acceptance"] = acceptance(out, out["targets"])
     return out
 
 
@@ -191,23 +207,25 @@ def _target(name: str, target: str, value: str, met: bool | None) -> dict:
     return {"name": name, "target": target, "value": value, "met": met}
 
 
-def acceptance(s: dict) -> list[dict]:
-    """Issue 12's figures against their targets (value as text; met None where the campaign
-    has no run to say)."""
+def acceptance(s: dict, targets: dict | None = None) -> list[dict]:
+    """The figures against their targets (:func:`targets_of`; value as text; met None where
+    the campaign has no run to say)."""
+    aim = targets or targets_of(None)
     det, fs = s["detection_all"], s["false_stop_rate"]
     rows = [
-        _target("detection rate, every transition", f">= {_pct(TARGET_DETECTION)}",
+        _target("detection rate, every transition", f">= {_pct(aim['detection'])}",
                 f"{_pct(det['rate'])} ({det['count']}/{det['of']})",
-                None if det["rate"] is None else det["rate"] >= TARGET_DETECTION),
-        _target(false_stop_label(s), f"<= {_pct(TARGET_FALSE_STOPS)} of runs",
+                None if det["rate"] is None else det["rate"] >= aim["detection"]),
+        _target(false_stop_label(s), f"<= {_pct(aim['false_stops'])} of runs",
                 f"{_pct(fs['rate'])} ({fs['count']}/{fs['of']})",
-                None if fs["rate"] is None else fs["rate"] <= TARGET_FALSE_STOPS),
+                None if fs["rate"] is None else fs["rate"] <= aim["false_stops"]),
     ]  # fmt: skip
     if fs["of"]:
         whole = 1.0 - s["breakthrough_complete"] / fs["of"]
-        rows.append(_target("no complete breakthrough", f">= {_pct(TARGET_NOT_COMPLETE)} of runs",
-                            _pct(whole), whole >= TARGET_NOT_COMPLETE))  # fmt: skip
-    for mode, limit in TARGET_PLUNGE_P99_MM.items():
+        least = aim["no_complete_breakthrough"]
+        rows.append(_target("no complete breakthrough", f">= {_pct(least)} of runs",
+                            _pct(whole), whole >= least))  # fmt: skip
+    for mode, limit in aim["plunge_p99_mm"].items():
         feed = s.get("by_feed", {}).get(mode)
         if feed and feed["plunge_mm"]:
             p99 = feed["plunge_mm"]["p99"]

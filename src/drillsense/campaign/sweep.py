@@ -247,8 +247,8 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
 
 
 FLAT_HINT = (
-    "threshold: kind = level only; lunge and lunge_window_s: a depth gauge under a "
-    "hand; surge: a hand's feed; canal_drift: above drift"
+    "threshold: kind = level only; lunge: a depth gauge under a hand; surge: a hand's "
+    "feed; canal_drift: above drift"
 )
 
 

@@ -63,18 +63,24 @@ def _probe_write(folder: Path, option: str, path: Path) -> None:
 
 
 OWN_FILE = {"run": "timeseries.csv", "observe": "estimates.csv",
-            "reproduce": "timeseries_torque.csv"}  # fmt: skip
-"""The file only each command writes: their metrics.json, events.json and scenario.toml share
-names, so one command's output into another's folder would leave a mix of the two."""
+            "reproduce": "timeseries_torque.csv", "campaign": "campaign-spec.json",
+            "compare": "compare.json"}  # fmt: skip
+"""The file only each command writes: run's, observe's and reproduce's metrics.json,
+events.json and scenario.toml share names, so one command's output into another's folder
+would leave a mix of the two (and a campaign's or compare's beside them, a second review:
+a folder whose files no longer say which command wrote them)."""
+SHARED = ("run", "observe", "reproduce")  # the commands whose files share names
 
 
 def check_own(out: Path, command: str) -> None:
     """Refuse a folder that holds another command's output (see :data:`OWN_FILE`)."""
     for other, own in OWN_FILE.items():
         if other != command and (Path(out) / own).exists():
+            why = (f", whose metrics.json {command} would replace"
+                   if command in SHARED and other in SHARED else "")  # fmt: skip
             raise DrillsenseError(
-                f"--out {out}: holds the output of drillsense {other} ({own}), whose "
-                f"metrics.json {command} would replace; allowed: a folder of its own"
+                f"--out {out}: holds the output of drillsense {other} ({own}){why}; allowed: "
+                "a folder of its own"
             )
 
 

@@ -154,7 +154,10 @@ def _acceptance(summary: dict) -> str:
             else "not judged"
         )
         rows.append((a.get("name", ""), a.get("target", ""), (a.get("value", ""), "num"), verdict))
-    return _table(["criterion", "target", "value", "result"], rows, "acceptance")
+    table = _table(["criterion", "target", "value", "result"], rows, "acceptance")
+    # whose targets (a review: issue 12's, for a 3.2 mm bit, judged another drill unsaid)
+    source = _dict(summary.get("targets")).get("source")
+    return f"<p>Targets: {html.escape(str(source))}.</p>" + table if source else table
 
 
 def _detection(summary: dict) -> str:

@@ -13,6 +13,7 @@ that finds each and names it.
 from __future__ import annotations
 
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -95,6 +96,10 @@ def _read_parquet(path: Path) -> Table:
     return Table(columns, blank, text, booleans)
 
 
+EXCEL_SEP = re.compile(r'^\s*"?sep=(.)"?\s*$')
+"""The line a spreadsheet writes above the header to name its separator."""
+
+
 def sniffed(header: str) -> str:
     """``log.delimiter = "auto"``'s reading of a header row: the one of ``,``, ``;`` and a
     tab it holds most of, else ``space`` where blanks part several names, else ``,``."""
@@ -111,9 +116,13 @@ def _read_csv(path: Path, delimiter: str, decimal: str) -> Table:
             line, above = fh.readline(), 1
             while line.lstrip().startswith("#"):  # a lab's notes above the header
                 line, above = fh.readline(), above + 1
+            hint = EXCEL_SEP.match(line)
+            if hint:  # a spreadsheet's "sep=," line above the header (a review: read as it)
+                line, above = fh.readline(), above + 1
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log: cannot read '{path}': {exc}") from None
-    name = sniffed(line) if delimiter == "auto" else delimiter
+    named = next((k for k, v in DELIMITERS.items() if hint and v == hint[1]), None)
+    name = delimiter if delimiter != "auto" else named or sniffed(line)
     sep = DELIMITERS[name]
     if decimal == "," and sep == ",":
         said = "the header's" if delimiter == "auto" else "log.delimiter"
@@ -152,6 +161,9 @@ def _cell_by_cell(path: Path, above: int, header: list[str], sep: str | None,
     if not rows:
         raise LogError(f"log: '{path}' has a header and no samples")
     fields = [r.split(sep) for r in rows]
+    # a separator at the end of the data rows but not of the header (a review: refused as a
+    # truncated file): an empty last cell, no column
+    fields = [f[:-1] if len(f) == len(header) + 1 and not f[-1].strip() else f for f in fields]
     for k, f in enumerate(fields):
         if len(f) != len(header):
             why = ("a note inside the table: allowed: notes (#) above the header only"
