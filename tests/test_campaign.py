@@ -17,6 +17,7 @@ from drillsense.campaign import (
     summary,
     wilson,
 )
+from drillsense.campaign.summary import targets_of
 
 from .conftest import cli
 from .helpers import cortex
@@ -176,6 +177,7 @@ def test_campaign_from_the_command_line(tmp_path):
     r = cli("campaign", str(path), "--out", str(tmp_path / "o"))
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "o" / "campaign.json").exists() and "detected breakthrough" in r.stdout
+    assert "[targets]" in r.stdout  # a review: rich had read the text as its markup, and eaten it
     assert not math.isnan(summary(read_rows(tmp_path / "o"))["false_events_per_run"])
     # the same command again: the stored runs are not discarded unasked (found by a review)
     before = sorted(p.stat().st_mtime_ns for p in (tmp_path / "o").glob("part-*"))
@@ -1108,6 +1110,13 @@ def test_the_sweep_scores_a_setting_that_stops_before_the_depth_stop_and_one_tha
     assert wide["detection_rate"] == 1.0  # the cortex entered, the exit never reached
     own = sweep([dict(trace, **{"trace:depth_stop_t": None})], "drift", [0.2, 0.3])["points"]
     assert [p["unscorable"] for p in own] == [0, 1]
+    # a second review: every run stopped by depth before the exit read as a parameter that
+    # may not act on the detector (the dip taken out: both settings score alike)
+    flat = dict(trace, **{"trace:x": np.where(t < 1.0, 0.0, 0.01).astype(np.float32).tobytes()})
+    note = sweep([flat], "drift", [0.2, 0.3])["note"]
+    assert "no run reached the exit before its depth stop" in note and "may not act" not in note
+    note = sweep([dict(flat, **{"trace:depth_stop_t": None})], "drift", [0.2, 0.3])["note"]
+    assert "depth stop" not in note  # must-differ: the detector's own stop at 10 s
     rows = [{"kind": "breakthrough", "t_true": None, "t_event": None}]
     assert not _false_stop({"transitions": rows, "stop_t": 5.001, "false": [],
                             "stop_cause": "depth"})  # fmt: skip
@@ -1159,6 +1168,9 @@ def test_a_spec_sets_its_own_drills_targets_and_the_outputs_say_whose():
     plunge = next(a for a in plain["acceptance"] if "robot plunge" in a["name"])
     assert plunge["target"] == "<= 0.8 mm" and plunge["met"] is False
     assert plain["targets"]["source"].startswith("issue 12's")
+    # a second review: a table naming one feed dropped the other's target, unjudged
+    assert targets_of({"plunge_p99_mm": {"robot": 1.2}})["plunge_p99_mm"] == {"robot": 1.2,
+                                                                              "hand": 2.0}
 
 
 def test_a_false_stop_scheduled_after_the_runs_end_is_scored_as_the_sweep_scores_it(tmp_path):

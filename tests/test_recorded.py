@@ -221,6 +221,26 @@ def test_hall_states_sampled_too_slowly_to_tell_the_direction_are_refused():
     theta = hall_angle(t, *states(1.6), 2)
     speed = (theta[-1] - theta[10]) / (t[-1] - t[10])
     assert speed == pytest.approx(1.6 * (math.pi / 6) / 1e-3, rel=0.02)
+    # a second review: the share was taken per stretch between gaps, so one half-turn move
+    # in a short stretch refused a log whose whole held 1 in 640 (below the 1 %)
+    from drillsense.io.recorded import _position
+    from drillsense.logformat import LogParams
+
+    long_ = states(1.6)
+    codes = np.array([code_of[k] for k in (0, 1, 4, 5, 0)])  # one move of 3 in four
+    short = [(codes >> 2) & 1, (codes >> 1) & 1, codes & 1]
+    halls = {
+        k: np.concatenate([a, b]).astype(float)
+        for k, a, b in zip(("hall_a", "hall_b", "hall_c"), long_, short, strict=True)
+    }
+    n = len(t) + 5
+    t2 = 1e-3 * np.concatenate([np.arange(len(t)), 500 + np.arange(5)])
+    log = LogParams(position="hall")
+    keep, segments = np.ones(n, bool), np.array([0, len(t), n])
+    assert len(_position(halls, log, 2, keep, t2, segments)) == n
+    with pytest.raises(LogError, match="half an electrical turn"):  # must-differ: 5 in 5
+        _position({k: v[len(t):] for k, v in halls.items()}, log, 2, keep[:5], t2[len(t):],
+                  np.array([0, 5]))  # fmt: skip
 
 
 @pytest.mark.parametrize("mode", ["carry", "restart"])
@@ -544,7 +564,7 @@ def test_export_refuses_to_write_over_the_run_folders_own_files(run_dir, tmp_pat
     log, and --out RUN_DIR/metrics.json or scenario.toml wrote CSV into them, exit 0 (only
     .parquet was refused for a CSV). Must-differ: another name in the run folder is written."""
     before = {f.name: f.read_bytes() for f in run_dir.iterdir()}
-    cases = (("timeseries.csv", "is a file of the run folder"),
+    cases = (("timeseries.csv", "is a file of drillsense run's folder"),
              ("metrics.json", "the suffix '.json', not a csv file's"),
              ("scenario.toml", "allowed: .csv (observe reads a log by it)"))  # fmt: skip
     for name, words in cases:
@@ -552,6 +572,22 @@ def test_export_refuses_to_write_over_the_run_folders_own_files(run_dir, tmp_pat
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and words in lines[0], (name, r.stderr)
     assert {f.name: f.read_bytes() for f in run_dir.iterdir()} == before
+    # a second review: a reproduce folder (no scenario.toml) had its tables replaced; nor
+    # were a compare's or a campaign's protected
+    theirs = (
+        ("timeseries_torque.csv", "timeseries_torque_mech.csv"),
+        ("compare.json", "compare.csv"),
+        ("campaign-spec.json", "part-00000.parquet"),
+    )
+    for own, name in theirs:
+        folder = tmp_path / own.split(".")[0]
+        folder.mkdir()
+        (folder / own).write_text("theirs")
+        (folder / name).write_text("theirs")
+        fmt = "parquet" if name.endswith(".parquet") else "csv"
+        r = cli("export", str(run_dir), "--format", fmt, "--out", str(folder / name))
+        assert r.returncode == 2 and "is a file of drillsense" in r.stderr, (name, r.stderr)
+        assert (folder / name).read_text() == "theirs"
     r = cli("export", str(run_dir), "--out", str(tmp_path / "mine.csv"))
     assert r.returncode == 0 and (tmp_path / "mine.csv").is_file(), r.stderr
 
@@ -869,7 +905,15 @@ def test_a_log_on_a_clocks_time_is_scored_by_its_own_truth_or_not_at_all(run_dir
     assert plain.metrics["truth"].startswith("the scenario's tissue.t")
     clock = dict(cols, t=cols["t"] + 1.7e9)
     own = observe_log(write_log(clock, tmp_path / "clock.csv", "csv"), sc)
-    assert own.metrics["truth"] == "the log's T_L column" and _events_within(own.metrics)
+    assert own.metrics["truth"].startswith("the log's T_L column") and _events_within(own.metrics)
+    # a second review: a log starting half its span late held some of tissue.t, was scored
+    # at those (latencies of 530 and 2529 ms, 2 false events), and said nothing
+    late = dict(cols, t=cols["t"] + (cols["t"][-1] - cols["t"][0]) / 2)
+    shifted = observe_log(write_log(late, tmp_path / "late.csv", "csv"), sc)
+    assert shifted.metrics["truth"].startswith("the log's T_L column")
+    assert _events_within(shifted.metrics) and shifted.metrics["detection"]["false_events"] == 0
+    assert any("do not fall at the steps" in w for w in shifted.metrics["warnings"])
+    assert not any("do not fall" in w for w in plain.metrics["warnings"])  # must-differ
     bare = {k: v for k, v in clock.items() if k not in ("T_L", "depth", "T_hat")}
     none = observe_log(write_log(bare, tmp_path / "bare.csv", "csv"), sc)
     assert none.metrics["detection"] is None and len(none.events) == 4

@@ -94,15 +94,18 @@ def _warn_if_long(sc) -> None:
         )  # fmt: skip
 
 
-def _locked(out_dir: Path, job: Callable[[], Any]) -> Any:
+def _locked(out_dir: Path, job: Callable[[], Any], command: str | None = None) -> Any:
     """Run a command that writes a set of files into out_dir while holding its lock, so two
-    commands into one folder take turns."""
-    from .io.atomic import folder_lock
+    commands into one folder take turns; another command's output there is refused again
+    under the lock (one started beside this one)."""
+    from .io.atomic import check_own, folder_lock
     from .io.output import prepare_out_dir
 
     existed = out_dir.exists()
     try:
         with folder_lock(prepare_out_dir(out_dir)):
+            if command is not None:
+                check_own(out_dir, command)
             return job()
     except BaseException:
         if not existed:  # refused or interrupted: leave no folder this command made
@@ -166,7 +169,13 @@ def _compile_notice(after_s: float) -> Iterator[Callable[[], None]]:
 def _table(title: str, columns: tuple[str, ...], right: tuple[str, ...] = ()):
     from rich.table import Table  # the commands' output only
 
-    t = Table(title=escape(title))
+    class PlainTable(Table):
+        """Cells as written: rich took a spec's "[targets]" and a user's "[x]" for markup."""
+
+        def add_row(self, *cells: Any, **kw: Any) -> None:
+            super().add_row(*(escape(c) if isinstance(c, str) else c for c in cells), **kw)
+
+    t = PlainTable(title=escape(title))
     for col in columns:
         t.add_column(col, justify="right" if col in right else "left")
     return t
@@ -209,9 +218,6 @@ def reproduce(
     from .reproduce import reproduce as run_reproduce
 
     def job():
-        from .io.atomic import check_own
-
-        check_own(out_dir, "reproduce")  # under the folder's lock now
         try:
             with _progress() as bar:
                 return run_reproduce(
@@ -224,7 +230,7 @@ def reproduce(
             if draw is not None:
                 draw.close()
 
-    table, files = _guard(lambda: _locked(out_dir, job))
+    table, files = _guard(lambda: _locked(out_dir, job, "reproduce"))
     t = _table(
         "The paper's figures beside drillsense",
         ("figure", "quantity", "paper", "drillsense", "linear loop", "reading"),
@@ -306,18 +312,16 @@ def observe(
     out_dir = _out_dir(out, "observe")
 
     def job():
-        from .io.atomic import check_own
         from .io.output import write_estimates
         from .io.toml_text import load_scenario
         from .observe import observe_log
 
-        check_own(out_dir, "observe")  # under the folder's lock now
         sc = load_scenario(scenario, set_ or [])
         with err_console.status("observing"):
             obs = observe_log(log, sc)
         return obs, write_estimates(out_dir, obs, sc, figure=not no_figure)
 
-    obs, files = _guard(lambda: _locked(out_dir, job))
+    obs, files = _guard(lambda: _locked(out_dir, job, "observe"))
     m = obs.metrics["log"]
     out_console.print(
         escape(f"{m['samples']} samples at {m['rate_hz']:g} Hz, angle offset "
@@ -454,7 +458,7 @@ def campaign(
             sp = dict(sp, runs=runs, text=sp.get("text", "") + f"\n# run with --runs {runs}\n")
         return sp, rows, write_outputs(sp, out_dir, rows)
 
-    sp, rows, result = _guard(lambda: _locked(out_dir, job) if not dry_run else job())
+    sp, rows, result = _guard(lambda: _locked(out_dir, job, "campaign") if not dry_run else job())
     if result is None:
         from .scenario import toml_value
 
@@ -764,7 +768,7 @@ def compare(
             rows = sweep(sc, levels, seed_list, done=tick)
         return sc, rows, write_sweep(out_dir, sc, rows, figure=not no_figure)
 
-    sc, rows, files = _guard(lambda: _locked(out_dir, job))
+    sc, rows, files = _guard(lambda: _locked(out_dir, job, "compare"))
     s = sc.sensors
     if "seeds" in rows[0]:
         _print_sweep(sc, rows)

@@ -218,9 +218,13 @@ def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) 
         )
     t0, t_end = float(log.t[0]), float(log.t[-1])
     if sc.tissue.t and truth is None and "depth" not in log.truth:
-        out.append(f"the log's time ({t0:g}-{t_end:g} s) holds none of the scenario's tissue.t "
-                   f"({min(sc.tissue.t):g}-{max(sc.tissue.t):g} s): nothing scored (a clock's "
-                   "time? the events are in events.json)")  # fmt: skip
+        out.append(f"the log's time ({t0:.10g}-{t_end:.10g} s) holds none of the scenario's "
+                   f"tissue.t ({min(sc.tissue.t):g}-{max(sc.tissue.t):g} s): nothing scored (a "
+                   "clock's time? the events are in events.json)")  # fmt: skip
+    if truth is not None and truth.endswith(f"({NOT_THE_LOGS})"):
+        out.append(f"the scenario's tissue.t ({', '.join(f'{x:g}' for x in sc.tissue.t)} s) "
+                   "do not fall at the steps of the log's T_L: the events are scored against "
+                   "the log's T_L")  # fmt: skip
     lab = "T_L" not in log.truth  # a log of drillsense's own carries its truth
     if lab and truth is not None and truth.startswith("the scenario's tissue.t"):
         out.append(f"the events are scored against {truth}: the latencies mean nothing for "
@@ -239,20 +243,35 @@ def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> tuple[dict | 
     # only the scenario's times within the log's (a review: a log stamped with a clock's
     # seconds was scored against 0.5-4 s, latencies of 1.7e12 ms, and no word)
     pairs = [(t, k) for t, k in zip(sc.tissue.t, sc.tissue.kind, strict=True) if t0 <= t < t_end]
-    if sc.tissue.t and (pairs or "T_L" not in log.truth):
-        if not pairs:
-            return None, None
+    logged = []
+    if "T_L" in log.truth:
+        logged = transitions_of_load(log.t, log.truth["T_L"], sc.detector.cortices)
+    if pairs and (not logged or _same_times(pairs, logged, log.t)):
         source = "the scenario's tissue.t (a simulation's times, not the log's)"
         left = len(sc.tissue.t) - len(pairs)
         if left:
-            source += f"; {left} of them outside the log's {t0:g}-{t_end:g} s left out"
-    elif "T_L" in log.truth:
-        pairs = transitions_of_load(log.t, log.truth["T_L"], sc.detector.cortices)
-        source = "the log's T_L column"
+            source += f"; {left} of them outside the log's {t0:.10g}-{t_end:.10g} s left out"
+    elif logged:
+        # the log's own load is its truth where the scenario's times are not the log's (a
+        # review: a log starting 2.5 s late was scored at the two tissue.t within it, silently)
+        pairs = logged
+        source = "the log's T_L column" + (f" ({NOT_THE_LOGS})" if sc.tissue.t else "")
     else:
         return None, None
     return detection_metrics(events, [p[0] for p in pairs], [p[1] for p in pairs],
                              sc.sim.feed_mm_s, t_end), source  # fmt: skip
+
+
+NOT_THE_LOGS = "the scenario's tissue.t do not fall at its steps"
+
+
+def _same_times(pairs: list[tuple], logged: list[tuple], t: np.ndarray) -> bool:
+    """Whether the scenario's transitions within the log are the logged load's steps, each
+    within two sample periods."""
+    if len(pairs) != len(logged):
+        return False
+    h = float(np.median(np.diff(t)))
+    return all(abs(a[0] - b[0]) <= 2.0 * h for a, b in zip(pairs, logged, strict=True))
 
 
 STEP_SHARE = 0.25  # a load step: a change of this share of the load's range within a sample

@@ -26,7 +26,8 @@ def targets_of(given: dict | None) -> dict:
     out = {**TARGETS, "plunge_p99_mm": dict(TARGETS["plunge_p99_mm"])}
     for key, v in (given or {}).items():
         if key == "plunge_p99_mm":
-            out[key] = dict(v) if isinstance(v, dict) else {"robot": v, "hand": v}
+            # a feed left out keeps issue 12's (a review: {robot = 1.2} dropped the hand's)
+            out[key] |= v if isinstance(v, dict) else {"robot": v, "hand": v}
         else:
             out[key] = v
     out["source"] = "the spec's [targets]" if given else DEFAULT_SOURCE

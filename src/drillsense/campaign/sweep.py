@@ -86,6 +86,8 @@ class Score(NamedTuple):
     the summary leaves out an undecided run's."""
     latency_mm: float | None
     """The exit's latency, where the setting's first breakthrough event is its detection."""
+    depth_stop: bool = False
+    """Stopped by the depth stop (stop.at_depth_mm) before the exit, at this setting."""
 
 
 def detector_of(trace: dict) -> DetectorParams:
@@ -165,7 +167,8 @@ def _score(trace: dict, params: DetectorParams) -> Score:
     stopped_at_exit = (exit_row is not None and not false_stop and first_stop is not None
                        and exit_row["t_event"] == first_stop)  # fmt: skip
     latency = exit_row["latency_mm"] if stopped_at_exit else None
-    return Score(kinds, false_stop, unscorable, undecided, latency)
+    depth_stop = by_depth and t_exit is None
+    return Score(kinds, false_stop, unscorable, undecided, latency, depth_stop)
 
 
 def _point(scores: list[Score]) -> dict:
@@ -180,7 +183,9 @@ def _point(scores: list[Score]) -> dict:
     false_stops = sum(s.false_stop for s in scores)
     decided = sum(not s.undecided for s in scores)  # the false stops' runs, as the summary's
     latency = [s.latency_mm for s in scores if s.latency_mm is not None]
-    return {"detection_rate": detected / reached if reached else None,
+    depth_stops = sum(s.depth_stop for s in scores)
+    return {**({"depth_stops": depth_stops} if depth_stops else {}),
+            "detection_rate": detected / reached if reached else None,
             "unscorable": sum(s.unscorable for s in scores),
             "exit_latency_mm": {"p50": float(np.percentile(latency, 50)),
                                 "p99": float(np.percentile(latency, 99)),
@@ -236,7 +241,13 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
         # a review: threshold over a cusum detector gave a flat curve and no word; and where
         # no run reached anything to score (feed in m/s read as mm/s) the hint was wrong
         idle = points[0]["unscorable"] == len(traces) or points[0]["detection_rate"] is None
+        # a review: every run stopped by depth before the exit read as a parameter not acting
+        exit_unscored = points[0]["by_kind"].get("breakthrough") is None
+        short = points[0].get("depth_stops", 0) if exit_unscored else 0
         out["note"] = (
+            f"every value scored alike: no run reached the exit before its depth stop "
+            f"(stop.at_depth_mm; {short} of {len(traces)} runs stopped there), so no setting "
+            "had an exit to score" if short and not idle else
             f"every value scored alike: no run gave anything to score at any value ("
             f"{points[0]['undecided']} of {len(traces)} undecided: lengthen sim.t_end, or "
             "check the feed reaches the bone)" if idle else

@@ -13,6 +13,7 @@ seed the user sets.
 from __future__ import annotations
 
 import math
+from fnmatch import fnmatch
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,7 @@ from ..errors import DrillsenseError
 from ..kernel import SENSOR_COLUMNS
 from ..logformat import hall_table
 from ..simulation import at_their_samples, simulate
-from .atomic import atomic
+from .atomic import OWN_FILE, atomic
 from .output import csv_text, read_timeseries
 from .toml_text import load_scenario
 
@@ -29,9 +30,9 @@ FORMATS = ("csv", "parquet")
 EXACT_MAX_ROWS = 2_000_000  # beyond, the file's 9 digits are used as they are
 
 
-RUN_FILES = ("timeseries.csv", "estimates.csv", "timeseries_torque.csv",
-             "timeseries_friction.csv")  # fmt: skip
-"""The tables drillsense's commands write into their folders: never a log's name there."""
+RUN_FILES = ("timeseries*.csv", "estimates.csv", "compare.csv", "part-*.parquet")
+"""The tables drillsense's commands write into their folders (run's, reproduce's four, observe's,
+compare's, a campaign's parts): never a log's name there."""
 
 
 def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, counts: int,
@@ -51,10 +52,11 @@ def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, count
             f"{fmt}); allowed: {own} (observe reads a log by it)"
         )
     # a review: --out RUN_DIR/timeseries.csv replaced the run's own time series with the log
-    if out and Path(out).name in RUN_FILES and (Path(out).parent / "scenario.toml").is_file():
+    # (a second review: a reproduce folder's tables, having no scenario.toml, were replaced)
+    if out and any(fnmatch(Path(out).name, f) for f in RUN_FILES) and _commands(Path(out).parent):
         raise DrillsenseError(
-            f"export: --out {out} is a file of the run folder {Path(out).parent}; allowed: "
-            "another name (the default is log.csv or log.parquet there)"
+            f"export: --out {out} is a file of drillsense {_commands(Path(out).parent)[0]}'s "
+            f"folder {Path(out).parent}; allowed: another name (log.csv or log.parquet, say)"
         )
     if not noise_ok:
         raise DrillsenseError("export: --noise must be a finite number >= 0 (A)")
@@ -62,6 +64,11 @@ def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, count
         raise DrillsenseError("export: --counts and --seed must be >= 0")
     if counts and hall:
         raise DrillsenseError("export: --counts and --hall together; allowed: one position")
+
+
+def _commands(folder: Path) -> list[str]:
+    """The drillsense commands whose output a folder holds (:data:`.atomic.OWN_FILE`)."""
+    return [c for c, own in OWN_FILE.items() if (folder / own).exists()]
 
 
 TRUTH = ("T_L", "depth", "T_hat")

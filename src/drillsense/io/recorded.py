@@ -141,14 +141,33 @@ def _held(cols: Table, key: str, name: str) -> tuple[np.ndarray, np.ndarray]:
 HALF_TURN_SHARE = 0.01  # of the sector changes, more than this half a turn: too slow a log
 
 
+def check_half_turns(sector: np.ndarray, rows: np.ndarray, gaps: np.ndarray | None = None) -> None:
+    """Refuse hall states that move half an electrical turn between samples (either way round)
+    in more than :data:`HALF_TURN_SHARE` of their changes; ``gaps``: the samples that start a
+    stretch after a gap, whose move is none (the share over the whole log, not per stretch: a
+    review found one such sample in a short stretch refusing a log)."""
+    moves = ((np.diff(sector) + 3) % 6) - 3
+    if gaps is not None:
+        moves[gaps - 1] = 0
+    half = np.nonzero(moves == -3)[0]
+    if len(half) > HALF_TURN_SHARE * max(1, int(np.count_nonzero(moves))):
+        raise LogError(
+            f"log: the hall states move half an electrical turn between samples in {len(half)} "
+            f"of {int(np.count_nonzero(moves))} changes (first at data row {rows[half[0] + 1]}):"
+            " sampled too slowly to tell which way the rotor turned; allowed: at most 2 "
+            'sectors a sample (sample faster, or log.position = "counts")'
+        )
+
+
 def hall_angle(
     t: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray, pole_pairs: int,
-    rows: np.ndarray | None = None,
+    rows: np.ndarray | None = None, check: bool = True,
 ) -> np.ndarray:  # fmt: skip
     """The rotor angle (rad) from hall states, causally: each code is a sixth of an electrical
     turn; within it the angle runs on from the last edge at the speed of the last two edges
     (held within the sector), as a drive interpolates its halls. ``rows``: each sample's data
-    row in the file, for a message (by default 1, 2, ...)."""
+    row in the file, for a message (by default 1, 2, ...); ``check``: refuse half-turn moves
+    (:func:`check_half_turns`; False where the caller checks the whole log)."""
     rows = np.arange(1, len(t) + 1) if rows is None else rows
     for name, x in (("hall_a", a), ("hall_b", b), ("hall_c", c)):
         if not np.isin(x, (0.0, 1.0)).all():
@@ -163,15 +182,9 @@ def hall_angle(
             f"log: hall states {a[k]:g}, {b[k]:g}, {c[k]:g} at data row {rows[k]} are no "
             "sector (000 and 111 never occur); allowed: 0 or 1 in a valid code"
         )
+    if check:
+        check_half_turns(sector, rows)
     moves = ((np.diff(sector) + 3) % 6) - 3
-    half = np.nonzero(moves == -3)[0]  # half an electrical turn: either way round
-    if len(half) > HALF_TURN_SHARE * max(1, int(np.count_nonzero(moves))):
-        raise LogError(
-            f"log: the hall states move half an electrical turn between samples in {len(half)} "
-            f"of {int(np.count_nonzero(moves))} changes (first at data row {rows[half[0] + 1]}):"
-            " sampled too slowly to tell which way the rotor turned; allowed: at most 2 "
-            'sectors a sample (sample faster, or log.position = "counts")'
-        )
     count = np.concatenate([[0], np.cumsum(moves)]) + sector[0]
     width = math.pi / 3.0 / pole_pairs
     edge_at = np.nonzero(moves)[0] + 1  # rows where a new sector starts
@@ -435,8 +448,11 @@ def _position(cols: dict, log: LogParams, pole_pairs: int, keep: np.ndarray, t: 
     if log.position == "hall":
         a, b, c = (_column(cols, k, getattr(log, k))[keep] for k in ("hall_a", "hall_b",
                                                                      "hall_c"))  # fmt: skip
-        parts = [hall_angle(t[i:j], a[i:j], b[i:j], c[i:j], pole_pairs, rows[i:j])
+        parts = [hall_angle(t[i:j], a[i:j], b[i:j], c[i:j], pole_pairs, rows[i:j], False)
                  for i, j in zip(segments[:-1], segments[1:], strict=True)]  # fmt: skip
+        table = hall_table()
+        sector = np.array([table[int(code)] for code in hall_code(a, b, c)])
+        check_half_turns(sector, rows, segments[1:-1])
         return np.concatenate(parts)
     if log.position == "counts":
         if log.counts_per_rev <= 0:
