@@ -658,6 +658,25 @@ def test_a_resume_goes_on_with_a_comment_the_name_or_the_runs_changed_in_the_spe
     assert len(ran) == 1 and [r["run"] for r in rows] == [0, 1, 2] and rows[:2] == first
 
 
+def test_a_resume_goes_on_with_a_set_spelled_otherwise_or_a_whole_number_as_a_float(
+    tmp_path, monkeypatch
+):
+    """A session's note: --set motor.R=3 then --set 'motor.R = 3.0', or a draw's 6 then 6.0,
+    was another campaign (the same runs). Must-differ: another value is refused."""
+    from drillsense.campaign import SpecError
+
+    path, out = tmp_path / "spec.toml", tmp_path / "o"
+    one = SPEC.replace("runs = 4", "runs = 1").replace("high = 0.05", "high = 1")
+    path.write_text(one)
+    first = run_campaign(load_spec(path, ["motor.R=3", "detector.drift=0.2"]), out)
+    ran = _counted_simulations(monkeypatch)
+    path.write_text(one.replace("high = 1", "high = 1.0"))
+    again = load_spec(path, ["detector.drift = 0.20", " motor.R = 3.0"])
+    assert run_campaign(again, out, resume=True) == first and ran == []
+    with pytest.raises(SpecError, match="the --set overrides changed"):
+        run_campaign(load_spec(path, ["motor.R=3.1", "detector.drift=0.2"]), out, resume=True)
+
+
 def test_a_resume_refuses_another_draw_seed_or_base_value_not_a_comment_in_the_base(tmp_path):
     from drillsense.campaign import SpecError
     from drillsense.io.toml_text import builtin_text
@@ -1169,8 +1188,10 @@ def test_a_spec_sets_its_own_drills_targets_and_the_outputs_say_whose():
     assert plunge["target"] == "<= 0.8 mm" and plunge["met"] is False
     assert plain["targets"]["source"].startswith("issue 12's")
     # a second review: a table naming one feed dropped the other's target, unjudged
-    assert targets_of({"plunge_p99_mm": {"robot": 1.2}})["plunge_p99_mm"] == {"robot": 1.2,
-                                                                              "hand": 2.0}
+    assert targets_of({"plunge_p99_mm": {"robot": 1.2}})["plunge_p99_mm"] == {
+        "robot": 1.2,
+        "hand": 2.0,
+    }
 
 
 def test_a_false_stop_scheduled_after_the_runs_end_is_scored_as_the_sweep_scores_it(tmp_path):

@@ -92,6 +92,7 @@ BAD = [
     (["--set", "load.t=[0, 2, 1]", "--set", "load.value=[0, 0, 0]"], "non-decreasing"),
     (["--set", "load.t=[0, 1]"], "same number"),
     (["--set", "log.counts_per_rev=4096.5"], "expected an integer >= 0"),  # found by a review
+    (["--set", "layer.01.scale=2"], "the scenario has no [[layer]] table to set; allowed"),
     # ignored under continuous control, silently (found by a review): refused as noise is
     (
         ["--set", "drive.control=continuous", "--set", "sensors.current_adc_bits=6"],

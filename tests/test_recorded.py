@@ -141,6 +141,13 @@ def test_update_refuses_what_observe_refuses_of_a_whole_log():
     assert np.array_equal(np.array(one), batch["T_hat"])
     with pytest.raises(SampleError, match="going forward"):
         obs.run(res.t[:10], res["i_a"][:10], res["i_b"][:10], res["theta_m"][:10])
+    # a session's note: a bridge before any sample left the source unset, so hall states
+    # bridged and angles then updated were taken; must-differ: hall states after it are
+    bridged = StreamingObserver(sc)
+    bridged.bridge(0.01, hall=(1, 0, 1))
+    with pytest.raises(SampleError, match="one source a stream"):
+        bridged.update(res.t[0], res["i_a"][0], res["i_b"][0], res["theta_m"][0])
+    bridged.update(res.t[0], res["i_a"][0], res["i_b"][0], hall=(1, 0, 1))
 
 
 def _events_within(metrics: dict, limit_ms: float = 200.0) -> bool:
@@ -179,7 +186,21 @@ def test_foreign_names_in_ma_and_degrees_with_an_unknown_zero(run_dir, tmp_path)
 def test_a_hall_only_log(run_dir, tmp_path):
     path = write_log(log_columns(run_dir, hall=True), tmp_path / "hall.csv", "csv")
     sc = load_scenario(str(run_dir / "scenario.toml"), ["log.position=hall"])
-    assert _events_within(observe_log(path, sc).metrics)
+    obs = observe_log(path, sc)
+    assert _events_within(obs.metrics)
+    assert not any("sectors a sample" in w for w in obs.metrics["warnings"])  # must-differ
+
+
+def test_a_hall_log_sampled_at_under_two_samples_a_sector_is_warned_of(run_dir, tmp_path):
+    """Found in a session's notes: paper-torque's hall states at 0.7-0.8 sectors a sample
+    (every 3.5-4 ms at 1000 rpm) gave 2-6 false events and no word; the observer's own speed
+    read 1411 rpm there, so the rate is counted from the states. Oracle: 1000 rpm, 2 pole
+    pairs, 200 sectors a second: every 80th row of the 50 us log is 0.8 a sample."""
+    cols = {k: v[::80] for k, v in log_columns(run_dir, hall=True).items()}
+    sc = load_scenario(str(run_dir / "scenario.toml"), ["log.position=hall"])
+    obs = observe_log(write_log(cols, tmp_path / "slow.csv", "csv"), sc)
+    said = [w for w in obs.metrics["warnings"] if "sectors a sample" in w]
+    assert len(said) == 1 and "change 0.8 sectors a sample" in said[0], obs.metrics["warnings"]
 
 
 def test_a_hall_log_with_a_gap_is_read_and_degrees_across_one_refused(run_dir, tmp_path):

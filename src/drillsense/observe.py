@@ -184,6 +184,8 @@ def _restart_why(sc: Scenario, obs: StreamingObserver, omega: float | None,
     return None
 
 
+HALL_SECTORS_MAX = 0.5  # hall sectors a sample above which a log is warned of: two samples a
+# sector at least, to time its edges (a session's note: 0.7-0.9 gave false events in silence)
 SPEED_OFF = 1.5  # a log turning this many times faster or slower than the drive's reference
 _ANGLE_WHY = ("the other way round (negate the angle: log.angle_scale < 0), an encoder's counts "
               "per turn (log.counts_per_rev), or another drive (set drive.speed_ref_rpm to the "
@@ -208,6 +210,18 @@ def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) 
             f"the log's rotor turns at {speed * 30 / math.pi:.4g} rpm (median) against "
             f"drive.speed_ref_rpm = {sc.drive.speed_ref_rpm:g}: "
             + (_HALL_WHY if sc.log.position == "hall" else _ANGLE_WHY)
+        )
+    step = np.diff(log.theta_m)[np.diff(log.t) <= 1.5 * log.h]  # within the stretches
+    # the hall sectors moved a sample, from their count (the observer's speed is itself off
+    # where they are sampled too slowly: 1252 rpm read for 1000)
+    sectors = abs(float(np.mean(step))) * sc.motor.pole_pairs / (math.pi / 3) if len(step) else 0
+    if sc.log.position == "hall" and sectors > HALL_SECTORS_MAX:
+        out.append(
+            f"the hall states change {sectors:.2g} sectors a sample on average: the angle "
+            "between edges is timed from too few samples, and the events may be false "
+            "(paper-torque's hall log gave its four events at 0.6 a sample, two false ones "
+            "at 0.7 and six at 0.8); allowed without this warning: at most "
+            f'{HALL_SECTORS_MAX:g} (sample faster, or log.position = "counts")'
         )
     if float(np.mean(T_e * omega)) < 0.0:
         out.append(

@@ -327,11 +327,14 @@ class StreamingObserver:
             _check_hall(None, hall)
         if not math.isfinite(gap_s):  # before the hall tracker takes its edge
             raise SampleError(f"bridge: gap_s = {gap_s!r}; expected a finite number")
-        theta_m, _ = self._angle(None, theta_m, counts, hall)
+        theta_m, source = self._angle(None, theta_m, counts, hall)
         if theta_m is None or not math.isfinite(theta_m):
             raise SampleError(
                 f"bridge: gap_s = {gap_s!r}, theta_m = {theta_m!r}; expected finite numbers"
             )
+        # a bridge before any sample sets the stream's source too (a session's note: hall
+        # states bridged, then angles taken as if nothing had been given)
+        self._position = self._position or source
         if self._shift is None:
             self._shift = angle_shift(self._op, self.h)
         if math.isnan(self._motor[3]):  # a bridge before any sample: the angle starts here

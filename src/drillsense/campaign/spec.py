@@ -207,9 +207,11 @@ def _refusal(spec: dict, values: dict, draw: str | None, what: str, text: str) -
     # the scenario's messages spell a layer's key layer[N].key, the spec's layer.N.key
     said = re.sub(r"layer\[(\d+)\]\.", r"layer.\1.", text)
     for item in spec.get("sets", []):  # a --set's own fault first (an unknown key, a bad value)
-        key = canonical_key(item.split("=", 1)[0])
-        if said.startswith((f"{key} = ", f"--set {key}:", f"--set '{item}'")):
-            return f"campaign: --set {item!r}: {text.removeprefix(f'--set {key}: ')}"
+        raw = item.split("=", 1)[0].strip()
+        key = canonical_key(raw)
+        if said.startswith((f"{key} = ", f"--set {key}:", f"--set {raw}:", f"--set '{item}'")):
+            said = text.removeprefix(f"--set {key}: ").removeprefix(f"--set {raw}: ")
+            return f"campaign: --set {item!r}: {said}"
     for key in [draw] if draw is not None else list(spec["draw"]):
         d = spec["draw"][key]
         tables = [v for v in d["values"] if isinstance(v, dict)] if d["dist"] == "choice" else []

@@ -44,8 +44,32 @@ def runs_from(spec: dict) -> dict:
     spacing do not count), the draws, the seed and the --set overrides. Not the spec's name, runs or
     [sweep], nor its comments: the summary reads those from the spec each time, so a resume
     with them changed keeps the stored runs."""
-    return {"base": tomllib.loads(spec.get("base_text", "")), "draw": spec.get("draw", {}),
-            "seed": spec.get("seed", 0), "sets": spec.get("sets", [])}  # fmt: skip
+    return _spelled_once({"base": tomllib.loads(spec.get("base_text", "")),
+                          "draw": spec.get("draw", {}), "seed": spec.get("seed", 0),
+                          "sets": spec.get("sets", [])})  # fmt: skip
+
+
+def _spelled_once(x: object) -> object:
+    """One spelling of what the runs depend on: a whole number as a float (6 and 6.0 give
+    the same runs), each --set as its key and value parsed (``layer.02.x = 6`` is
+    ``layer.2.x=6.0``), in any order (a session's note: either was another campaign)."""
+    from ..io.toml_text import canonical_key, parse_value
+
+    if isinstance(x, dict) and isinstance(x.get("sets"), list):
+        sets = {}
+        for item in x["sets"]:
+            key, _, value = str(item).partition("=")
+            sets[canonical_key(key)] = parse_value(value.strip())
+        x = dict(x, sets=dict(sorted(sets.items())))
+    if isinstance(x, bool):
+        return x
+    if isinstance(x, int):
+        return float(x)
+    if isinstance(x, dict):
+        return {k: _spelled_once(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_spelled_once(v) for v in x]
+    return x
 
 
 def _identity(spec: dict) -> dict:
@@ -86,6 +110,7 @@ def check_same_campaign(out: Path, spec: dict) -> None:
     now = _identity(spec)
     if "runs_from" in stored:
         then = stored["runs_from"] if isinstance(stored["runs_from"], dict) else {}
+        then = _spelled_once(then)
         keys = [(then.get(k), now["runs_from"][k], what) for k, what in (
             ("base", "the base scenario"), ("draw", "the spec's [draw]"),
             ("seed", "the spec's seed"), ("sets", "the --set overrides"))]  # fmt: skip

@@ -171,6 +171,7 @@ def summary(rows: list[dict], name: str = "", targets: dict | None = None) -> di
     out["latency_mm"] = _latencies(ok)
     out["drivers"] = drivers(ok)
     out["drivers_left_out"] = drivers_left_out(ok)
+    out["drivers_min_runs"] = MIN_CASES  # the report's words read it (io does not import this)
     modes = sorted({str(r.get("feed_mode")) for r in ok if r.get("feed_mode") is not None})
     if len(modes) > 1:  # pooled, a feed's own draws (a robot's rate, a hand's push) blur
         out["drivers_by_feed"] = {m: drivers([r for r in ok if r.get("feed_mode") == m])

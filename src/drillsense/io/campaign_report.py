@@ -43,7 +43,6 @@ pre{background:#f6f6f6;padding:0.6em;overflow-x:auto} .none{color:#666;font-styl
 
 
 NO_TRACE = "a failed run, or one with no feed, has none"
-MIN_CASES = 5  # as campaign.summary.MIN_CASES (io does not import campaign)
 """Why a sweep covers fewer runs than its campaign (the report and the printed table)."""
 
 
@@ -480,7 +479,8 @@ def _drivers(summary: dict) -> str:
     out = _drivers_table(_dict(summary.get("drivers")))
     left = "".join(f"; {html.escape(str(k))}: {html.escape(str(v))}"
                    for k, v in _dict(summary.get("drivers_left_out")).items())  # fmt: skip
-    out += (f"<p>A dash: no correlation given, where fewer than {MIN_CASES} runs had the outcome "
+    least = html.escape(str(summary.get("drivers_min_runs", "a few")))
+    out += (f"<p>A dash: no correlation given, where fewer than {least} runs had the outcome "
             f"or lacked it, or where it did not vary{left}.</p>")  # fmt: skip
     for mode, drivers in _dict(summary.get("drivers_by_feed")).items():
         out += f"<h3>{html.escape(str(mode))} feed</h3>" + _drivers_table(_dict(drivers))

@@ -127,13 +127,17 @@ def compare_figure(runs: list[Plot], names: list[str], path: Path) -> Path:
     """The estimates of every observer over the truth (each plot's "T_d"), with a zoom on the
     first transition."""
     res0 = max(runs, key=lambda r: len(r["t"]))  # a drilling stops at each one's detection
+    # each run drills on until its own stop, so past the first stop the truth is one run's
+    truth = "true disturbance $T_d$" + (
+        f" ({names[runs.index(res0)]}'s run, the longest)"
+        if len({len(r["t"]) for r in runs}) > 1 else "")  # fmt: skip
     fig = Figure(figsize=(9, 7))
     axes = fig.subplots(2, 1, height_ratios=[3, 2])
     for ax in axes:
         for name, res in zip(names, runs, strict=True):
             ax.plot(res["t"], res["T_hat"], lw=1.0, label=name)
         # drawn over the estimates, so a noisy one does not hide it
-        ax.plot(res0["t"], res0["T_d"], color="black", lw=1.5, label="true disturbance $T_d$")
+        ax.plot(res0["t"], res0["T_d"], color="black", lw=1.5, label=truth)
         for tt in res0.transitions:
             ax.axvline(tt, color="0.75", lw=0.8, ls=":")
         ax.grid(alpha=0.3)

@@ -129,11 +129,13 @@ def _override_layer(raw: dict, key: str, sec: str, rest: str, value: str) -> Non
             f"--set {key}: the scenario's {sec} = {toml_value(items)} is not a list of "
             f"tables; allowed: [[{sec}]] tables"
         )
+    if not items:  # (a session's note: "expected ... with the scenario has no ...")
+        raise ScenarioError(f"--set {key}: the scenario has no [[{sec}]] table to set; allowed: "
+                            f"a scenario with [[{sec}]] tables (a drilling's)")  # fmt: skip
     if not (index.isdigit() and 1 <= int(index) <= len(items) and dot and name):
-        have = f"N from 1 to {len(items)} (the scenario's [[{sec}]] tables)" if items else (
-            f"the scenario has no [[{sec}]] table to set")  # fmt: skip
         raise ScenarioError(
-            f"--set {key}: expected {sec}.N.key=value with {have}, e.g. {sec}.1.thickness_mm=6"
+            f"--set {key}: expected {sec}.N.key=value with N from 1 to {len(items)} (the "
+            f"scenario's [[{sec}]] tables), e.g. {sec}.1.thickness_mm=6"
         )
     allowed = [f.name for f in dataclasses.fields(LISTS[sec])]
     if name not in allowed:

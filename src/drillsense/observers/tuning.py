@@ -86,6 +86,7 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
     if sc.continuous:  # a review: a discrete filter's tuning ended in a TypeError
         check_continuous(kind, f"tune {kind}")
     sign = 1.0 if bandwidth is not None else -1.0  # the rise time falls as the knob rises
+    what = f"--bandwidth {bandwidth:g}" if bandwidth is not None else f"--rise-ms {rise_ms:g}"
 
     def miss(log_knob: float) -> float:
         s = with_knob(sc, kind, math.exp(log_knob))
@@ -99,7 +100,6 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
     lo, hi = (math.log(x) for x in BY_NAME[kind].knob_range)
     f_lo, f_hi = sign * miss(lo), sign * miss(hi)
     if f_lo > 0 or f_hi < 0:
-        what = f"--bandwidth {bandwidth:g}" if bandwidth is not None else f"--rise-ms {rise_ms:g}"
         raise ScenarioError(
             f"tune {kind}: {what} is out of reach for this motor and sample rate; allowed: "
             "a target that the observer meets within its knob's range"
@@ -110,7 +110,6 @@ def tune(sc, kind: str, bandwidth: float | None = None, rise_ms: float | None = 
         check_stable(tuned, tuned.control_dt, f"tune {kind}")
         check_resolved(tuned, tuned.control_dt, f"tune {kind}")
     except ScenarioError as exc:
-        what = f"--bandwidth {bandwidth:g}" if bandwidth is not None else f"--rise-ms {rise_ms:g}"
         why = str(exc).split("; allowed")[0].removeprefix(f"tune {kind}: ")
         raise ScenarioError(
             f"tune {kind}: {what} gives an observer this control rate cannot run ({why}); "
