@@ -675,6 +675,11 @@ def test_a_resume_goes_on_with_a_set_spelled_otherwise_or_a_whole_number_as_a_fl
     assert run_campaign(again, out, resume=True) == first and ran == []
     with pytest.raises(SpecError, match="the --set overrides changed"):
         run_campaign(load_spec(path, ["motor.R=3.1", "detector.drift=0.2"]), out, resume=True)
+    # a review: a seed beyond a float's exact integers is no float (2**53 + 1 had read as 2**53)
+    from drillsense.campaign.storage import runs_from
+
+    big = [runs_from(dict(again, seed=2**53 + k))["seed"] for k in (0, 1)]
+    assert big[0] != big[1]
 
 
 def test_a_resume_refuses_another_draw_seed_or_base_value_not_a_comment_in_the_base(tmp_path):
@@ -1136,6 +1141,14 @@ def test_the_sweep_scores_a_setting_that_stops_before_the_depth_stop_and_one_tha
     assert "no run reached the exit before its depth stop" in note and "may not act" not in note
     note = sweep([dict(flat, **{"trace:depth_stop_t": None})], "drift", [0.2, 0.3])["note"]
     assert "depth stop" not in note  # must-differ: the detector's own stop at 10 s
+    # a third review: a depth stop before anything was reached read as nothing to score
+    short_t = 1e-3 * np.arange(806)
+    early = dict(_record(short_t, 0 * short_t, [(1e-3, "enter_cortical", None),
+                                                (15e-3, "breakthrough", None)],
+                         {"kind": "cusum", "cortices": 1, "floor": 0.005}),
+                 **{"trace:stop_t": 0.801, "trace:depth_stop_t": 0.8})  # fmt: skip
+    note = sweep([early], "drift", [0.2, 0.3])["note"]
+    assert "no run reached the exit before its depth stop" in note, note
     rows = [{"kind": "breakthrough", "t_true": None, "t_event": None}]
     assert not _false_stop({"transitions": rows, "stop_t": 5.001, "false": [],
                             "stop_cause": "depth"})  # fmt: skip
@@ -1160,6 +1173,10 @@ def test_the_reports_worst_runs_say_how_each_run_ended(tmp_path):
                  **{"detected:breakthrough": 1})]  # fmt: skip
     write_outputs({"name": "three", "text": ""}, tmp_path, rows)
     text = (tmp_path / "campaign.html").read_text(encoding="utf-8")
+    # the least runs a correlation needs, as the summary took it (no copy of its own)
+    from drillsense.campaign.summary import MIN_CASES
+
+    assert f"fewer than {MIN_CASES} runs had the outcome" in text
     worst = text[text.index('<table id="worst">') :]
     worst = worst[: worst.index("</table>")]
     cells = [[re.sub(r"<[^>]+>", "", c).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", tr)]
@@ -1182,16 +1199,21 @@ def test_a_spec_sets_its_own_drills_targets_and_the_outputs_say_whose():
     plunge = next(a for a in own["acceptance"] if "robot plunge" in a["name"])
     assert plunge["target"] == "<= 1.5 mm" and plunge["met"] is True
     assert own["acceptance"][0]["target"] == ">= 90.00 %"
-    assert own["targets"]["source"] == "the spec's [targets]"
+    assert own["targets"]["source"] == (
+        "the spec's [targets]; issue 12's for false stops, no complete breakthrough (3.2 mm bit)"
+    )
     plain = summary(rows, "acme")
     plunge = next(a for a in plain["acceptance"] if "robot plunge" in a["name"])
     assert plunge["target"] == "<= 0.8 mm" and plunge["met"] is False
     assert plain["targets"]["source"].startswith("issue 12's")
     # a second review: a table naming one feed dropped the other's target, unjudged
-    assert targets_of({"plunge_p99_mm": {"robot": 1.2}})["plunge_p99_mm"] == {
-        "robot": 1.2,
-        "hand": 2.0,
-    }
+    partial = targets_of({"plunge_p99_mm": {"robot": 1.2}})
+    assert partial["plunge_p99_mm"] == {"robot": 1.2, "hand": 2.0}
+    assert "issue 12's for detection, false stops, no complete breakthrough, hand plunge p99" \
+        in partial["source"]  # fmt: skip
+    whole = {"detection": 0.9, "false_stops": 0.1, "no_complete_breakthrough": 0.9,
+             "plunge_p99_mm": 3.0}  # fmt: skip
+    assert targets_of(whole)["source"] == "the spec's [targets]"
 
 
 def test_a_false_stop_scheduled_after_the_runs_end_is_scored_as_the_sweep_scores_it(tmp_path):

@@ -487,3 +487,24 @@ def test_a_campaign_or_compare_into_another_commands_folder_is_refused(tmp_path)
         lines = r.stderr.strip().splitlines()
         assert r.returncode == 2 and len(lines) == 1 and words in lines[0], (args, r.stderr)
         assert sorted(p.name for p in Path(args[-1]).iterdir()) == before
+
+
+def test_compare_figure_names_the_longest_run_whose_truth_it_draws(monkeypatch, tmp_path):
+    """Found by a review: the longest run was found with list.index, which compares the
+    Plots' arrays (a dataclass's ==) and raised where it was not the first observer's (a
+    drilling whose PID stopped first). Must-differ: runs of one length name none."""
+    import numpy as np
+
+    from drillsense.io import figures
+
+    drawn = []
+    monkeypatch.setattr(figures, "save", lambda fig, path: drawn.append(fig))
+
+    def plot(n: int) -> figures.Plot:
+        t = np.linspace(0.0, 1.0, n)
+        return figures.Plot("drill", {"t": t, "T_hat": 0 * t, "T_d": 0 * t}, [], [0.5])
+
+    figures.compare_figure([plot(50), plot(80), plot(60)], ["pid", "dob", "eso"], tmp_path / "c")
+    figures.compare_figure([plot(50), plot(50)], ["pid", "dob"], tmp_path / "d")
+    labels = [fig.axes[0].get_legend_handles_labels()[1][-1] for fig in drawn]
+    assert labels == ["true disturbance $T_d$ (dob's run, the longest)", "true disturbance $T_d$"]

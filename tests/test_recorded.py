@@ -201,6 +201,15 @@ def test_a_hall_log_sampled_at_under_two_samples_a_sector_is_warned_of(run_dir, 
     obs = observe_log(write_log(cols, tmp_path / "slow.csv", "csv"), sc)
     said = [w for w in obs.metrics["warnings"] if "sectors a sample" in w]
     assert len(said) == 1 and "change 0.8 sectors a sample" in said[0], obs.metrics["warnings"]
+    # a review: a mean over the whole log was diluted by the rotor at rest and by a reversal
+    n = len(cols["t"])
+    rest = {k: np.concatenate([v, np.repeat(v[-1:], 2 * n)]) for k, v in cols.items()}
+    rest["t"] = cols["t"][0] + (cols["t"][1] - cols["t"][0]) * np.arange(3 * n)
+    back = {k: np.concatenate([v, v[::-1]]) for k, v in cols.items()}
+    back["t"] = rest["t"][: 2 * n]
+    for name, c in (("rest", rest), ("back", back)):
+        obs = observe_log(write_log(c, tmp_path / f"{name}.csv", "csv"), sc)
+        assert any("change 0.8 sectors a sample" in w for w in obs.metrics["warnings"]), name
 
 
 def test_a_hall_log_with_a_gap_is_read_and_degrees_across_one_refused(run_dir, tmp_path):
@@ -585,7 +594,7 @@ def test_export_refuses_to_write_over_the_run_folders_own_files(run_dir, tmp_pat
     log, and --out RUN_DIR/metrics.json or scenario.toml wrote CSV into them, exit 0 (only
     .parquet was refused for a CSV). Must-differ: another name in the run folder is written."""
     before = {f.name: f.read_bytes() for f in run_dir.iterdir()}
-    cases = (("timeseries.csv", "is a file of drillsense run's folder"),
+    cases = (("timeseries.csv", "is a table of drillsense run in"),
              ("metrics.json", "the suffix '.json', not a csv file's"),
              ("scenario.toml", "allowed: .csv (observe reads a log by it)"))  # fmt: skip
     for name, words in cases:
@@ -607,8 +616,12 @@ def test_export_refuses_to_write_over_the_run_folders_own_files(run_dir, tmp_pat
         (folder / name).write_text("theirs")
         fmt = "parquet" if name.endswith(".parquet") else "csv"
         r = cli("export", str(run_dir), "--format", fmt, "--out", str(folder / name))
-        assert r.returncode == 2 and "is a file of drillsense" in r.stderr, (name, r.stderr)
+        assert r.returncode == 2 and "is a table of drillsense" in r.stderr, (name, r.stderr)
         assert (folder / name).read_text() == "theirs"
+    # a third review: a new name that merely starts like one of theirs is no table of theirs
+    r = cli("export", str(run_dir), "--out", str(run_dir / "timeseries_hall.csv"))
+    assert r.returncode == 0 and (run_dir / "timeseries_hall.csv").is_file(), r.stderr
+    (run_dir / "timeseries_hall.csv").unlink()
     r = cli("export", str(run_dir), "--out", str(tmp_path / "mine.csv"))
     assert r.returncode == 0 and (tmp_path / "mine.csv").is_file(), r.stderr
 
@@ -935,6 +948,14 @@ def test_a_log_on_a_clocks_time_is_scored_by_its_own_truth_or_not_at_all(run_dir
     assert _events_within(shifted.metrics) and shifted.metrics["detection"]["false_events"] == 0
     assert any("do not fall at the steps" in w for w in shifted.metrics["warnings"])
     assert not any("do not fall" in w for w in plain.metrics["warnings"])  # must-differ
+    # a third review: a load ramped into the first cortex has no step there, and its three
+    # steps alone had been taken for the truth (the exit read as the canal, 2 false events)
+    ramp = load_scenario("paper-torque", IDEAL + ["load.t=[0, 1, 1.03, 2, 2, 3, 3, 4, 4]"])
+    out = tmp_path / "ramp"
+    write_run(out, simulate(ramp), figure=False)
+    ramped = observe_log(write_log(log_columns(out), tmp_path / "ramp.csv", "csv"), ramp)
+    assert ramped.metrics["truth"].startswith("the scenario's tissue.t")
+    assert _events_within(ramped.metrics)
     bare = {k: v for k, v in clock.items() if k not in ("T_L", "depth", "T_hat")}
     none = observe_log(write_log(bare, tmp_path / "bare.csv", "csv"), sc)
     assert none.metrics["detection"] is None and len(none.events) == 4

@@ -168,12 +168,14 @@ def _compile_notice(after_s: float) -> Iterator[Callable[[], None]]:
 
 def _table(title: str, columns: tuple[str, ...], right: tuple[str, ...] = ()):
     from rich.table import Table  # the commands' output only
+    from rich.text import Text
 
     class PlainTable(Table):
-        """Cells as written: rich took a spec's "[targets]" and a user's "[x]" for markup."""
+        """Cells as written: rich took a spec's "[targets]" and a user's "[x]" for markup (and
+        its escape() doubles a trailing backslash, a Windows path's)."""
 
         def add_row(self, *cells: Any, **kw: Any) -> None:
-            super().add_row(*(escape(c) if isinstance(c, str) else c for c in cells), **kw)
+            super().add_row(*(Text(c) if isinstance(c, str) else c for c in cells), **kw)
 
     t = PlainTable(title=escape(title))
     for col in columns:

@@ -198,6 +198,21 @@ _HALL_WHY = ("hall states sampled too slowly (more than 2 sectors a sample read 
              "drive.speed_ref_rpm to the bench's)")  # fmt: skip
 
 
+HALL_BLOCK = 50  # samples a block over which the hall states' rate is read
+
+
+def _sectors_a_sample(log: RecordedLog, pole_pairs: int) -> float:
+    """The hall sectors the rotor moves a sample while it turns: the median over blocks of
+    :data:`HALL_BLOCK` samples that moved, either way (a review: a mean over the whole log was
+    diluted by the rotor at rest and by a reversal), from the states' angle (the observer's
+    speed is itself off where they are sampled too slowly: 1252 rpm read for 1000)."""
+    step = np.abs(np.diff(log.theta_m))
+    step[np.diff(log.t) > 1.5 * log.h] = 0.0  # across a gap: no move
+    blocks = np.add.reduceat(step, np.arange(0, len(step), HALL_BLOCK)) if len(step) else step
+    moved = blocks[blocks > 0.0] / HALL_BLOCK
+    return float(np.median(moved)) * pole_pairs / (math.pi / 3.0) if len(moved) else 0.0
+
+
 def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) -> list[str]:
     """What a lab's log may have wrong that reads without an error (a review: a negated angle,
     swapped phases or an encoder's quadrature missed gave no event and no word)."""
@@ -211,13 +226,10 @@ def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) 
             f"drive.speed_ref_rpm = {sc.drive.speed_ref_rpm:g}: "
             + (_HALL_WHY if sc.log.position == "hall" else _ANGLE_WHY)
         )
-    step = np.diff(log.theta_m)[np.diff(log.t) <= 1.5 * log.h]  # within the stretches
-    # the hall sectors moved a sample, from their count (the observer's speed is itself off
-    # where they are sampled too slowly: 1252 rpm read for 1000)
-    sectors = abs(float(np.mean(step))) * sc.motor.pole_pairs / (math.pi / 3) if len(step) else 0
+    sectors = _sectors_a_sample(log, sc.motor.pole_pairs)
     if sc.log.position == "hall" and sectors > HALL_SECTORS_MAX:
         out.append(
-            f"the hall states change {sectors:.2g} sectors a sample on average: the angle "
+            f"the hall states change {sectors:.2g} sectors a sample as the rotor turns: the angle "
             "between edges is timed from too few samples, and the events may be false "
             "(paper-torque's hall log gave its four events at 0.6 a sample, two false ones "
             "at 0.7 and six at 0.8); allowed without this warning: at most "
@@ -260,7 +272,7 @@ def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> tuple[dict | 
     logged = []
     if "T_L" in log.truth:
         logged = transitions_of_load(log.t, log.truth["T_L"], sc.detector.cortices)
-    if pairs and (not logged or _same_times(pairs, logged, log.t)):
+    if pairs and _steps_at(pairs, logged, log.t):
         source = "the scenario's tissue.t (a simulation's times, not the log's)"
         left = len(sc.tissue.t) - len(pairs)
         if left:
@@ -279,13 +291,12 @@ def _scored(sc: Scenario, log: RecordedLog, events: list[dict]) -> tuple[dict | 
 NOT_THE_LOGS = "the scenario's tissue.t do not fall at its steps"
 
 
-def _same_times(pairs: list[tuple], logged: list[tuple], t: np.ndarray) -> bool:
-    """Whether the scenario's transitions within the log are the logged load's steps, each
-    within two sample periods."""
-    if len(pairs) != len(logged):
-        return False
+def _steps_at(pairs: list[tuple], logged: list[tuple], t: np.ndarray) -> bool:
+    """Whether each step of the logged load falls at one of the scenario's transitions within
+    the log, within two sample periods (a ramp is no step: a transition without one still
+    holds, a review found a ramped entry discarding tissue.t and the exit read as the canal)."""
     h = float(np.median(np.diff(t)))
-    return all(abs(a[0] - b[0]) <= 2.0 * h for a, b in zip(pairs, logged, strict=True))
+    return all(any(abs(a[0] - b[0]) <= 2.0 * h for a in pairs) for b in logged)
 
 
 STEP_SHARE = 0.25  # a load step: a change of this share of the load's range within a sample

@@ -63,8 +63,8 @@ def _spelled_once(x: object) -> object:
         x = dict(x, sets=dict(sorted(sets.items())))
     if isinstance(x, bool):
         return x
-    if isinstance(x, int):
-        return float(x)
+    if isinstance(x, int):  # where a float holds it exactly (a seed of 2**53 + 1 does not)
+        return float(x) if abs(x) <= 2**53 else x
     if isinstance(x, dict):
         return {k: _spelled_once(v) for k, v in x.items()}
     if isinstance(x, list | tuple):

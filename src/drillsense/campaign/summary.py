@@ -30,8 +30,24 @@ def targets_of(given: dict | None) -> dict:
             out[key] |= v if isinstance(v, dict) else {"robot": v, "hand": v}
         else:
             out[key] = v
-    out["source"] = "the spec's [targets]" if given else DEFAULT_SOURCE
+    # which figures are still issue 12's, said (a review: a partial table read as all the spec's)
+    given = given or {}
+    plunge = given.get("plunge_p99_mm", {})
+    plunge = plunge if isinstance(plunge, dict) else {"robot": plunge, "hand": plunge}
+    kept = [TARGET_WORDS[k] for k in ("detection", "false_stops", "no_complete_breakthrough")
+            if k not in given] + [f"{feed} plunge p99" for feed in ("robot", "hand")
+                                  if feed not in plunge]  # fmt: skip
+    if not given:
+        out["source"] = DEFAULT_SOURCE
+    elif kept:
+        out["source"] = f"the spec's [targets]; issue 12's for {', '.join(kept)} (3.2 mm bit)"
+    else:
+        out["source"] = "the spec's [targets]"
     return out
+
+
+TARGET_WORDS = {"detection": "detection", "false_stops": "false stops",
+                "no_complete_breakthrough": "no complete breakthrough"}  # fmt: skip
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float | None, float | None]:

@@ -247,7 +247,7 @@ def sweep(traces: list[dict], parameter: str = "drift", values: list[float] | No
         out["note"] = (
             f"every value scored alike: no run reached the exit before its depth stop "
             f"(stop.at_depth_mm; {short} of {len(traces)} runs stopped there), so no setting "
-            "had an exit to score" if short and not idle else
+            "had an exit to score" if short else
             f"every value scored alike: no run gave anything to score at any value ("
             f"{points[0]['undecided']} of {len(traces)} undecided: lengthen sim.t_end, or "
             "check the feed reaches the bone)" if idle else

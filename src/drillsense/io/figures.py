@@ -126,11 +126,13 @@ def run_figure(res: Any, path: Path) -> Path:
 def compare_figure(runs: list[Plot], names: list[str], path: Path) -> Path:
     """The estimates of every observer over the truth (each plot's "T_d"), with a zoom on the
     first transition."""
-    res0 = max(runs, key=lambda r: len(r["t"]))  # a drilling stops at each one's detection
+    # a drilling stops at each one's detection (by position: a Plot's == compares its arrays)
+    longest = max(range(len(runs)), key=lambda k: len(runs[k]["t"]))
+    res0 = runs[longest]
     # each run drills on until its own stop, so past the first stop the truth is one run's
     truth = "true disturbance $T_d$" + (
-        f" ({names[runs.index(res0)]}'s run, the longest)"
-        if len({len(r["t"]) for r in runs}) > 1 else "")  # fmt: skip
+        f" ({names[longest]}'s run, the longest)" if len({len(r["t"]) for r in runs}) > 1 else ""
+    )
     fig = Figure(figsize=(9, 7))
     axes = fig.subplots(2, 1, height_ratios=[3, 2])
     for ax in axes:
