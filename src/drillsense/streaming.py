@@ -349,7 +349,10 @@ class StreamingObserver:
     def _unwrapped_run(self, theta: np.ndarray) -> np.ndarray:
         """A run's angles carried on from the last sample's, as :meth:`_unwrapped` does."""
         self._unwrapped(float(theta[0]))
-        out = np.unwrap(theta) + self._unwrap[1]
+        # np.unwrap only where a step reaches half a turn (it changes nothing else): it was a
+        # quarter of the compiled run's time over a log (0.010 of 0.046 us a sample)
+        wraps = len(theta) > 1 and float(np.max(np.abs(np.diff(theta)))) > math.pi
+        out = (np.unwrap(theta) if wraps else theta) + self._unwrap[1]
         self._unwrap = (float(theta[-1]), float(out[-1] - theta[-1]))
         return out
 
