@@ -730,6 +730,18 @@ def test_a_labs_own_file_is_read_as_written(run_dir, tmp_path):
     (tmp_path / "notes.csv").write_text("# bench drill 3\n# 24 Dec\n" + body)
     notes = observe_log(tmp_path / "notes.csv", sc)
     assert np.array_equal(notes.columns["T_hat"], plain.columns["T_hat"])
+    # a session's note: a note inside the table (a DAQ's "# restart") was refused; skipped now,
+    # by the fast reader and by the cell-by-cell one (a blank cell sends a file there)
+    lines = body.splitlines()
+    inside = "\n".join([*lines[:1000], "# restart 2", *lines[1000:]])
+    (tmp_path / "inside.csv").write_text(inside)
+    assert np.array_equal(observe_log(tmp_path / "inside.csv", sc).columns["T_hat"],
+                          plain.columns["T_hat"])  # fmt: skip
+    said = [lines[0] + ",remark", *(x + ("," if k != 5 else ",drill warm") for k, x in
+                                     enumerate(lines[1:]))]  # a text nobody reads  # fmt: skip
+    (tmp_path / "slow.csv").write_text("\n".join([*said[:1000], "# restart 2", *said[1000:]]))
+    assert np.array_equal(observe_log(tmp_path / "slow.csv", sc).columns["T_hat"],
+                          plain.columns["T_hat"])  # fmt: skip
     clock = observe_log(write_log(dict(cols, t=cols["t"] + 1.7e9), tmp_path / "c.csv", "csv"), sc)
     assert clock.metrics["log"]["rate_hz"] == pytest.approx(plain.metrics["log"]["rate_hz"],
                                                             rel=1e-6)  # fmt: skip

@@ -157,7 +157,9 @@ def _cell_by_cell(path: Path, above: int, header: list[str], sep: str | None,
             body = fh.read()
     except (OSError, UnicodeDecodeError) as exc:
         raise LogError(f"log: cannot read '{path}': {exc}") from None
-    rows = [r for r in body.splitlines() if r.strip()]
+    # a note (#) inside the table is skipped as above the header (a DAQ's "# restart"; it had
+    # been refused), so a data row's number counts the samples, not the notes
+    rows = [r for r in body.splitlines() if r.strip() and not r.lstrip().startswith("#")]
     if not rows:
         raise LogError(f"log: '{path}' has a header and no samples")
     fields = [r.split(sep) for r in rows]
@@ -166,9 +168,7 @@ def _cell_by_cell(path: Path, above: int, header: list[str], sep: str | None,
     fields = [f[:-1] if len(f) == len(header) + 1 and not f[-1].strip() else f for f in fields]
     for k, f in enumerate(fields):
         if len(f) != len(header):
-            why = ("a note inside the table: allowed: notes (#) above the header only"
-                   if rows[k].lstrip().startswith("#")
-                   else "a truncated file, or another separator: log.delimiter")  # fmt: skip
+            why = "a truncated file, or another separator: log.delimiter"
             raise LogError(
                 f"log: '{path}': data row {k + 1} has {len(f)} values under a header of "
                 f"{len(header)} columns ({why})"
@@ -199,7 +199,8 @@ def _numbers_only(path: Path, above: int, width: int, sep: str | None = ",",
             warnings.simplefilter("ignore", UserWarning)  # an empty table: named below
             for _ in range(above):
                 fh.readline()
-            rows = fh if decimal == "." else _decimal_commas(fh)
+            lines = (r for r in fh if not r.lstrip().startswith("#"))  # notes: see below
+            rows = lines if decimal == "." else _decimal_commas(lines)
             data = np.loadtxt(rows, delimiter=sep, ndmin=2, comments=None, dtype=float,
                               quotechar='"')  # fmt: skip
     except (ValueError, OSError, UnicodeDecodeError):
