@@ -35,7 +35,7 @@ import numpy as np
 
 from . import detection, drive
 from .io.atomic import write_text
-from .logformat import hall_table
+from .logformat import hall_by_code
 from .observers import dispatch, estimates, pid, statespace
 from .observers.kind import ENGINE_PID, ENGINE_STATE_SPACE
 from .observers.registry import kind_of
@@ -607,7 +607,7 @@ def export_c(sc: Scenario, out: Path, float32: bool = False) -> list[Path]:
         step_checks="".join(f" && isfinite({name})" for name in reads),
         run_args="".join(f", {name}[k]" for name in reads),
         run_names="".join(f", {name}" for name in reads),
-        hall_sectors=", ".join(str(hall_table().get(code, -1)) for code in range(8)),
+        hall_sectors=", ".join(map(str, hall_by_code())),
         hall_turn=6 * sc.motor.pole_pairs,
     )  # fmt: skip
     if float32:

@@ -116,6 +116,18 @@ def hall_code(a, b, c):
     return (np.round(a).astype(int) << 2) | (np.round(b).astype(int) << 1) | np.round(c).astype(int)
 
 
+def hall_by_code() -> list[int]:
+    """Each hall code's sector (:func:`hall_table`), by code 0-7; -1 for 000 and 111, no
+    sector (a sensor fault)."""
+    table = hall_table()
+    return [table.get(code, -1) for code in range(8)]
+
+
+def hall_sectors(a, b, c) -> np.ndarray:
+    """Each sample's sector from its hall states (arrays of 0 and 1); -1 where none."""
+    return np.array(hall_by_code())[hall_code(a, b, c)]
+
+
 def hall_table() -> dict[int, int]:
     """Hall code (a b c as bits) of each sector: sensor x reads 1 while phase x's back-EMF
     shape is positive, a quarter into the sector (at its centre one shape crosses zero)."""

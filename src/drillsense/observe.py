@@ -207,7 +207,7 @@ def _sectors_a_sample(log: RecordedLog, pole_pairs: int) -> float:
     diluted by the rotor at rest and by a reversal), from the states' angle (the observer's
     speed is itself off where they are sampled too slowly: 1252 rpm read for 1000)."""
     step = np.abs(np.diff(log.theta_m))
-    step[np.diff(log.t) > 1.5 * log.h] = 0.0  # across a gap: no move
+    step[np.searchsorted(log.t, [g["t"] for g in log.gaps])] = 0.0  # across a gap: no move
     blocks = np.add.reduceat(step, np.arange(0, len(step), HALL_BLOCK)) if len(step) else step
     moved = blocks[blocks > 0.0] / HALL_BLOCK
     return float(np.median(moved)) * pole_pairs / (math.pi / 3.0) if len(moved) else 0.0
@@ -226,8 +226,8 @@ def _warnings(sc: Scenario, log: RecordedLog, columns: dict, truth: str | None) 
             f"drive.speed_ref_rpm = {sc.drive.speed_ref_rpm:g}: "
             + (_HALL_WHY if sc.log.position == "hall" else _ANGLE_WHY)
         )
-    sectors = _sectors_a_sample(log, sc.motor.pole_pairs)
-    if sc.log.position == "hall" and sectors > HALL_SECTORS_MAX:
+    sectors = _sectors_a_sample(log, sc.motor.pole_pairs) if sc.log.position == "hall" else 0.0
+    if sectors > HALL_SECTORS_MAX:
         out.append(
             f"the hall states change {sectors:.2g} sectors a sample as the rotor turns: the angle "
             "between edges is timed from too few samples, and the events may be false "

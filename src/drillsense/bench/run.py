@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.toml_text import load_scenario
+from ..logformat import hall_table
 from ..scenario import Scenario
 from ..simulation import n_steps_of, simulate, simulate_many
 from .scipy_reference import simulate_scipy, simulate_scipy_continuous
@@ -342,9 +343,23 @@ def streaming(n: int, say: Say) -> dict:
     for k in range(1, m):
         obs.update(t[k], i_a[k], i_b[k], theta[k])
     py = (time.perf_counter() - t0) / (m - 1)
-    out = {"stream_compiled_us": 1e6 * wall / n, "stream_python_us": 1e6 * py}
+    # the same rotor through its hall states, as a hall drive gives them
+    code_of = {sector: code for code, sector in hall_table().items()}
+    pp = sc.motor.pole_pairs
+    codes = [code_of[int(x)] for x in np.floor(pp * theta[:m] / (np.pi / 3.0)) % 6]
+    halls = [((c >> 2) & 1, (c >> 1) & 1, c & 1) for c in codes]
+    sch = sc.replace(log__position="hall")
+    obs = StreamingObserver(sch)
+    obs.update(t[0], i_a[0], i_b[0], hall=halls[0])
+    t0 = time.perf_counter()
+    for k in range(1, m):
+        obs.update(t[k], i_a[k], i_b[k], hall=halls[k])
+    hall_py = (time.perf_counter() - t0) / (m - 1)
+    out = {"stream_compiled_us": 1e6 * wall / n, "stream_python_us": 1e6 * py,
+           "stream_hall_python_us": 1e6 * hall_py}  # fmt: skip
     say(f"streaming observer: {out['stream_compiled_us']:.3f} us compiled, "
-        f"{out['stream_python_us']:.2f} us from Python")  # fmt: skip
+        f"{out['stream_python_us']:.2f} us from Python, "
+        f"{out['stream_hall_python_us']:.2f} us from hall states")  # fmt: skip
     return out
 
 
@@ -513,6 +528,8 @@ TARGETS = [
     ("stream_compiled_us", "streaming observer, compiled over a log (per sample)", "us", 1.0,
      "<= 1", lambda v: v <= 1.0),
     ("stream_python_us", "  called from Python (per sample; 10 kHz loop: 100 us)", "us", 1.0,
+     "<= 10", lambda v: v <= 10.0),
+    ("stream_hall_python_us", "  called from Python with hall states (per sample)", "us", 1.0,
      "<= 10", lambda v: v <= 10.0),
     ("campaign_runs_per_s_1", "campaign femur-variability, 1 thread", "runs/s", 1.0, "", None),
     ("campaign_runs_per_s_cores", "  every local core (1000 runs in 5 min)", "runs/s", 1.0,

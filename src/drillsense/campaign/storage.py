@@ -41,34 +41,33 @@ def code_digest(root: Path | None = None) -> str:
 
 def runs_from(spec: dict) -> dict:
     """What the stored runs were simulated from: the base scenario as parsed (its comments and
-    spacing do not count), the draws, the seed and the --set overrides. Not the spec's name, runs or
-    [sweep], nor its comments: the summary reads those from the spec each time, so a resume
-    with them changed keeps the stored runs."""
-    return _spelled_once({"base": tomllib.loads(spec.get("base_text", "")),
-                          "draw": spec.get("draw", {}), "seed": spec.get("seed", 0),
-                          "sets": spec.get("sets", [])})  # fmt: skip
-
-
-def _spelled_once(x: object) -> object:
-    """One spelling of what the runs depend on: a whole number as a float (6 and 6.0 give
-    the same runs), each --set as its key and value parsed (``layer.02.x = 6`` is
-    ``layer.2.x=6.0``), in any order (a session's note: either was another campaign)."""
+    spacing do not count), the draws, the seed and the --set overrides, each as its key and
+    value parsed, in any order (``layer.02.x = 6`` is ``layer.2.x=6.0``: a session's note
+    found either another campaign). Not the spec's name, runs or [sweep], nor its comments:
+    the summary reads those from the spec each time, so a resume with them changed keeps the
+    stored runs."""
     from ..io.toml_text import canonical_key, parse_value
 
-    if isinstance(x, dict) and isinstance(x.get("sets"), list):
-        sets = {}
-        for item in x["sets"]:
-            key, _, value = str(item).partition("=")
-            sets[canonical_key(key)] = parse_value(value.strip())
-        x = dict(x, sets=dict(sorted(sets.items())))
+    sets = {}
+    for item in spec.get("sets", []):
+        key, _, value = str(item).partition("=")
+        sets[canonical_key(key)] = parse_value(value.strip())
+    return _floats({"base": tomllib.loads(spec.get("base_text", "")),
+                    "draw": spec.get("draw", {}), "seed": spec.get("seed", 0),
+                    "sets": dict(sorted(sets.items()))})  # fmt: skip
+
+
+def _floats(x: object) -> object:
+    """Every whole number a float holds exactly as that float (6 and 6.0 give the same runs;
+    a seed of 2**53 + 1 stays its own)."""
     if isinstance(x, bool):
         return x
-    if isinstance(x, int):  # where a float holds it exactly (a seed of 2**53 + 1 does not)
+    if isinstance(x, int):
         return float(x) if abs(x) <= 2**53 else x
     if isinstance(x, dict):
-        return {k: _spelled_once(v) for k, v in x.items()}
+        return {k: _floats(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
-        return [_spelled_once(v) for v in x]
+        return [_floats(v) for v in x]
     return x
 
 
@@ -110,7 +109,6 @@ def check_same_campaign(out: Path, spec: dict) -> None:
     now = _identity(spec)
     if "runs_from" in stored:
         then = stored["runs_from"] if isinstance(stored["runs_from"], dict) else {}
-        then = _spelled_once(then)
         keys = [(then.get(k), now["runs_from"][k], what) for k, what in (
             ("base", "the base scenario"), ("draw", "the spec's [draw]"),
             ("seed", "the spec's seed"), ("sets", "the --set overrides"))]  # fmt: skip

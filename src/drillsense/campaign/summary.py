@@ -21,23 +21,18 @@ DEFAULT_SOURCE = ("issue 12's, for femur-variability's 3.2 mm bit (a spec's [tar
 
 
 def targets_of(given: dict | None) -> dict:
-    """The acceptance targets: a spec's ``[targets]`` over issue 12's (a plunge target of one
-    number for every feed); ``source`` says whose."""
-    out = {**TARGETS, "plunge_p99_mm": dict(TARGETS["plunge_p99_mm"])}
-    for key, v in (given or {}).items():
-        if key == "plunge_p99_mm":
-            # a feed left out keeps issue 12's (a review: {robot = 1.2} dropped the hand's)
-            out[key] |= v if isinstance(v, dict) else {"robot": v, "hand": v}
-        else:
-            out[key] = v
-    # which figures are still issue 12's, said (a review: a partial table read as all the spec's)
-    given = given or {}
-    plunge = given.get("plunge_p99_mm", {})
+    """The acceptance targets: a spec's ``[targets]`` over issue 12's, a key or a feed left
+    out keeping issue 12's (a plunge target of one number for every feed); ``source`` says
+    whose, naming those still issue 12's (a review: a partial table read as all the spec's,
+    and {robot = 1.2} had dropped the hand's target)."""
+    given = dict(given or {})
+    any_given = bool(given)
+    plunge = given.pop("plunge_p99_mm", {})
     plunge = plunge if isinstance(plunge, dict) else {"robot": plunge, "hand": plunge}
-    kept = [TARGET_WORDS[k] for k in ("detection", "false_stops", "no_complete_breakthrough")
-            if k not in given] + [f"{feed} plunge p99" for feed in ("robot", "hand")
-                                  if feed not in plunge]  # fmt: skip
-    if not given:
+    out = {**TARGETS, **given, "plunge_p99_mm": {**TARGETS["plunge_p99_mm"], **plunge}}
+    kept = [words for key, words in TARGET_WORDS.items() if key not in given]
+    kept += [f"{feed} plunge p99" for feed in TARGETS["plunge_p99_mm"] if feed not in plunge]
+    if not any_given:
         out["source"] = DEFAULT_SOURCE
     elif kept:
         out["source"] = f"the spec's [targets]; issue 12's for {', '.join(kept)} (3.2 mm bit)"

@@ -46,7 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..detection import DetectorParams, detect_offline
-from ..drilling.outcome import mark_undecided, match_events
+from ..drilling.outcome import first_breakthrough, mark_undecided, match_events
 from .spec import KINDS
 from .summary import undecided
 
@@ -141,7 +141,7 @@ def _score(trace: dict, params: DetectorParams) -> Score:
             kinds[r["kind"]] = (n + 1, k + (r["t_event"] is not None))
     exit_row = next((r for r in reversed(rows) if r["kind"] == "breakthrough"), None)
     t_exit = None if exit_row is None else exit_row["t_true"]
-    first_stop = next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
+    first_stop = first_breakthrough(events)
     depth_at = trace.get("trace:depth_stop_t")
     # the depth stop (stop.at_depth_mm) came first, so at this setting too (the same record
     # up to it): a planned stop, no false one, nothing left to score

@@ -86,7 +86,7 @@ def mark_undecided(rows: list[dict], z_max: float, through: bool, stopped: bool,
     30 ms before sim.t_end was counted missed, detection 66.67 % over four runs). Such a
     transition is neither reached nor missed in the figures. ``through``: the last
     transition's window closed (the full diameter a tip's length past it)."""
-    if stopped or _saw_breakthrough(events):
+    if stopped or first_breakthrough(events) is not None:
         return
     for r in rows:
         if r["t_true"] is None or r["t_event"] is not None:
@@ -97,9 +97,10 @@ def mark_undecided(rows: list[dict], z_max: float, through: bool, stopped: bool,
             r["undecided"] = True
 
 
-def _saw_breakthrough(events: list[dict]) -> bool:
-    """Whether the detector read a breakthrough (after it, it watches nothing more)."""
-    return any(ev["kind"] == "breakthrough" for ev in events)
+def first_breakthrough(events: list[dict]) -> float | None:
+    """When the detector first read a breakthrough (s; None: never), the event a stop is
+    scheduled on; after it the detector watches nothing more."""
+    return next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
 
 
 def stop_cause(sc, events: list[dict], stop_t: float | None) -> str | None:
@@ -110,7 +111,7 @@ def stop_cause(sc, events: list[dict], stop_t: float | None) -> str | None:
         return None
     if sc.stop.at_depth_mm <= 0:
         return "detector"
-    first = next((ev["t"] for ev in events if ev["kind"] == "breakthrough"), None)
+    first = first_breakthrough(events)
     # the stop is scheduled once, by whichever came first; half a microsecond absorbs the
     # rounding of t + delay
     on_event = first is not None and first + 1e-3 * sc.stop.delay_ms <= stop_t + 5e-7
@@ -186,7 +187,7 @@ def outcome(sc, t: np.ndarray, depth: np.ndarray, events: list[dict], z_max: flo
     # the run ended (sim.t_end) before its outcome: no stop, no breakthrough read, the bit not
     # through (the run's warning; a campaign's summary says it of its rows)
     out["ended_undecided"] = (stop_t is None and not out["breakthrough_complete"]
-                              and not _saw_breakthrough(events))  # fmt: skip
+                              and first_breakthrough(events) is None)  # fmt: skip
     # how much of the far cortex the full diameter had still to cut when the drill stopped
     # (0 once the full diameter is through: a review found it negative beside a complete one)
     out["cortex_left_at_stop_mm"] = (

@@ -56,10 +56,11 @@ def check_export(run_dir: Path, fmt: str, out: str | None, noise_ok: bool, count
     # only a table that is there (a third: timeseries_hall.csv, a new name, had been refused),
     # in any case (Timeseries.CSV is timeseries.csv on a case-blind disk)
     ours = out and any(fnmatch(Path(out).name.lower(), f) for f in RUN_FILES)
-    if ours and Path(out).exists() and _commands(Path(out).parent):
+    theirs = _commands(Path(out).parent) if ours and Path(out).exists() else []
+    if theirs:
         raise DrillsenseError(
-            f"export: --out {out} is a table of drillsense {_commands(Path(out).parent)[0]} in "
-            f"{Path(out).parent}; allowed: another name (log.csv or log.parquet, say)"
+            f"export: --out {out} is a table of drillsense {theirs[0]} in {Path(out).parent}; "
+            "allowed: another name (log.csv or log.parquet, say)"
         )
     if not noise_ok:
         raise DrillsenseError("export: --noise must be a finite number >= 0 (A)")

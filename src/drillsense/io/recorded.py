@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..logformat import LogParams, hall_code, hall_table, radians_per_count
+from ..logformat import LogParams, hall_sectors, radians_per_count
 from .table import LogError, Table, read_table
 
 MAX_CURRENT_A = 1000.0  # no drill motor's phase carries more: a bigger number is mA
@@ -173,9 +173,7 @@ def hall_angle(
         if not np.isin(x, (0.0, 1.0)).all():
             k = int(np.argmax(~np.isin(x, (0.0, 1.0))))
             raise LogError(f"log: {name} = {x[k]:g} at data row {rows[k]}; allowed: 0 or 1")
-    codes = hall_code(a, b, c)
-    table = hall_table()
-    sector = np.array([table.get(int(code), -1) for code in codes])
+    sector = hall_sectors(a, b, c)
     if (sector < 0).any():
         k = int(np.argmax(sector < 0))
         raise LogError(
@@ -450,9 +448,7 @@ def _position(cols: dict, log: LogParams, pole_pairs: int, keep: np.ndarray, t: 
                                                                      "hall_c"))  # fmt: skip
         parts = [hall_angle(t[i:j], a[i:j], b[i:j], c[i:j], pole_pairs, rows[i:j], False)
                  for i, j in zip(segments[:-1], segments[1:], strict=True)]  # fmt: skip
-        table = hall_table()
-        sector = np.array([table[int(code)] for code in hall_code(a, b, c)])
-        check_half_turns(sector, rows, segments[1:-1])
+        check_half_turns(hall_sectors(a, b, c), rows, segments[1:-1])
         return np.concatenate(parts)
     if log.position == "counts":
         if log.counts_per_rev <= 0:
